@@ -1,0 +1,146 @@
+//! `optimize bench`: simulation throughput and (when available) solve times,
+//! printed as a table or one JSON object.
+
+use crate::integrate::{rk4_step, Dopri5Settings};
+use crate::io::problem::NSEG;
+use crate::model::{presets, TorqueConvention};
+use crate::simulate::{join, output_times, simulate, LegOde, Method};
+use crate::torque::{CosineTorque, TorqueLaw};
+use nalgebra::SVector;
+use serde::Serialize;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::hint::black_box;
+use std::time::Instant;
+
+/// B3's truth torques: `T_i = A_i cos(pi (t - d_i))`, A = (0.3, 0.2, 0.15, 0.1), d = (0, 0.1, 0.2, 0.3).
+pub fn b3_truth_law() -> TorqueLaw<NSEG> {
+    TorqueLaw::Cosine(CosineTorque {
+        amplitude: SVector::from([0.30, 0.20, 0.15, 0.10]),
+        omega: SVector::repeat(PI),
+        delay: SVector::from([0.0, 0.1, 0.2, 0.3]),
+    })
+}
+
+/// Everything `bench` measures.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// RK4 steps per second, 4-link Model P under B3's torques.
+    pub rk4_steps_per_second: f64,
+    /// Nanoseconds per RK4 step.
+    pub rk4_ns_per_step: f64,
+    /// Wall seconds of B3's 10 s run with the adaptive integrator at rtol = atol = 1e-12.
+    pub adaptive_b3_seconds: f64,
+    /// Accepted adaptive steps of that run.
+    pub adaptive_b3_steps: u64,
+    /// Right-hand-side evaluations of that run.
+    pub adaptive_b3_evaluations: u64,
+    /// Collocation solves.
+    pub solves: Vec<crate::app::bench::SolveRow>,
+}
+
+/// One optimisation benchmark row.
+#[derive(Debug, Clone, Serialize)]
+pub struct SolveRow {
+    /// Benchmark name (B1, B2).
+    pub problem: String,
+    /// Scheme.
+    pub transcription: String,
+    /// Mesh intervals.
+    pub intervals: usize,
+    /// SQP iterations.
+    pub iterations: usize,
+    /// Solve wall time (s).
+    pub solve_seconds: f64,
+    /// Final objective.
+    pub objective: f64,
+    /// Solver status.
+    pub status: String,
+}
+
+/// Measure RK4 throughput over `steps` steps (best of three runs).
+pub fn rk4_throughput(steps: usize) -> f64 {
+    let chain = presets::paper();
+    let law = b3_truth_law();
+    let ode = LegOde::<NSEG, { 2 * NSEG }>::new(&chain, &law, TorqueConvention::Absolute);
+    let x0 = join::<NSEG, { 2 * NSEG }>(&SVector::repeat(-FRAC_PI_2), &SVector::zeros());
+    let h = 1e-3;
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let mut x = x0;
+        let start = Instant::now();
+        for k in 0..steps {
+            x = rk4_step(&ode, k as f64 * h, black_box(&x), h);
+        }
+        black_box(x);
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    steps as f64 / best
+}
+
+/// Run the simulation benchmarks (and the solve rows given by `solves`).
+pub fn run(solves: Vec<SolveRow>) -> BenchReport {
+    let rate = rk4_throughput(2_000_000);
+    let chain = presets::paper();
+    let law = b3_truth_law();
+    let t_out = output_times(0.0, 10.0, 0.01);
+    let settings = Dopri5Settings {
+        rtol: 1e-12,
+        atol: 1e-12,
+        ..Default::default()
+    };
+    let mut best = f64::INFINITY;
+    let mut stats = Default::default();
+    for _ in 0..3 {
+        let start = Instant::now();
+        let tr = simulate::<NSEG, { 2 * NSEG }>(
+            &chain,
+            &law,
+            TorqueConvention::Absolute,
+            0.0,
+            SVector::repeat(-FRAC_PI_2),
+            SVector::zeros(),
+            &t_out,
+            Method::Adaptive(settings),
+        )
+        .expect("B3 truth run integrates");
+        best = best.min(start.elapsed().as_secs_f64());
+        stats = tr.stats;
+    }
+    BenchReport {
+        rk4_steps_per_second: rate,
+        rk4_ns_per_step: 1e9 / rate,
+        adaptive_b3_seconds: best,
+        adaptive_b3_steps: stats.accepted,
+        adaptive_b3_evaluations: stats.evaluations,
+        solves,
+    }
+}
+
+/// The report as a plain-text table.
+pub fn table(r: &BenchReport) -> String {
+    let mut s = String::new();
+    s.push_str("simulation (model P, 4 links)\n");
+    s.push_str(&format!("  RK4 dt=1e-3          {:>12.0} steps/s   ({:.0} ns/step)\n", r.rk4_steps_per_second, r.rk4_ns_per_step));
+    s.push_str(&format!(
+        "  DOPRI5 B3 10 s 1e-12 {:>12.4} s         ({} steps, {} evaluations)\n",
+        r.adaptive_b3_seconds, r.adaptive_b3_steps, r.adaptive_b3_evaluations
+    ));
+    if !r.solves.is_empty() {
+        s.push_str("\ncollocation solves\n");
+        s.push_str("  problem  scheme           N     iter   solve s    s/iter      J              status\n");
+        for row in &r.solves {
+            s.push_str(&format!(
+                "  {:<8} {:<16} {:>5} {:>6} {:>9.4} {:>9.5}   {:<14.8} {}\n",
+                row.problem,
+                row.transcription,
+                row.intervals,
+                row.iterations,
+                row.solve_seconds,
+                row.solve_seconds / row.iterations.max(1) as f64,
+                row.objective,
+                row.status
+            ));
+        }
+    }
+    s
+}

@@ -1,0 +1,46 @@
+//! Task runners behind the command line: each loads what it needs, runs the
+//! library and writes the result files.  They return an outcome; the binary
+//! maps it to text and an exit code.
+
+pub mod bench;
+pub mod optimize_task;
+pub mod simulate_task;
+
+use crate::io::InputError;
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Why a task could not run.
+#[derive(Debug, Error)]
+pub enum AppError {
+    /// Bad input: names file, field and fix.
+    #[error("{0}")]
+    Input(#[from] InputError),
+    /// A result could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The computation itself failed (integration blew up, ...).
+    #[error("{0}")]
+    Failed(String),
+}
+
+/// Wrap an io error with the path.
+pub fn write_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> AppError + '_ {
+    move |source| AppError::Write {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Wrap a plotting error with the path.
+pub fn plot_err(path: &std::path::Path) -> impl FnOnce(crate::plot::PlotError) -> AppError + '_ {
+    move |e| AppError::Write {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e.to_string()),
+    }
+}

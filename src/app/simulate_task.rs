@@ -1,0 +1,124 @@
+//! `task: simulate`: integrate the leg under a torque law and write
+//! `trajectory.csv`, `angles.svg`, `torques.svg`, `stick.svg`.
+
+use super::{plot_err, write_err, AppError};
+use crate::io::problem::{IntegratorKind, Problem, NSEG};
+use crate::io::results::{write_csv, write_json};
+use crate::model::PlanarChain;
+use crate::plot::{self, Frame, Series};
+use crate::simulate::{output_times, simulate, Method, Trajectory};
+use std::path::Path;
+use std::time::Instant;
+
+/// What a simulation run produced.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SimulateSummary {
+    /// Samples written.
+    pub samples: usize,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// Integrator description.
+    pub integrator: String,
+    /// Accepted adaptive steps (0 for RK4).
+    pub steps: u64,
+    /// Wall time of the integration (s).
+    pub seconds: f64,
+    /// Torque amplitudes used (cosine laws), after any seeded draw.
+    pub amplitudes: Option<Vec<f64>>,
+}
+
+/// Run a simulate problem and write its results under `out`.
+pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<(SimulateSummary, Trajectory<NSEG>), AppError> {
+    problem.validate(file)?;
+    let chain = problem.chain(file)?;
+    let (law, conv) = problem.torque_law(file)?;
+    let (phi0, dphi0) = problem.initial_state(file)?;
+    let sim = problem.simulation(file)?;
+    let t_out = output_times(0.0, sim.duration, sim.output_interval);
+    let (method, name) = match sim.integrator {
+        IntegratorKind::Rk4 => (Method::Rk4 { step: sim.step }, format!("rk4 (dt = {} s)", sim.step)),
+        IntegratorKind::Adaptive => (
+            Method::Adaptive(sim.adaptive),
+            format!("dopri5 (rtol = {:e}, atol = {:e})", sim.adaptive.rtol, sim.adaptive.atol),
+        ),
+    };
+    let start = Instant::now();
+    let tr = simulate::<NSEG, { 2 * NSEG }>(&chain, &law, conv, 0.0, phi0, dphi0, &t_out, method)
+        .map_err(|e| AppError::Failed(format!("{}: simulation failed: {e}", file.display())))?;
+    let seconds = start.elapsed().as_secs_f64();
+    write_trajectory(&chain, &tr, out, &problem.name)?;
+    write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
+    let amplitudes = match &law {
+        crate::torque::TorqueLaw::Cosine(c) => Some(c.amplitude.iter().copied().collect()),
+        _ => None,
+    };
+    let summary = SimulateSummary {
+        samples: tr.t.len(),
+        duration: sim.duration,
+        integrator: name,
+        steps: tr.stats.accepted,
+        seconds,
+        amplitudes,
+    };
+    write_json(&out.join("run.json"), &summary).map_err(write_err(&out.join("run.json")))?;
+    Ok((summary, tr))
+}
+
+/// Joint names, hip first.
+pub const JOINT_NAMES: [&str; NSEG] = ["hip", "knee", "ankle", "toes"];
+
+/// Write `trajectory.csv` and the three SVG plots of a trajectory.
+pub fn write_trajectory(chain: &PlanarChain<NSEG>, tr: &Trajectory<NSEG>, out: &Path, title: &str) -> Result<(), AppError> {
+    let csv = out.join("trajectory.csv");
+    let header = [
+        "t", "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4", "tau1", "tau2", "tau3", "tau4",
+    ];
+    let rows = (0..tr.t.len()).map(|k| {
+        let mut r = vec![tr.t[k]];
+        r.extend_from_slice(&tr.phi[k]);
+        r.extend_from_slice(&tr.dphi[k]);
+        r.extend_from_slice(&tr.torque[k]);
+        r
+    });
+    write_csv(&csv, &header, rows).map_err(write_err(&csv))?;
+
+    let cols = |f: &dyn Fn(usize) -> Vec<f64>| -> Vec<Vec<f64>> { (0..NSEG).map(f).collect() };
+    let phi = cols(&|i| tr.phi.iter().map(|p| p[i]).collect());
+    let tau = cols(&|i| tr.torque.iter().map(|p| p[i]).collect());
+    let names = ["phi1 thigh", "phi2 shank", "phi3 foot", "phi4 toes"];
+    let series: Vec<Series> = (0..NSEG).map(|i| Series { name: names[i], x: &tr.t, y: &phi[i] }).collect();
+    let p = out.join("angles.svg");
+    plot::line_plot(&p, &format!("{title}: absolute segment angles"), "time t (s)", "angle phi from horizontal (rad)", &series, &[])
+        .map_err(plot_err(&p))?;
+    let tnames = ["T1 / tau1 hip", "T2 / tau2 knee", "T3 / tau3 ankle", "T4 / tau4 toes"];
+    let series: Vec<Series> = (0..NSEG).map(|i| Series { name: tnames[i], x: &tr.t, y: &tau[i] }).collect();
+    let p = out.join("torques.svg");
+    plot::line_plot(&p, &format!("{title}: torques"), "time t (s)", "torque (N m; model units for Model P)", &series, &[])
+        .map_err(plot_err(&p))?;
+    let p = out.join("stick.svg");
+    plot::stick_strip(&p, &format!("{title}: leg at evenly spaced times"), &stick_frames(chain, &tr.t, &tr.phi, 10), leg_length(chain) * 1.2)
+        .map_err(plot_err(&p))?;
+    Ok(())
+}
+
+/// Total leg length (m).
+pub fn leg_length(chain: &PlanarChain<NSEG>) -> f64 {
+    chain.segments.iter().map(|s| s.length).sum()
+}
+
+/// `n` evenly spaced stick-figure frames.
+pub fn stick_frames(chain: &PlanarChain<NSEG>, t: &[f64], phi: &[[f64; NSEG]], n: usize) -> Vec<Frame> {
+    if t.is_empty() {
+        return vec![];
+    }
+    let n = n.min(t.len()).max(1);
+    (0..n)
+        .map(|j| {
+            let k = if n == 1 { 0 } else { j * (t.len() - 1) / (n - 1) };
+            Frame {
+                t: t[k],
+                points: chain.joint_positions(&phi[k].into()),
+            }
+        })
+        .collect()
+}

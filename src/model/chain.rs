@@ -1,0 +1,331 @@
+//! Planar serial chain of rigid segments pinned at a fixed hip.
+//!
+//! Generalised coordinates are the absolute segment angles `phi_i`, measured
+//! counter-clockwise from the horizontal (`phi_i = -pi/2` hangs straight down).
+//! With `e_i = (cos phi_i, sin phi_i)` the joint positions are
+//! `p_i = p_{i-1} + l_i e_i` and segment `i` has its centre of mass at
+//! `p_{i-1} + c_i e_i`.  The kinetic energy is `T = 1/2 phi'^T M(phi) phi'` with
+//!
+//! ```text
+//! M_jk = h_jk cos(phi_j - phi_k),
+//! h_jj = I_j + m_j c_j^2 + l_j^2 sum_{i>j} m_i,
+//! h_jk = l_j (m_k c_k + l_k sum_{i>k} m_i)          (j < k, symmetric),
+//! ```
+//!
+//! and Lagrange's equations give `M phi'' + C + G = Q` with
+//! `C_j = sum_k h_jk sin(phi_j - phi_k) phi_k'^2` and
+//! `G_j = g cos(phi_j) (m_j c_j + l_j sum_{i>j} m_i)`.
+//! For unit point masses at the distal ends (`c = l = 1`, `I = 0`) this is
+//! `h_jk = 5 - max(j, k)`: exactly the paper's four equations (Model P).
+
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// Physical parameters of one rigid segment.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Segment {
+    /// Length from the proximal to the distal joint (m).
+    pub length: f64,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Distance of the centre of mass from the proximal joint (m).
+    pub com: f64,
+    /// Moment of inertia about the centre of mass, sagittal axis (kg m^2).
+    pub inertia: f64,
+}
+
+/// How the torques of a schedule act on the absolute angles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TorqueConvention {
+    /// The paper's `T_i`: generalised force on `phi_i` directly, `Q_i = T_i`.
+    #[default]
+    Absolute,
+    /// Muscle torque `tau_i` across joint `i` (between segment `i-1` and `i`,
+    /// segment 0 the fixed pelvis): `Q_i = tau_i - tau_{i+1}`, `tau_{N+1} = 0`.
+    Joint,
+}
+
+/// Passive viscoelastic joints: torque `-k_j q_j - c_j q_j'` across joint `j`
+/// on the relative angle `q_j` (measured from `rest`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PassiveJoints<const N: usize> {
+    /// Rotational stiffness per joint (N m / rad).
+    pub stiffness: SVector<f64, N>,
+    /// Rotational damping per joint (N m s / rad), a Rayleigh dissipation.
+    pub damping: SVector<f64, N>,
+    /// Relative angle at which each spring is relaxed (rad).
+    pub rest: SVector<f64, N>,
+}
+
+impl<const N: usize> Default for PassiveJoints<N> {
+    fn default() -> Self {
+        Self {
+            stiffness: SVector::zeros(),
+            damping: SVector::zeros(),
+            rest: SVector::zeros(),
+        }
+    }
+}
+
+/// An N-segment planar chain hanging from a fixed hip.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanarChain<const N: usize> {
+    /// The segments, proximal (thigh) first.
+    pub segments: [Segment; N],
+    /// Gravitational acceleration, acting in -y (m/s^2).
+    pub gravity: f64,
+    /// Angle of the fixed pelvis from which the hip's relative angle is
+    /// measured: `q_1 = phi_1 - pelvis_angle` (Model P: `-pi/2`, hanging).
+    pub pelvis_angle: f64,
+    /// Passive joint stiffness and damping (zero by default).
+    pub joints: PassiveJoints<N>,
+    /// Coupling coefficients `h_jk` of the mass matrix (derived, cached).
+    h: SMatrix<f64, N, N>,
+    /// Gravity coefficients `g (m_j c_j + l_j sum_{i>j} m_i)` (derived, cached).
+    gcoef: SVector<f64, N>,
+}
+
+/// Mass matrix, bias and their trigonometric ingredients at one configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct Kinematics<const N: usize> {
+    /// `cos(phi_j - phi_k)`.
+    pub cos_d: SMatrix<f64, N, N>,
+    /// `sin(phi_j - phi_k)`.
+    pub sin_d: SMatrix<f64, N, N>,
+    /// `cos(phi_j)`.
+    pub cos: SVector<f64, N>,
+    /// `sin(phi_j)`.
+    pub sin: SVector<f64, N>,
+}
+
+impl<const N: usize> Kinematics<N> {
+    /// Sines and cosines of all angles and angle differences.
+    #[inline]
+    pub fn new(phi: &SVector<f64, N>) -> Self {
+        let mut cos = SVector::<f64, N>::zeros();
+        let mut sin = SVector::<f64, N>::zeros();
+        for i in 0..N {
+            let (s, c) = phi[i].sin_cos();
+            sin[i] = s;
+            cos[i] = c;
+        }
+        let mut cos_d = SMatrix::<f64, N, N>::identity();
+        let mut sin_d = SMatrix::<f64, N, N>::zeros();
+        for j in 0..N {
+            for k in (j + 1)..N {
+                // cos(a-b) = ca cb + sa sb ; sin(a-b) = sa cb - ca sb
+                let c = cos[j] * cos[k] + sin[j] * sin[k];
+                let s = sin[j] * cos[k] - cos[j] * sin[k];
+                cos_d[(j, k)] = c;
+                cos_d[(k, j)] = c;
+                sin_d[(j, k)] = s;
+                sin_d[(k, j)] = -s;
+            }
+        }
+        Self {
+            cos_d,
+            sin_d,
+            cos,
+            sin,
+        }
+    }
+}
+
+impl<const N: usize> PlanarChain<N> {
+    /// A chain from its segments, gravity and pelvis angle, without passive joints.
+    pub fn new(segments: [Segment; N], gravity: f64, pelvis_angle: f64) -> Self {
+        let mut h = SMatrix::<f64, N, N>::zeros();
+        let mut gcoef = SVector::<f64, N>::zeros();
+        // mass distal to segment j (exclusive)
+        let distal = |j: usize| -> f64 { segments[j + 1..].iter().map(|s| s.mass).sum() };
+        for j in 0..N {
+            let sj = segments[j];
+            h[(j, j)] = sj.inertia + sj.mass * sj.com * sj.com + sj.length * sj.length * distal(j);
+            for k in (j + 1)..N {
+                let sk = segments[k];
+                let v = sj.length * (sk.mass * sk.com + sk.length * distal(k));
+                h[(j, k)] = v;
+                h[(k, j)] = v;
+            }
+            gcoef[j] = gravity * (sj.mass * sj.com + sj.length * distal(j));
+        }
+        Self {
+            segments,
+            gravity,
+            pelvis_angle,
+            joints: PassiveJoints::default(),
+            h,
+            gcoef,
+        }
+    }
+
+    /// The same chain with passive viscoelastic joints.
+    pub fn with_joints(mut self, joints: PassiveJoints<N>) -> Self {
+        self.joints = joints;
+        self
+    }
+
+    /// Coupling coefficients `h_jk` (`M_jk = h_jk cos(phi_j - phi_k)`).
+    pub fn coupling(&self) -> &SMatrix<f64, N, N> {
+        &self.h
+    }
+
+    /// Gravity coefficients (`G_j = gcoef_j cos phi_j`).
+    pub fn gravity_coefficients(&self) -> &SVector<f64, N> {
+        &self.gcoef
+    }
+
+    /// Mass matrix `M(phi)`.
+    #[inline]
+    pub fn mass_matrix_k(&self, k: &Kinematics<N>) -> SMatrix<f64, N, N> {
+        self.h.component_mul(&k.cos_d)
+    }
+
+    /// Mass matrix `M(phi)`.
+    pub fn mass_matrix(&self, phi: &SVector<f64, N>) -> SMatrix<f64, N, N> {
+        self.mass_matrix_k(&Kinematics::new(phi))
+    }
+
+    /// Velocity-product terms `C(phi, phi')`.
+    #[inline]
+    pub fn coriolis_k(&self, k: &Kinematics<N>, dphi: &SVector<f64, N>) -> SVector<f64, N> {
+        let w2 = dphi.component_mul(dphi);
+        self.h.component_mul(&k.sin_d) * w2
+    }
+
+    /// Velocity-product terms `C(phi, phi')`.
+    pub fn coriolis(&self, phi: &SVector<f64, N>, dphi: &SVector<f64, N>) -> SVector<f64, N> {
+        self.coriolis_k(&Kinematics::new(phi), dphi)
+    }
+
+    /// Gravity terms `G(phi) = dV/dphi`.
+    #[inline]
+    pub fn gravity_k(&self, k: &Kinematics<N>) -> SVector<f64, N> {
+        self.gcoef.component_mul(&k.cos)
+    }
+
+    /// Gravity terms `G(phi) = dV/dphi`.
+    pub fn gravity_terms(&self, phi: &SVector<f64, N>) -> SVector<f64, N> {
+        self.gravity_k(&Kinematics::new(phi))
+    }
+
+    /// Relative joint angles `q_1 = phi_1 - pelvis, q_i = phi_i - phi_{i-1}`.
+    #[inline]
+    pub fn relative_angles(&self, phi: &SVector<f64, N>) -> SVector<f64, N> {
+        let mut q = *phi;
+        q[0] -= self.pelvis_angle;
+        for i in 1..N {
+            q[i] = phi[i] - phi[i - 1];
+        }
+        q
+    }
+
+    /// Relative joint rates `q_i'`.
+    #[inline]
+    pub fn relative_rates(dphi: &SVector<f64, N>) -> SVector<f64, N> {
+        let mut dq = *dphi;
+        for i in 1..N {
+            dq[i] = dphi[i] - dphi[i - 1];
+        }
+        dq
+    }
+
+    /// Generalised force on the absolute angles from torques in a convention.
+    #[inline]
+    pub fn generalized_force(torque: &SVector<f64, N>, conv: TorqueConvention) -> SVector<f64, N> {
+        match conv {
+            TorqueConvention::Absolute => *torque,
+            TorqueConvention::Joint => joint_to_generalized(torque),
+        }
+    }
+
+    /// Generalised force of the passive joints (`Q = B^T tau_passive`).
+    #[inline]
+    pub fn passive_force(&self, phi: &SVector<f64, N>, dphi: &SVector<f64, N>) -> SVector<f64, N> {
+        let j = &self.joints;
+        let q = self.relative_angles(phi) - j.rest;
+        let dq = Self::relative_rates(dphi);
+        let tau = -(j.stiffness.component_mul(&q) + j.damping.component_mul(&dq));
+        joint_to_generalized(&tau)
+    }
+
+    /// Whether any passive joint term is non-zero.
+    pub fn has_passive_joints(&self) -> bool {
+        self.joints.stiffness.iter().any(|v| *v != 0.0) || self.joints.damping.iter().any(|v| *v != 0.0)
+    }
+
+    /// Forward dynamics: `phi'' = M^{-1} (Q + Q_passive - C - G)` by Cholesky.
+    /// Returns `None` if the mass matrix is not positive definite.
+    #[inline]
+    pub fn accelerations(
+        &self,
+        phi: &SVector<f64, N>,
+        dphi: &SVector<f64, N>,
+        q_applied: &SVector<f64, N>,
+    ) -> Option<SVector<f64, N>> {
+        let k = Kinematics::new(phi);
+        let mut rhs = q_applied - self.coriolis_k(&k, dphi) - self.gravity_k(&k);
+        if self.has_passive_joints() {
+            rhs += self.passive_force(phi, dphi);
+        }
+        let chol = self.mass_matrix_k(&k).cholesky()?;
+        Some(chol.solve(&rhs))
+    }
+
+    /// Inverse dynamics residual `M a + C + G - Q_passive - Q`.
+    pub fn residual(
+        &self,
+        phi: &SVector<f64, N>,
+        dphi: &SVector<f64, N>,
+        acc: &SVector<f64, N>,
+        q_applied: &SVector<f64, N>,
+    ) -> SVector<f64, N> {
+        let k = Kinematics::new(phi);
+        self.mass_matrix_k(&k) * acc + self.coriolis_k(&k, dphi) + self.gravity_k(&k)
+            - self.passive_force(phi, dphi)
+            - q_applied
+    }
+
+    /// Kinetic energy `1/2 phi'^T M phi'`.
+    pub fn kinetic_energy(&self, phi: &SVector<f64, N>, dphi: &SVector<f64, N>) -> f64 {
+        0.5 * dphi.dot(&(self.mass_matrix(phi) * dphi))
+    }
+
+    /// Gravitational plus elastic potential energy (zero with every segment
+    /// horizontal and every spring relaxed).
+    pub fn potential_energy(&self, phi: &SVector<f64, N>) -> f64 {
+        let grav: f64 = (0..N).map(|j| self.gcoef[j] * phi[j].sin()).sum();
+        let q = self.relative_angles(phi) - self.joints.rest;
+        let elastic: f64 = (0..N).map(|j| 0.5 * self.joints.stiffness[j] * q[j] * q[j]).sum();
+        grav + elastic
+    }
+
+    /// Total mechanical energy.
+    pub fn energy(&self, phi: &SVector<f64, N>, dphi: &SVector<f64, N>) -> f64 {
+        self.kinetic_energy(phi, dphi) + self.potential_energy(phi)
+    }
+
+    /// Joint positions `p_0 = hip (origin), p_1, ..., p_N` in metres.
+    pub fn joint_positions(&self, phi: &SVector<f64, N>) -> Vec<(f64, f64)> {
+        let mut p = vec![(0.0, 0.0)];
+        let (mut x, mut y) = (0.0, 0.0);
+        for i in 0..N {
+            x += self.segments[i].length * phi[i].cos();
+            y += self.segments[i].length * phi[i].sin();
+            p.push((x, y));
+        }
+        p
+    }
+}
+
+/// `Q_i = tau_i - tau_{i+1}` (joint torques to generalised forces on absolute angles).
+#[inline]
+pub fn joint_to_generalized<const N: usize>(tau: &SVector<f64, N>) -> SVector<f64, N> {
+    let mut q = *tau;
+    for i in 0..N - 1 {
+        q[i] -= tau[i + 1];
+    }
+    q
+}

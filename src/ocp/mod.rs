@@ -1,0 +1,4 @@
+//! The optimal-control problem: objectives, constraints, bounds.
+
+pub mod build;
+pub mod spec;

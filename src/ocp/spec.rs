@@ -1,0 +1,403 @@
+//! The optimal-control problem as written in a problem file (`"optimize"`),
+//! with load-time checks that it can make sense.
+
+use crate::io::error::{finite, positive, InputError};
+use crate::io::problem::{vector, PerJoint, NSEG};
+use crate::model::{PlanarChain, TorqueConvention};
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Collocation scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// Trapezoidal: states linear in their rates, controls piecewise linear.
+    Trapezoidal,
+    /// Hermite-Simpson, separated form: midpoint states and controls,
+    /// controls piecewise quadratic.
+    #[default]
+    HermiteSimpson,
+}
+
+impl Scheme {
+    /// The name used in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scheme::Trapezoidal => "trapezoidal",
+            Scheme::HermiteSimpson => "hermite-simpson",
+        }
+    }
+}
+
+/// A boundary state; any entry may be `null` (free).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    /// Absolute angles (rad), `null` = free.
+    #[serde(default)]
+    pub phi: Option<Vec<Option<f64>>>,
+    /// Rates (rad/s), `null` = free.
+    #[serde(default)]
+    pub dphi: Option<Vec<Option<f64>>>,
+}
+
+/// Lower and upper bounds per joint; `null` = unbounded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundsSpec {
+    /// Lower bounds.
+    pub lower: Vec<Option<f64>>,
+    /// Upper bounds.
+    pub upper: Vec<Option<f64>>,
+}
+
+/// Path limits (radians, rad/s, N m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsSpec {
+    /// On relative joint angles `q` (the rehabilitation limits).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative: Option<BoundsSpec>,
+    /// On absolute angles `phi`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub absolute: Option<BoundsSpec>,
+    /// On relative joint rates `q'`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<BoundsSpec>,
+    /// On the torques (in the problem's convention).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque: Option<BoundsSpec>,
+}
+
+/// A reference trajectory for tracking.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
+pub enum ReferenceSpec {
+    /// `r_i(t) = offset_i + amplitude_i sin(omega t + phase_i)` (absolute angles).
+    Sinusoid {
+        /// Offsets (rad).
+        offset: PerJoint,
+        /// Amplitudes (rad).
+        amplitude: PerJoint,
+        /// Angular frequency (rad/s).
+        omega: f64,
+        /// Phases (rad).
+        phase: PerJoint,
+    },
+    /// A CSV table `time,phi1..phi4` (radians), linearly interpolated;
+    /// path relative to the problem file.
+    Table(PathBuf),
+}
+
+/// Tracking term `weight * integral sum_i w_i (phi_i - r_i)^2 dt`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackingSpec {
+    /// Overall weight.
+    pub weight: f64,
+    /// Per-joint weights (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_weights: Option<Vec<f64>>,
+    /// The reference.
+    pub reference: ReferenceSpec,
+}
+
+/// Objective terms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectiveSpec {
+    /// Weight of the effort term `integral sum tau_i^2 dt` (default 0).
+    #[serde(default)]
+    pub effort: f64,
+    /// Tracking term.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<TrackingSpec>,
+}
+
+/// Initial guess.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
+pub enum GuessSpec {
+    /// Linear interpolation between boundary states (free entries: the
+    /// other end's or zero), rates from the finite difference, torques zero.
+    #[default]
+    Linear,
+    /// The tracking reference and its derivative, torques zero.
+    Reference,
+    /// A previous solution.json (path relative to the problem file).
+    Solution(PathBuf),
+}
+
+/// Hessian model of the SQP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum HessianKind {
+    /// Exact Lagrangian Hessian, each dynamics block convexified.
+    Exact,
+    /// Objective Hessian only (Gauss-Newton for these least-squares costs):
+    /// the default, it converged in 19 SQP iterations on B1 (N = 50) where
+    /// the block-convexified exact Hessian needed more than 160.
+    #[default]
+    GaussNewton,
+}
+
+/// SQP settings; every default is documented here.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    /// Iteration limit (default 200).
+    #[serde(default = "d_maxit")]
+    pub max_iterations: usize,
+    /// Scaled primal feasibility tolerance (default 1e-8).
+    #[serde(default = "d_tolp")]
+    pub tol_primal: f64,
+    /// Scaled dual (stationarity) tolerance (default 1e-6).
+    #[serde(default = "d_told")]
+    pub tol_dual: f64,
+    /// Hessian model (default Gauss-Newton).
+    #[serde(default)]
+    pub hessian: HessianKind,
+}
+
+fn d_maxit() -> usize {
+    200
+}
+fn d_tolp() -> f64 {
+    1e-8
+}
+fn d_told() -> f64 {
+    1e-6
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        Self {
+            max_iterations: d_maxit(),
+            tol_primal: d_tolp(),
+            tol_dual: d_told(),
+            hessian: HessianKind::default(),
+        }
+    }
+}
+
+/// The optimal-control problem.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OcpSpec {
+    /// Torque convention of the controls.
+    pub torque_convention: TorqueConvention,
+    /// Horizon T (s).
+    pub duration: f64,
+    /// Mesh intervals N.
+    pub intervals: usize,
+    /// Collocation scheme.
+    #[serde(default)]
+    pub transcription: Scheme,
+    /// Initial-state constraints.
+    #[serde(default)]
+    pub initial_state: BoundarySpec,
+    /// Final-state constraints.
+    #[serde(default)]
+    pub final_state: BoundarySpec,
+    /// Periodicity `x(T) = x(0)`.
+    #[serde(default)]
+    pub periodic: bool,
+    /// Objective.
+    pub objective: ObjectiveSpec,
+    /// Path limits.
+    #[serde(default)]
+    pub limits: LimitsSpec,
+    /// Initial guess.
+    #[serde(default)]
+    pub initial_guess: GuessSpec,
+    /// SQP settings.
+    #[serde(default)]
+    pub solver: SolverSpec,
+    /// Verification by re-simulation.
+    #[serde(default)]
+    pub verification: VerificationSpec,
+}
+
+/// How the optimal schedule is verified.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VerificationSpec {
+    /// Largest limit crossing of the re-simulated motion still counted as
+    /// inside the limits (rad; default 1e-3 rad = 0.057 degrees).
+    #[serde(default = "d_vtol")]
+    pub tolerance: f64,
+}
+
+fn d_vtol() -> f64 {
+    1e-3
+}
+
+impl Default for VerificationSpec {
+    fn default() -> Self {
+        Self { tolerance: d_vtol() }
+    }
+}
+
+/// Bounds per joint with real infinities for absent ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Lower bounds.
+    pub lower: SVector<f64, NSEG>,
+    /// Upper bounds.
+    pub upper: SVector<f64, NSEG>,
+}
+
+impl Bounds {
+    /// No bounds at all.
+    pub fn free() -> Self {
+        Self {
+            lower: SVector::repeat(f64::NEG_INFINITY),
+            upper: SVector::repeat(f64::INFINITY),
+        }
+    }
+}
+
+fn opt_vec(file: &Path, field: &str, v: &[Option<f64>], absent: f64) -> Result<SVector<f64, NSEG>, InputError> {
+    let filled: Vec<f64> = v.iter().map(|x| x.unwrap_or(absent)).collect();
+    if filled.len() != NSEG {
+        return Err(InputError::new(file, field, format!("has {} values", filled.len()), "give one per joint (hip, knee, ankle, toes); null for none"));
+    }
+    Ok(SVector::from_fn(|i, _| filled[i]))
+}
+
+/// Parse bounds, checking lower <= upper and that numbers are not NaN.
+pub fn bounds(file: &Path, field: &str, b: &Option<BoundsSpec>) -> Result<Bounds, InputError> {
+    let Some(b) = b else { return Ok(Bounds::free()) };
+    let lower = opt_vec(file, &format!("{field}.lower"), &b.lower, f64::NEG_INFINITY)?;
+    let upper = opt_vec(file, &format!("{field}.upper"), &b.upper, f64::INFINITY)?;
+    for i in 0..NSEG {
+        if lower[i] > upper[i] {
+            return Err(InputError::new(
+                file,
+                format!("{field}.lower[{i}]"),
+                format!("lower bound {} is above the upper bound {}", lower[i], upper[i]),
+                "make lower <= upper",
+            ));
+        }
+    }
+    Ok(Bounds { lower, upper })
+}
+
+/// A boundary state with `None` for free entries.
+pub type Boundary = ([Option<f64>; NSEG], [Option<f64>; NSEG]);
+
+fn boundary(file: &Path, field: &str, b: &BoundarySpec) -> Result<Boundary, InputError> {
+    let mut out: Boundary = ([None; NSEG], [None; NSEG]);
+    for (name, src, dst) in [("phi", &b.phi, &mut out.0), ("dphi", &b.dphi, &mut out.1)] {
+        if let Some(v) = src {
+            if v.len() != NSEG {
+                return Err(InputError::new(file, format!("{field}.{name}"), format!("has {} values", v.len()), "give one per joint; null for free"));
+            }
+            for (i, x) in v.iter().enumerate() {
+                if let Some(x) = x {
+                    finite(file, &format!("{field}.{name}[{i}]"), *x)?;
+                }
+                dst[i] = *x;
+            }
+        }
+    }
+    Ok(out)
+}
+
+impl OcpSpec {
+    /// Initial and final boundary states.
+    pub fn boundaries(&self, file: &Path) -> Result<(Boundary, Boundary), InputError> {
+        Ok((boundary(file, "optimize.initial_state", &self.initial_state)?, boundary(file, "optimize.final_state", &self.final_state)?))
+    }
+
+    /// All path limits: (relative, absolute, rate, torque).
+    pub fn all_bounds(&self, file: &Path) -> Result<[Bounds; 4], InputError> {
+        let l = &self.limits;
+        Ok([
+            bounds(file, "optimize.limits.relative", &l.relative)?,
+            bounds(file, "optimize.limits.absolute", &l.absolute)?,
+            bounds(file, "optimize.limits.rate", &l.rate)?,
+            bounds(file, "optimize.limits.torque", &l.torque)?,
+        ])
+    }
+
+    /// Load-time checks: the problem can make sense.
+    pub fn validate(&self, file: &Path, chain: &PlanarChain<NSEG>) -> Result<(), InputError> {
+        positive(file, "optimize.duration", self.duration)?;
+        let min_n = match self.transcription {
+            Scheme::Trapezoidal => 2,
+            Scheme::HermiteSimpson => 1,
+        };
+        if self.intervals < min_n {
+            return Err(InputError::new(file, "optimize.intervals", format!("{} is too few mesh intervals", self.intervals), format!("use at least {min_n} (typically 25-400)")));
+        }
+        if self.intervals > 20_000 {
+            return Err(InputError::new(file, "optimize.intervals", format!("{} intervals is beyond what this solver is meant for", self.intervals), "use at most 20000"));
+        }
+        crate::io::error::non_negative(file, "optimize.verification.tolerance", self.verification.tolerance)?;
+        let s = &self.solver;
+        positive(file, "optimize.solver.tol_primal", s.tol_primal)?;
+        positive(file, "optimize.solver.tol_dual", s.tol_dual)?;
+        if s.max_iterations == 0 {
+            return Err(InputError::new(file, "optimize.solver.max_iterations", "is 0", "allow at least one iteration"));
+        }
+        let obj = &self.objective;
+        finite(file, "optimize.objective.effort", obj.effort)?;
+        if obj.effort < 0.0 {
+            return Err(InputError::new(file, "optimize.objective.effort", "is negative", "use a weight >= 0"));
+        }
+        if let Some(t) = &obj.tracking {
+            finite(file, "optimize.objective.tracking.weight", t.weight)?;
+            if t.weight < 0.0 {
+                return Err(InputError::new(file, "optimize.objective.tracking.weight", "is negative", "use a weight >= 0"));
+            }
+            if let Some(w) = &t.joint_weights {
+                let w = vector(file, "optimize.objective.tracking.joint_weights", w)?;
+                if w.iter().any(|x| *x < 0.0) {
+                    return Err(InputError::new(file, "optimize.objective.tracking.joint_weights", "has a negative weight", "use weights >= 0"));
+                }
+            }
+            if let ReferenceSpec::Sinusoid { omega, .. } = &t.reference {
+                finite(file, "optimize.objective.tracking.reference.sinusoid.omega", *omega)?;
+            }
+        } else if self.initial_guess == GuessSpec::Reference {
+            return Err(InputError::new(file, "optimize.initial_guess", "is `reference` but there is no tracking reference", "use `linear` or add objective.tracking"));
+        }
+        if obj.effort == 0.0 && obj.tracking.as_ref().is_none_or(|t| t.weight == 0.0) {
+            return Err(InputError::new(file, "optimize.objective", "has no term with a positive weight", "set `effort` > 0 or add a tracking term"));
+        }
+        let [rel, abs, rate, _tq] = self.all_bounds(file)?;
+        let (b0, b1) = self.boundaries(file)?;
+        // fixed boundary states must lie inside the bounds
+        for (name, b) in [("optimize.initial_state", &b0), ("optimize.final_state", &b1)] {
+            let phi = SVector::<f64, NSEG>::from_fn(|i, _| b.0[i].unwrap_or(f64::NAN));
+            for i in 0..NSEG {
+                if let Some(p) = b.0[i] {
+                    if p < abs.lower[i] || p > abs.upper[i] {
+                        return Err(InputError::new(file, format!("{name}.phi[{i}]"), format!("{p} is outside the absolute-angle limits [{}, {}]", abs.lower[i], abs.upper[i]), "move the boundary state inside the limits or widen them"));
+                    }
+                }
+            }
+            let q = chain.relative_angles(&phi);
+            for i in 0..NSEG {
+                let known = b.0[i].is_some() && (i == 0 || b.0[i - 1].is_some());
+                if known && (q[i] < rel.lower[i] - 1e-12 || q[i] > rel.upper[i] + 1e-12) {
+                    return Err(InputError::new(file, format!("{name}.phi[{i}]"), format!("gives relative joint angle q{} = {:.6} rad, outside the joint limits [{}, {}]", i + 1, q[i], rel.lower[i], rel.upper[i]), "move the boundary state inside the joint limits or widen them"));
+                }
+            }
+            let dphi = SVector::<f64, NSEG>::from_fn(|i, _| b.1[i].unwrap_or(f64::NAN));
+            let dq = PlanarChain::<NSEG>::relative_rates(&dphi);
+            for i in 0..NSEG {
+                let known = b.1[i].is_some() && (i == 0 || b.1[i - 1].is_some());
+                if known && (dq[i] < rate.lower[i] || dq[i] > rate.upper[i]) {
+                    return Err(InputError::new(file, format!("{name}.dphi[{i}]"), format!("gives joint rate {:.6} rad/s outside the rate limits", dq[i]), "change the boundary rates or widen the rate limits"));
+                }
+            }
+        }
+        if self.periodic && (b1.0.iter().any(|x| x.is_some()) || b1.1.iter().any(|x| x.is_some())) {
+            return Err(InputError::new(file, "optimize.final_state", "is given for a periodic problem", "remove final_state (periodicity fixes it) or set periodic to false"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,328 @@
+//! A line-search SQP on Clarabel.
+//!
+//! Each iteration solves one convex QP (Hessian model from the problem,
+//! linearised constraints) with a Clarabel instance whose pattern is fixed
+//! and whose data are updated in place.  Globalisation: the l1 merit
+//! function `f + mu * ||violation||_1` with Armijo backtracking and one
+//! second-order correction against the Maratos effect.  When a linearised QP
+//! is infeasible, an elastic QP (nonlinear equalities relaxed by penalised
+//! slacks) gives the step instead; if the violation then stalls above the
+//! tolerance the problem is reported infeasible.  Termination on scaled KKT
+//! residuals (IPOPT's scaling of the dual residual).
+
+pub mod nlp;
+pub mod qp;
+
+use nlp::{HessianModel, Nlp};
+use qp::{QpOutcome, QpSubproblem};
+use serde::Serialize;
+use std::time::Instant;
+
+/// SQP settings.
+#[derive(Debug, Clone, Copy)]
+pub struct SqpSettings {
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Largest constraint violation accepted at a solution.
+    pub tol_primal: f64,
+    /// Largest scaled Lagrangian-gradient entry accepted at a solution.
+    pub tol_dual: f64,
+    /// Hessian model.
+    pub hessian: HessianModel,
+    /// Proximal regularisation added to the QP Hessian diagonal.
+    pub regularization: f64,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 200,
+            tol_primal: 1e-8,
+            tol_dual: 1e-6,
+            hessian: HessianModel::GaussNewton,
+            regularization: 1e-8,
+        }
+    }
+}
+
+/// How the SQP ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SqpStatus {
+    /// KKT residuals below tolerance.
+    Converged,
+    /// Iteration limit reached first.
+    MaxIterations,
+    /// The constraints could not be satisfied (locally).
+    Infeasible,
+    /// Line search or QP failure.
+    Failed,
+}
+
+impl SqpStatus {
+    /// The contract's status string.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SqpStatus::Converged => "converged",
+            SqpStatus::MaxIterations => "max_iterations",
+            SqpStatus::Infeasible => "infeasible",
+            SqpStatus::Failed => "failed",
+        }
+    }
+}
+
+/// One iteration of the history.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct IterationRecord {
+    /// Iteration number (1-based).
+    pub iteration: usize,
+    /// Objective after the step.
+    pub objective: f64,
+    /// Largest constraint violation after the step.
+    pub violation: f64,
+    /// Scaled dual residual after the step.
+    pub dual_residual: f64,
+    /// Accepted step length alpha.
+    pub step: f64,
+    /// Infinity norm of the step.
+    pub step_norm: f64,
+    /// Clarabel iterations of the QP.
+    pub qp_iterations: u32,
+    /// Whether the elastic QP was used.
+    pub elastic: bool,
+}
+
+/// What the SQP returns.
+#[derive(Debug, Clone)]
+pub struct SqpResult {
+    /// Final iterate.
+    pub x: Vec<f64>,
+    /// Final multipliers.
+    pub lambda: Vec<f64>,
+    /// Status.
+    pub status: SqpStatus,
+    /// Explanation when not converged.
+    pub message: String,
+    /// SQP iterations done.
+    pub iterations: usize,
+    /// Objective at `x`.
+    pub objective: f64,
+    /// Largest constraint violation at `x`.
+    pub violation: f64,
+    /// Scaled dual residual at `x`.
+    pub dual_residual: f64,
+    /// Per-iteration history.
+    pub history: Vec<IterationRecord>,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+/// Violation of `l <= c <= u`: (l1 norm, max).
+fn violation(c: &[f64], l: &[f64], u: &[f64]) -> (f64, f64) {
+    let (mut s, mut m) = (0.0, 0.0f64);
+    for i in 0..c.len() {
+        let v = (l[i] - c[i]).max(c[i] - u[i]).max(0.0);
+        s += v;
+        m = m.max(v);
+    }
+    (s, m)
+}
+
+/// Evaluations at one point.
+struct Eval {
+    f: f64,
+    g: Vec<f64>,
+    c: Vec<f64>,
+    jac: Vec<f64>,
+}
+
+fn evaluate(nlp: &dyn Nlp, x: &[f64], m: usize, nnz: usize) -> Eval {
+    let mut e = Eval {
+        f: nlp.objective(x),
+        g: vec![0.0; x.len()],
+        c: vec![0.0; m],
+        jac: vec![0.0; nnz],
+    };
+    nlp.gradient(x, &mut e.g);
+    nlp.constraints(x, &mut e.c);
+    nlp.jacobian_values(x, &mut e.jac);
+    e
+}
+
+/// Scaled dual residual `||g + J^T lambda||_inf / s_d` (IPOPT's s_d, s_max = 100).
+fn dual_residual(nlp: &dyn Nlp, e: &Eval, lambda: &[f64]) -> f64 {
+    let mut r = e.g.clone();
+    for (k, &(row, col)) in nlp.jacobian_pattern().iter().enumerate() {
+        r[col] += e.jac[k] * lambda[row];
+    }
+    let m = lambda.len().max(1) as f64;
+    let s_d = (lambda.iter().map(|v| v.abs()).sum::<f64>() / m).max(100.0) / 100.0;
+    r.iter().fold(0.0f64, |a, v| a.max(v.abs())) / s_d
+}
+
+/// Solve the NLP from `x0`.
+pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
+    let start = Instant::now();
+    let (l, u) = nlp.constraint_bounds();
+    let (l, u) = (l.to_vec(), u.to_vec());
+    let m = l.len();
+    let nnz = nlp.jacobian_pattern().len();
+    let mut x = x0;
+    let mut lambda = vec![0.0; m];
+    let mut e = evaluate(nlp, &x, m, nnz);
+    let mut hess = vec![0.0; nlp.hessian_pattern().len()];
+    let mut history = Vec::new();
+    let mut mu = 1.0f64;
+    let finish = |x: Vec<f64>, lambda: Vec<f64>, status, message: String, it, e: &Eval, hist, dual| {
+        let (_, vmax) = violation(&e.c, &l, &u);
+        SqpResult {
+            x,
+            lambda,
+            status,
+            message,
+            iterations: it,
+            objective: e.f,
+            violation: vmax,
+            dual_residual: dual,
+            history: hist,
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    };
+    let mut qp = match QpSubproblem::new(nlp, false, 0.0) {
+        Ok(q) => q,
+        Err(msg) => return finish(x, lambda, SqpStatus::Failed, msg, 0, &e, history, f64::INFINITY),
+    };
+    let mut elastic_qp: Option<QpSubproblem> = None;
+    let mut stall = 0usize;
+    for it in 1..=s.max_iterations {
+        nlp.hessian_values(&x, &lambda, s.hessian, &mut hess);
+        let (v1, _) = violation(&e.c, &l, &u);
+        let mut used_elastic = false;
+        let mut outcome = qp.solve(nlp, &e.g, &e.c, &e.jac, &hess, s.regularization);
+        if outcome == QpOutcome::Infeasible {
+            used_elastic = true;
+            let rho = (10.0 * mu).max(1e3);
+            if elastic_qp.is_none() {
+                match QpSubproblem::new(nlp, true, rho) {
+                    Ok(q) => elastic_qp = Some(q),
+                    Err(msg) => return finish(x, lambda, SqpStatus::Failed, msg, it - 1, &e, history, f64::INFINITY),
+                }
+            }
+            outcome = elastic_qp.as_mut().expect("built").solve(nlp, &e.g, &e.c, &e.jac, &hess, s.regularization);
+        }
+        let (d, lam_qp, qp_iters, slack) = match outcome {
+            QpOutcome::Solved {
+                d,
+                lambda,
+                iterations,
+                elastic_slack,
+            } => (d, lambda, iterations, elastic_slack),
+            QpOutcome::Infeasible => {
+                let dual = dual_residual(nlp, &e, &lambda);
+                return finish(x, lambda, SqpStatus::Infeasible, "the linearised constraints are infeasible, even with elastic slacks (check limits, torque bounds and boundary states)".into(), it - 1, &e, history, dual);
+            }
+            QpOutcome::Failed(msg) => {
+                let dual = dual_residual(nlp, &e, &lambda);
+                return finish(x, lambda, SqpStatus::Failed, format!("QP subproblem failed: {msg}"), it - 1, &e, history, dual);
+            }
+        };
+        // penalty parameter of the l1 merit function
+        let lam_inf = lam_qp.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if mu < 1.1 * lam_inf {
+            mu = (1.5 * lam_inf).max(mu);
+        }
+        let gd: f64 = e.g.iter().zip(&d).map(|(a, b)| a * b).sum();
+        let phi0 = e.f + mu * v1;
+        // predicted decrease of the linearised violation (0 with elastic slack left)
+        let lin_decrease = if used_elastic { (v1 - slack).max(0.0) } else { v1 };
+        let dphi = gd - mu * lin_decrease;
+        let try_point = |xt: &[f64]| -> (Eval, f64) {
+            let et = evaluate(nlp, xt, m, nnz);
+            let (vt, _) = violation(&et.c, &l, &u);
+            let ph = et.f + mu * vt;
+            (et, ph)
+        };
+        let step_to = |d: &[f64], a: f64| -> Vec<f64> { x.iter().zip(d).map(|(xi, di)| xi + a * di).collect() };
+        let eta = 1e-4;
+        let mut accepted: Option<(Vec<f64>, Eval, f64, f64)> = None;
+        let xt = step_to(&d, 1.0);
+        let (et, ph) = try_point(&xt);
+        if ph <= phi0 + eta * dphi.min(0.0) || ph <= phi0 - 1e-14 * phi0.abs() && dphi >= 0.0 {
+            accepted = Some((xt, et, 1.0, d.iter().fold(0.0f64, |a, v| a.max(v.abs()))));
+        } else if !used_elastic {
+            // second-order correction: re-linearise around the trial constraint values
+            let mut c_corr = et.c.clone();
+            let jp = nlp.jacobian_pattern();
+            let mut jd = vec![0.0; m];
+            for (k, &(r, cc)) in jp.iter().enumerate() {
+                jd[r] += e.jac[k] * d[cc];
+            }
+            for i in 0..m {
+                c_corr[i] -= jd[i];
+            }
+            if let QpOutcome::Solved { d: dsoc, .. } = qp.solve(nlp, &e.g, &c_corr, &e.jac, &hess, s.regularization) {
+                let xs = step_to(&dsoc, 1.0);
+                let (es, phs) = try_point(&xs);
+                if phs <= phi0 + eta * dphi.min(0.0) {
+                    let nrm = dsoc.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    accepted = Some((xs, es, 1.0, nrm));
+                }
+            }
+        }
+        if accepted.is_none() {
+            let mut a = 0.5;
+            while a > 1e-10 {
+                let xt = step_to(&d, a);
+                let (et, ph) = try_point(&xt);
+                if ph <= phi0 + eta * a * dphi.min(0.0) {
+                    let nrm = a * d.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                    accepted = Some((xt, et, a, nrm));
+                    break;
+                }
+                a *= 0.5;
+            }
+        }
+        let Some((xn, en, alpha, step_norm)) = accepted else {
+            let dual = dual_residual(nlp, &e, &lambda);
+            let (_, vmax) = violation(&e.c, &l, &u);
+            let (status, msg) = if vmax > s.tol_primal && used_elastic {
+                (SqpStatus::Infeasible, "no step reduces the constraint violation: the constraints cannot be met here".to_string())
+            } else {
+                (SqpStatus::Failed, "line search failed: no step decreases the merit function".to_string())
+            };
+            return finish(x, lambda, status, msg, it - 1, &e, history, dual);
+        };
+        for i in 0..m {
+            lambda[i] += alpha * (lam_qp[i] - lambda[i]);
+        }
+        x = xn;
+        e = en;
+        let (_, vmax) = violation(&e.c, &l, &u);
+        let dual = dual_residual(nlp, &e, &lambda);
+        history.push(IterationRecord {
+            iteration: it,
+            objective: e.f,
+            violation: vmax,
+            dual_residual: dual,
+            step: alpha,
+            step_norm,
+            qp_iterations: qp_iters,
+            elastic: used_elastic,
+        });
+        if vmax <= s.tol_primal && dual <= s.tol_dual && !used_elastic {
+            return finish(x, lambda, SqpStatus::Converged, String::new(), it, &e, history, dual);
+        }
+        // infeasibility detection: elastic steps that no longer reduce the violation
+        if used_elastic && vmax > s.tol_primal && step_norm < 1e-9 {
+            stall += 1;
+            if stall >= 3 {
+                return finish(x, lambda, SqpStatus::Infeasible, format!("stationary point of the constraint violation (max violation {vmax:.3e}): the constraints cannot be met"), it, &e, history, dual);
+            }
+        } else {
+            stall = 0;
+        }
+    }
+    let dual = dual_residual(nlp, &e, &lambda);
+    let it = s.max_iterations;
+    finish(x, lambda, SqpStatus::MaxIterations, format!("iteration limit {it} reached"), it, &e, history, dual)
+}

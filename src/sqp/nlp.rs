@@ -1,0 +1,39 @@
+//! What the SQP needs to know of a problem: a smooth NLP
+//! `min f(x)  s.t.  l <= c(x) <= u` (rows with `l == u` are equalities),
+//! with sparse first derivatives and a sparse (convexifiable) Lagrangian
+//! Hessian.  The SQP knows nothing else of the leg.
+
+/// Hessian model requested from the problem.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HessianModel {
+    /// `grad^2 f + sum lambda_i grad^2 c_i`, made positive semidefinite by
+    /// the problem (for instance per block, by clipping eigenvalues).
+    ExactConvexified,
+    /// `grad^2 f` only (Gauss-Newton for least-squares objectives).
+    GaussNewton,
+}
+
+/// A smooth nonlinear program with fixed sparsity patterns.
+pub trait Nlp {
+    /// Number of variables.
+    fn num_vars(&self) -> usize;
+    /// Constraint bounds `(l, u)`; infinite entries mean no bound.
+    fn constraint_bounds(&self) -> (&[f64], &[f64]);
+    /// Objective value.
+    fn objective(&self, x: &[f64]) -> f64;
+    /// Objective gradient into `g`.
+    fn gradient(&self, x: &[f64], g: &mut [f64]);
+    /// Constraint values into `c`.
+    fn constraints(&self, x: &[f64], c: &mut [f64]);
+    /// Jacobian pattern as `(row, col)` pairs, without repeats.
+    fn jacobian_pattern(&self) -> &[(usize, usize)];
+    /// Jacobian values in pattern order.
+    fn jacobian_values(&self, x: &[f64], v: &mut [f64]);
+    /// Upper-triangular Hessian pattern `(row <= col)`, without repeats;
+    /// must contain every diagonal entry.
+    fn hessian_pattern(&self) -> &[(usize, usize)];
+    /// Hessian-of-the-Lagrangian values (`L = f + lambda^T c`) in pattern order.
+    fn hessian_values(&self, x: &[f64], lambda: &[f64], model: HessianModel, v: &mut [f64]);
+    /// Whether constraint row `i` is linear in `x` (its linearisation is exact).
+    fn is_linear_row(&self, i: usize) -> bool;
+}

@@ -1,0 +1,274 @@
+//! The QP subproblem on Clarabel, built once with a fixed sparsity pattern
+//! and updated in place (presolve off) at every SQP iteration.
+//!
+//! For `l <= c(x) + J d <= u` the QP rows are, in order:
+//! equalities `J d = l - c` (zero cone), then `J d <= u - c` and
+//! `-J d <= c - l` for the finite one-sided bounds (nonnegative cone).
+//! An elastic variant relaxes every nonlinear row with slacks `p, n >= 0`
+//! penalised by `rho sum (p + n)`: it is always feasible.
+
+use super::nlp::Nlp;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+/// Where a QP constraint row comes from.
+#[derive(Debug, Clone, Copy)]
+enum RowKind {
+    /// NLP equality row.
+    Eq(usize),
+    /// NLP upper bound.
+    Upper(usize),
+    /// NLP lower bound.
+    Lower(usize),
+}
+
+/// Outcome of one QP solve.
+#[derive(Debug, Clone, PartialEq)]
+pub enum QpOutcome {
+    /// Solved: the step and the NLP multipliers (`L = f + lambda^T c`).
+    Solved {
+        /// Step.
+        d: Vec<f64>,
+        /// Multiplier estimates, one per NLP row.
+        lambda: Vec<f64>,
+        /// Interior-point iterations.
+        iterations: u32,
+        /// Sum of elastic slacks (0 for the plain QP).
+        elastic_slack: f64,
+    },
+    /// Linearisation infeasible.
+    Infeasible,
+    /// Clarabel failed (numerical error, iteration limit).
+    Failed(String),
+}
+
+/// A Clarabel solver for the SQP subproblem with a fixed pattern.
+pub struct QpSubproblem {
+    /// Built at the first solve from real data (equilibration uses it).
+    solver: Option<DefaultSolver<f64>>,
+    a_pattern: CscMatrix<f64>,
+    p_pattern: CscMatrix<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+    n: usize,
+    rows: Vec<RowKind>,
+    /// For each nonzero of A: (index into the NLP Jacobian values, sign), or
+    /// an elastic slack entry (usize::MAX).
+    a_src: Vec<(usize, f64)>,
+    p_src: Vec<usize>,
+    /// Elastic: slack pairs per nonlinear equality row.
+    elastic_rows: Vec<usize>,
+    elastic_rho: f64,
+    a_vals: Vec<f64>,
+    p_vals: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+/// Clarabel settings for SQP subproblems.
+pub fn qp_settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .direct_solve_method("faer".to_string())
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
+        .max_iter(100)
+        .max_threads(1)
+        // refinement doubled the QP time and changed no iterate beyond 1e-12
+        .iterative_refinement_enable(false)
+        .build()
+        .expect("valid Clarabel settings")
+}
+
+/// Build a CSC matrix from triplets `(row, col, source)`; returns the
+/// matrix (values zero) and the source of each stored entry.
+fn csc_from<T: Copy>(m: usize, n: usize, mut trip: Vec<(usize, usize, T)>) -> (CscMatrix<f64>, Vec<T>) {
+    trip.sort_by_key(|&(r, c, _)| (c, r));
+    let mut colptr = vec![0usize; n + 1];
+    let mut rowval = Vec::with_capacity(trip.len());
+    let mut src = Vec::with_capacity(trip.len());
+    for &(r, c, s) in &trip {
+        colptr[c + 1] += 1;
+        rowval.push(r);
+        src.push(s);
+    }
+    for c in 0..n {
+        colptr[c + 1] += colptr[c];
+    }
+    let nnz = rowval.len();
+    (CscMatrix::new(m, n, colptr, rowval, vec![0.0; nnz]), src)
+}
+
+impl QpSubproblem {
+    /// Set up the pattern from the NLP (values filled at the first `solve`).
+    /// With `elastic`, every nonlinear equality row gets slacks `p - n`.
+    pub fn new(nlp: &dyn Nlp, elastic: bool, elastic_rho: f64) -> Result<Self, String> {
+        let n = nlp.num_vars();
+        let (l, u) = nlp.constraint_bounds();
+        let mut rows = Vec::new();
+        let mut elastic_rows = Vec::new();
+        for i in 0..l.len() {
+            if l[i] == u[i] {
+                rows.push(RowKind::Eq(i));
+                if elastic && !nlp.is_linear_row(i) {
+                    elastic_rows.push(i);
+                }
+            }
+        }
+        let n_eq = rows.len();
+        for i in 0..l.len() {
+            if l[i] != u[i] {
+                if u[i].is_finite() {
+                    rows.push(RowKind::Upper(i));
+                }
+                if l[i].is_finite() {
+                    rows.push(RowKind::Lower(i));
+                }
+            }
+        }
+        let n_slack = 2 * elastic_rows.len();
+        let nv = n + n_slack;
+        // rows of the NLP -> QP rows
+        let mut qp_rows_of: Vec<Vec<(usize, f64)>> = vec![Vec::new(); l.len()];
+        for (qr, kind) in rows.iter().enumerate() {
+            match *kind {
+                RowKind::Eq(i) | RowKind::Upper(i) => qp_rows_of[i].push((qr, 1.0)),
+                RowKind::Lower(i) => qp_rows_of[i].push((qr, -1.0)),
+            }
+        }
+        let m = rows.len() + n_slack;
+        let mut trip: Vec<(usize, usize, (usize, f64))> = Vec::new();
+        for (k, &(r, c)) in nlp.jacobian_pattern().iter().enumerate() {
+            for &(qr, s) in &qp_rows_of[r] {
+                trip.push((qr, c, (k, s)));
+            }
+        }
+        // elastic slacks: J d + p - n = rhs ; p, n >= 0 as extra cone rows -p <= 0
+        for (e, &i) in elastic_rows.iter().enumerate() {
+            let qr = qp_rows_of[i][0].0;
+            trip.push((qr, n + 2 * e, (usize::MAX, 1.0)));
+            trip.push((qr, n + 2 * e + 1, (usize::MAX, -1.0)));
+            trip.push((rows.len() + 2 * e, n + 2 * e, (usize::MAX, -1.0)));
+            trip.push((rows.len() + 2 * e + 1, n + 2 * e + 1, (usize::MAX, -1.0)));
+        }
+        let (a, a_src) = csc_from(m, nv, trip);
+        let mut ptrip: Vec<(usize, usize, usize)> = Vec::new();
+        for (k, &(r, c)) in nlp.hessian_pattern().iter().enumerate() {
+            ptrip.push((r, c, k));
+        }
+        for s in 0..n_slack {
+            ptrip.push((n + s, n + s, usize::MAX));
+        }
+        let (p, p_src) = csc_from(nv, nv, ptrip);
+        let cones = vec![
+            SupportedConeT::ZeroConeT(n_eq),
+            SupportedConeT::NonnegativeConeT(m - n_eq),
+        ];
+        let q = vec![0.0; nv];
+        let b = vec![0.0; m];
+        Ok(Self {
+            solver: None,
+            a_pattern: a,
+            p_pattern: p,
+            cones,
+            n,
+            rows,
+            a_vals: vec![0.0; a_src.len()],
+            p_vals: vec![0.0; p_src.len()],
+            a_src,
+            p_src,
+            elastic_rows,
+            elastic_rho,
+            q,
+            b,
+        })
+    }
+
+    /// Solve `min 1/2 d'Hd + g'd` s.t. the linearised constraints at `c`
+    /// with Jacobian values `jac` and Hessian values `hess` (NLP order).
+    /// `reg` is added to the Hessian diagonal (proximal regularisation).
+    pub fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        g: &[f64],
+        c: &[f64],
+        jac: &[f64],
+        hess: &[f64],
+        reg: f64,
+    ) -> QpOutcome {
+        let (l, u) = nlp.constraint_bounds();
+        let hp = nlp.hessian_pattern();
+        for (k, &(s, sign)) in self.a_src.iter().enumerate() {
+            self.a_vals[k] = if s == usize::MAX { sign } else { sign * jac[s] };
+        }
+        for (k, &s) in self.p_src.iter().enumerate() {
+            self.p_vals[k] = if s == usize::MAX {
+                reg
+            } else {
+                let (r, cc) = hp[s];
+                hess[s] + if r == cc { reg } else { 0.0 }
+            };
+        }
+        self.q[..self.n].copy_from_slice(g);
+        for s in self.n..self.q.len() {
+            self.q[s] = self.elastic_rho;
+        }
+        for (qr, kind) in self.rows.iter().enumerate() {
+            self.b[qr] = match *kind {
+                RowKind::Eq(i) => l[i] - c[i],
+                RowKind::Upper(i) => u[i] - c[i],
+                RowKind::Lower(i) => c[i] - l[i],
+            };
+        }
+        for v in self.b[self.rows.len()..].iter_mut() {
+            *v = 0.0;
+        }
+        if let Some(solver) = self.solver.as_mut() {
+            let upd = solver
+                .update_P(&self.p_vals)
+                .and_then(|_| solver.update_A(&self.a_vals))
+                .and_then(|_| solver.update_q(&self.q))
+                .and_then(|_| solver.update_b(&self.b));
+            if let Err(e) = upd {
+                return QpOutcome::Failed(format!("Clarabel data update: {e}"));
+            }
+        } else {
+            self.a_pattern.nzval.copy_from_slice(&self.a_vals);
+            self.p_pattern.nzval.copy_from_slice(&self.p_vals);
+            match DefaultSolver::new(&self.p_pattern, &self.q, &self.a_pattern, &self.b, &self.cones, qp_settings()) {
+                Ok(s) => self.solver = Some(s),
+                Err(e) => return QpOutcome::Failed(format!("Clarabel setup: {e}")),
+            }
+        }
+        let solver = self.solver.as_mut().expect("solver built above");
+        solver.solve();
+        let sol = &solver.solution;
+        match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let mut lambda = vec![0.0; l.len()];
+                for (qr, kind) in self.rows.iter().enumerate() {
+                    match *kind {
+                        RowKind::Eq(i) | RowKind::Upper(i) => lambda[i] += sol.z[qr],
+                        RowKind::Lower(i) => lambda[i] -= sol.z[qr],
+                    }
+                }
+                let elastic_slack = sol.x[self.n..].iter().map(|v| v.abs()).sum();
+                QpOutcome::Solved {
+                    d: sol.x[..self.n].to_vec(),
+                    lambda,
+                    iterations: sol.iterations,
+                    elastic_slack,
+                }
+            }
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => QpOutcome::Infeasible,
+            s => QpOutcome::Failed(format!("Clarabel status {s:?}")),
+        }
+    }
+
+    /// Number of elastic rows (0 for the plain QP).
+    pub fn elastic_rows(&self) -> usize {
+        self.elastic_rows.len()
+    }
+}
