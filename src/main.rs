@@ -9,7 +9,11 @@ use swimleg::app::{self, AppError};
 use swimleg::io::problem::{self, Task};
 
 #[derive(Parser)]
-#[command(name = "optimize", version, about = "Design and check swimming-rehabilitation leg motions")]
+#[command(
+    name = "optimize",
+    version,
+    about = "Design and check swimming-rehabilitation leg motions"
+)]
 #[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     /// Problem file (JSON).
@@ -67,14 +71,26 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
         Some(Command::Check { problem }) => {
             let p = load(&problem)?;
             p.validate(&problem)?;
-            println!("{}: ok ({:?} problem `{}`)", problem.display(), p.task, p.name);
+            println!(
+                "{}: ok ({:?} problem `{}`)",
+                problem.display(),
+                p.task,
+                p.name
+            );
             Ok(ExitCode::SUCCESS)
         }
         Some(Command::Bench { json, quick }) => {
-            let solves = if quick { vec![] } else { app::optimize_task::bench_solves() };
+            let solves = if quick {
+                vec![]
+            } else {
+                app::optimize_task::bench_solves()
+            };
             let report = app::bench::run(solves);
             if json {
-                println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).unwrap_or_default()
+                );
             } else {
                 print!("{}", app::bench::table(&report));
             }
@@ -82,7 +98,9 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
         }
         None => {
             let Some(file) = cli.problem else {
-                return Err(AppError::Failed("no problem given; run `optimize --problem FILE` (see --help)".into()));
+                return Err(AppError::Failed(
+                    "no problem given; run `optimize --problem FILE` (see --help)".into(),
+                ));
             };
             let mut p = load(&file)?;
             if let Some(opt) = p.optimize.as_mut() {
@@ -103,7 +121,9 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
                     p.task
                 )));
             }
-            let out = cli.out.unwrap_or_else(|| PathBuf::from("results").join(&p.name));
+            let out = cli
+                .out
+                .unwrap_or_else(|| PathBuf::from("results").join(&p.name));
             match p.task {
                 Task::Simulate => {
                     let (s, _) = app::simulate_task::run(&p, &file, &out)?;

@@ -1,6 +1,8 @@
 //! Forward simulation of the leg under a torque schedule.
 
-use crate::integrate::{dopri5::Dopri5Settings, rk4::rk4_solve, Dopri5, IntegrationError, Ode, StepStats};
+use crate::integrate::{
+    dopri5::Dopri5Settings, rk4::rk4_solve, Dopri5, IntegrationError, Ode, StepStats,
+};
 use crate::model::{PlanarChain, TorqueConvention};
 use crate::torque::TorqueLaw;
 use nalgebra::{SVector, SVector as V};
@@ -18,7 +20,11 @@ pub struct LegOde<'a, const N: usize, const D: usize> {
 
 impl<'a, const N: usize, const D: usize> LegOde<'a, N, D> {
     /// Wrap a chain and a law; panics at construction if `D != 2 N`.
-    pub fn new(chain: &'a PlanarChain<N>, law: &'a TorqueLaw<N>, convention: TorqueConvention) -> Self {
+    pub fn new(
+        chain: &'a PlanarChain<N>,
+        law: &'a TorqueLaw<N>,
+        convention: TorqueConvention,
+    ) -> Self {
         assert_eq!(D, 2 * N, "state dimension must be twice the segment count");
         Self {
             chain,
@@ -30,7 +36,9 @@ impl<'a, const N: usize, const D: usize> LegOde<'a, N, D> {
 
 /// Split a state into angles and rates.
 #[inline]
-pub fn split<const N: usize, const D: usize>(x: &SVector<f64, D>) -> (SVector<f64, N>, SVector<f64, N>) {
+pub fn split<const N: usize, const D: usize>(
+    x: &SVector<f64, D>,
+) -> (SVector<f64, N>, SVector<f64, N>) {
     (
         SVector::from_fn(|i, _| x[i]),
         SVector::from_fn(|i, _| x[N + i]),
@@ -39,7 +47,10 @@ pub fn split<const N: usize, const D: usize>(x: &SVector<f64, D>) -> (SVector<f6
 
 /// Join angles and rates into a state.
 #[inline]
-pub fn join<const N: usize, const D: usize>(phi: &SVector<f64, N>, dphi: &SVector<f64, N>) -> SVector<f64, D> {
+pub fn join<const N: usize, const D: usize>(
+    phi: &SVector<f64, N>,
+    dphi: &SVector<f64, N>,
+) -> SVector<f64, D> {
     SVector::from_fn(|i, _| if i < N { phi[i] } else { dphi[i - N] })
 }
 
@@ -121,12 +132,15 @@ pub fn simulate<const N: usize, const D: usize>(
     Ok(tr)
 }
 
-/// Evenly spaced output times `t0, t0 + dt, ..., t_end` (the end included).
+/// Evenly spaced output times `t0, t0 + dt, ...` up to and including
+/// `t_end` (a last, shorter spacing ends exactly at `t_end`).
 pub fn output_times(t0: f64, t_end: f64, dt: f64) -> Vec<f64> {
-    let n = ((t_end - t0) / dt).round() as usize;
+    let span = t_end - t0;
+    // whole spacings that fit, allowing for round-off in span / dt
+    let n = (span / dt + 1e-9).floor() as usize;
     let mut v: Vec<f64> = (0..=n).map(|k| t0 + k as f64 * dt).collect();
     if let Some(last) = v.last_mut() {
-        if (*last - t_end).abs() < 1e-9 * dt {
+        if (*last - t_end).abs() <= 1e-9 * dt {
             *last = t_end;
         } else if *last < t_end {
             v.push(t_end);
@@ -134,3 +148,6 @@ pub fn output_times(t0: f64, t_end: f64, dt: f64) -> Vec<f64> {
     }
     v
 }
+
+/// Most output samples a simulate problem may ask for.
+pub const MAX_OUTPUT_SAMPLES: f64 = 1e7;

@@ -120,7 +120,10 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
 pub fn table(r: &BenchReport) -> String {
     let mut s = String::new();
     s.push_str("simulation (model P, 4 links)\n");
-    s.push_str(&format!("  RK4 dt=1e-3          {:>12.0} steps/s   ({:.0} ns/step)\n", r.rk4_steps_per_second, r.rk4_ns_per_step));
+    s.push_str(&format!(
+        "  RK4 dt=1e-3          {:>12.0} steps/s   ({:.0} ns/step)\n",
+        r.rk4_steps_per_second, r.rk4_ns_per_step
+    ));
     s.push_str(&format!(
         "  DOPRI5 B3 10 s 1e-12 {:>12.4} s         ({} steps, {} evaluations)\n",
         r.adaptive_b3_seconds, r.adaptive_b3_steps, r.adaptive_b3_evaluations

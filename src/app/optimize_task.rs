@@ -60,13 +60,23 @@ pub fn solve(t: &Transcribed) -> SqpResult {
 }
 
 fn rows(x: &[f64], np: usize, off: usize) -> Vec<[f64; NSEG]> {
-    (0..np).map(|p| std::array::from_fn(|i| x[var(p, off, i)])).collect()
+    (0..np)
+        .map(|p| std::array::from_fn(|i| x[var(p, off, i)]))
+        .collect()
 }
 
 /// Build the solution record.
 pub fn solution_record(t: &Transcribed, r: &SqpResult, tolerance: f64) -> Solution {
     let np = t.nlp.num_points();
-    let verification = safety::verify(&t.nlp, t.scheme.as_ref(), &r.x, &t.limits, &t.bc, r.status == SqpStatus::Converged, tolerance);
+    let verification = safety::verify(
+        &t.nlp,
+        t.scheme.as_ref(),
+        &r.x,
+        &t.limits,
+        &t.bc,
+        r.status == SqpStatus::Converged,
+        tolerance,
+    );
     Solution {
         status: r.status.as_str().to_string(),
         objective: r.objective,
@@ -106,30 +116,61 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
     let sol = run(problem, file, out)?;
     let v = &sol.verification;
     println!("problem        {}", problem.name);
-    println!("status         {}{}", sol.status, if sol.message.is_empty() { String::new() } else { format!(" ({})", sol.message) });
+    println!(
+        "status         {}{}",
+        sol.status,
+        if sol.message.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", sol.message)
+        }
+    );
     println!("objective J    {:.10}", sol.objective);
-    println!("mesh           {} intervals, {}", sol.intervals, sol.transcription);
+    println!(
+        "mesh           {} intervals, {}",
+        sol.intervals, sol.transcription
+    );
     println!("iterations     {}", sol.iterations);
     println!("solve time     {:.3} s", sol.solve_seconds);
-    println!("violation      {:.2e} on the mesh; dual residual {:.2e}", sol.max_constraint_violation, sol.dual_residual);
+    println!(
+        "violation      {:.2e} on the mesh; dual residual {:.2e}",
+        sol.max_constraint_violation, sol.dual_residual
+    );
     println!(
         "re-simulation  limit crossing {:.2e} rad, final-state error {:.2e}, periodicity error {:.2e}, max interval error {:.2e}",
         v.max_limit_violation, v.final_state_error, v.periodicity_error, v.max_interval_error
     );
-    println!("safe           {}{}", v.safe, if v.reason.is_empty() { String::new() } else { format!(" ({})", v.reason) });
+    println!(
+        "safe           {}{}",
+        v.safe,
+        if v.reason.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", v.reason)
+        }
+    );
     println!("results        {}", out.display());
-    Ok(if sol.status == "converged" && v.safe { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if sol.status == "converged" && v.safe {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
-fn write_outputs(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Result<(), AppError> {
+fn write_outputs(
+    problem: &Problem,
+    t: &Transcribed,
+    sol: &Solution,
+    out: &Path,
+) -> Result<(), AppError> {
     let p = out.join("solution.json");
     write_json(&p, sol).map_err(write_err(&p))?;
     let p = out.join("problem.json");
     write_json(&p, problem).map_err(write_err(&p))?;
     let p = out.join("solution.csv");
     let header = [
-        "t", "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4", "tau1", "tau2", "tau3", "tau4", "ddphi1", "ddphi2",
-        "ddphi3", "ddphi4", "is_node",
+        "t", "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4", "tau1", "tau2",
+        "tau3", "tau4", "ddphi1", "ddphi2", "ddphi3", "ddphi4", "is_node",
     ];
     let np = sol.time.len();
     let csv_rows = (0..np).map(|k| {
@@ -149,10 +190,20 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
     let chain = &t.nlp.chain;
     let name = &problem.name;
     let time = &sol.time;
-    let q: Vec<[f64; NSEG]> = sol.phi.iter().map(|p| chain.relative_angles(&(*p).into()).into()).collect();
-    let qcol: Vec<Vec<f64>> = (0..NSEG).map(|i| q.iter().map(|r| r[i]).collect()).collect();
-    let phicol: Vec<Vec<f64>> = (0..NSEG).map(|i| sol.phi.iter().map(|r| r[i]).collect()).collect();
-    let refcol: Vec<Vec<f64>> = (0..NSEG).map(|i| t.nlp.objective.reference.iter().map(|r| r[i]).collect()).collect();
+    let q: Vec<[f64; NSEG]> = sol
+        .phi
+        .iter()
+        .map(|p| chain.relative_angles(&(*p).into()).into())
+        .collect();
+    let qcol: Vec<Vec<f64>> = (0..NSEG)
+        .map(|i| q.iter().map(|r| r[i]).collect())
+        .collect();
+    let phicol: Vec<Vec<f64>> = (0..NSEG)
+        .map(|i| sol.phi.iter().map(|r| r[i]).collect())
+        .collect();
+    let refcol: Vec<Vec<f64>> = (0..NSEG)
+        .map(|i| t.nlp.objective.reference.iter().map(|r| r[i]).collect())
+        .collect();
     let has_ref = t.nlp.objective.tracking > 0.0;
     let joint = ["hip q1", "knee q2", "ankle q3", "toes q4"];
     let titles = [
@@ -166,23 +217,50 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
         .map(|i| Panel {
             title: titles[i],
             y_label: "relative angle (rad)",
-            series: vec![Series { name: joint[i], x: time, y: &qcol[i] }],
+            series: vec![Series {
+                name: joint[i],
+                x: time,
+                y: &qcol[i],
+            }],
             bands: if lim.lower[i].is_finite() || lim.upper[i].is_finite() {
-                vec![Band { name: "joint limits", lower: lim.lower[i], upper: lim.upper[i] }]
+                vec![Band {
+                    name: "joint limits",
+                    lower: lim.lower[i],
+                    upper: lim.upper[i],
+                }]
             } else {
                 vec![]
             },
         })
         .collect();
     let p = out.join("joint_angles.svg");
-    plot::panel_plot(&p, &format!("{name}: joint angles and limits"), "time t (s)", &panels).map_err(plot_err(&p))?;
+    plot::panel_plot(
+        &p,
+        &format!("{name}: joint angles and limits"),
+        "time t (s)",
+        &panels,
+    )
+    .map_err(plot_err(&p))?;
     let abs_names = ["phi1 thigh", "phi2 shank", "phi3 foot", "phi4 toes"];
-    let ref_names = ["reference r1", "reference r2", "reference r3", "reference r4"];
+    let ref_names = [
+        "reference r1",
+        "reference r2",
+        "reference r3",
+        "reference r4",
+    ];
     let abs_panels: Vec<Panel> = (0..NSEG)
         .map(|i| {
-            let mut series = vec![Series { name: abs_names[i], x: time, y: &phicol[i] }];
+            let mut series = vec![Series {
+                name: abs_names[i],
+                x: time,
+                y: &phicol[i],
+            }];
             if has_ref {
-                series.push(Series { name: ref_names[i], x: time, y: &refcol[i] });
+                series.push(Series {
+                    name: ref_names[i],
+                    x: time,
+                    y: &refcol[i],
+                });
             }
             let b = &t.limits.absolute;
             Panel {
@@ -190,7 +268,11 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
                 y_label: "absolute angle (rad)",
                 series,
                 bands: if b.lower[i].is_finite() || b.upper[i].is_finite() {
-                    vec![Band { name: "limits", lower: b.lower[i], upper: b.upper[i] }]
+                    vec![Band {
+                        name: "limits",
+                        lower: b.lower[i],
+                        upper: b.upper[i],
+                    }]
                 } else {
                     vec![]
                 },
@@ -198,16 +280,43 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
         })
         .collect();
     let p = out.join("angles.svg");
-    plot::panel_plot(&p, &format!("{name}: segment angles from horizontal"), "time t (s)", &abs_panels).map_err(plot_err(&p))?;
-    let taucol: Vec<Vec<f64>> = (0..NSEG).map(|i| sol.torque.iter().map(|r| r[i]).collect()).collect();
+    plot::panel_plot(
+        &p,
+        &format!("{name}: segment angles from horizontal"),
+        "time t (s)",
+        &abs_panels,
+    )
+    .map_err(plot_err(&p))?;
+    let taucol: Vec<Vec<f64>> = (0..NSEG)
+        .map(|i| sol.torque.iter().map(|r| r[i]).collect())
+        .collect();
     let tnames = ["tau1 hip", "tau2 knee", "tau3 ankle", "tau4 toes"];
-    let series: Vec<Series> = (0..NSEG).map(|i| Series { name: tnames[i], x: time, y: &taucol[i] }).collect();
+    let series: Vec<Series> = (0..NSEG)
+        .map(|i| Series {
+            name: tnames[i],
+            x: time,
+            y: &taucol[i],
+        })
+        .collect();
     let p = out.join("torques.svg");
-    plot::line_plot(&p, &format!("{name}: optimal torques ({})", sol.torque_convention), "time t (s)", "torque (N m; model units for Model P)", &series, &[])
-        .map_err(plot_err(&p))?;
+    plot::line_plot(
+        &p,
+        &format!("{name}: optimal torques ({})", sol.torque_convention),
+        "time t (s)",
+        "torque (N m; model units for Model P)",
+        &series,
+        &[],
+    )
+    .map_err(plot_err(&p))?;
     let p = out.join("stick.svg");
     let frames = super::simulate_task::stick_frames(chain, time, &sol.phi, 9);
-    plot::stick_strip(&p, &format!("{name}: optimal motion"), &frames, super::simulate_task::leg_length(chain) * 1.2).map_err(plot_err(&p))?;
+    plot::stick_strip(
+        &p,
+        &format!("{name}: optimal motion"),
+        &frames,
+        super::simulate_task::leg_length(chain) * 1.2,
+    )
+    .map_err(plot_err(&p))?;
     let it: Vec<f64> = sol.history.iter().map(|h| h.iteration as f64).collect();
     let viol: Vec<f64> = sol.history.iter().map(|h| h.violation).collect();
     let dual: Vec<f64> = sol.history.iter().map(|h| h.dual_residual).collect();
@@ -215,14 +324,40 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
     let obj: Vec<f64> = sol.history.iter().map(|h| h.objective).collect();
     let alpha: Vec<f64> = sol.history.iter().map(|h| h.step).collect();
     let series = [
-        Series { name: "objective J", x: &it, y: &obj },
-        Series { name: "max constraint violation", x: &it, y: &viol },
-        Series { name: "scaled dual residual", x: &it, y: &dual },
-        Series { name: "step norm |d|_inf", x: &it, y: &step },
-        Series { name: "line-search step alpha", x: &it, y: &alpha },
+        Series {
+            name: "objective J",
+            x: &it,
+            y: &obj,
+        },
+        Series {
+            name: "max constraint violation",
+            x: &it,
+            y: &viol,
+        },
+        Series {
+            name: "scaled dual residual",
+            x: &it,
+            y: &dual,
+        },
+        Series {
+            name: "step norm |d|_inf",
+            x: &it,
+            y: &step,
+        },
+        Series {
+            name: "line-search step alpha",
+            x: &it,
+            y: &alpha,
+        },
     ];
     let p = out.join("convergence.svg");
-    plot::log_history_plot(&p, &format!("{name}: SQP convergence"), "SQP iteration", &series).map_err(plot_err(&p))?;
+    plot::log_history_plot(
+        &p,
+        &format!("{name}: SQP convergence"),
+        "SQP iteration",
+        &series,
+    )
+    .map_err(plot_err(&p))?;
     Ok(())
 }
 
@@ -242,14 +377,21 @@ pub fn bench_solves_on(meshes: &[usize]) -> Vec<super::bench::SolveRow> {
     let mut out = Vec::new();
     for (name, text) in BENCH_PROBLEMS {
         let file = Path::new("problems").join(format!("bench_{}.json", name.to_lowercase()));
-        let Ok(p) = crate::io::problem::parse(&file, text) else { continue };
-        for scheme in [crate::ocp::spec::Scheme::Trapezoidal, crate::ocp::spec::Scheme::HermiteSimpson] {
+        let Ok(p) = crate::io::problem::parse(&file, text) else {
+            continue;
+        };
+        for scheme in [
+            crate::ocp::spec::Scheme::Trapezoidal,
+            crate::ocp::spec::Scheme::HermiteSimpson,
+        ] {
             for &n in meshes {
                 let mut spec = p.optimize.clone().expect("bench problems optimise");
                 spec.intervals = n;
                 spec.transcription = scheme;
                 let Ok(chain) = p.chain(&file) else { continue };
-                let Ok(t) = transcribe(&spec, &file, chain) else { continue };
+                let Ok(t) = transcribe(&spec, &file, chain) else {
+                    continue;
+                };
                 let r = solve(&t);
                 out.push(super::bench::SolveRow {
                     problem: name.to_string(),

@@ -28,7 +28,11 @@ pub struct SimulateSummary {
 }
 
 /// Run a simulate problem and write its results under `out`.
-pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<(SimulateSummary, Trajectory<NSEG>), AppError> {
+pub fn run(
+    problem: &Problem,
+    file: &Path,
+    out: &Path,
+) -> Result<(SimulateSummary, Trajectory<NSEG>), AppError> {
     problem.validate(file)?;
     let chain = problem.chain(file)?;
     let (law, conv) = problem.torque_law(file)?;
@@ -36,15 +40,22 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<(SimulateSummar
     let sim = problem.simulation(file)?;
     let t_out = output_times(0.0, sim.duration, sim.output_interval);
     let (method, name) = match sim.integrator {
-        IntegratorKind::Rk4 => (Method::Rk4 { step: sim.step }, format!("rk4 (dt = {} s)", sim.step)),
+        IntegratorKind::Rk4 => (
+            Method::Rk4 { step: sim.step },
+            format!("rk4 (dt = {} s)", sim.step),
+        ),
         IntegratorKind::Adaptive => (
             Method::Adaptive(sim.adaptive),
-            format!("dopri5 (rtol = {:e}, atol = {:e})", sim.adaptive.rtol, sim.adaptive.atol),
+            format!(
+                "dopri5 (rtol = {:e}, atol = {:e})",
+                sim.adaptive.rtol, sim.adaptive.atol
+            ),
         ),
     };
     let start = Instant::now();
-    let tr = simulate::<NSEG, { 2 * NSEG }>(&chain, &law, conv, 0.0, phi0, dphi0, &t_out, method)
-        .map_err(|e| AppError::Failed(format!("{}: simulation failed: {e}", file.display())))?;
+    let tr =
+        simulate::<NSEG, { 2 * NSEG }>(&chain, &law, conv, 0.0, phi0, dphi0, &t_out, method)
+            .map_err(|e| AppError::Failed(format!("{}: simulation failed: {e}", file.display())))?;
     let seconds = start.elapsed().as_secs_f64();
     write_trajectory(&chain, &tr, out, &problem.name)?;
     write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
@@ -68,10 +79,16 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<(SimulateSummar
 pub const JOINT_NAMES: [&str; NSEG] = ["hip", "knee", "ankle", "toes"];
 
 /// Write `trajectory.csv` and the three SVG plots of a trajectory.
-pub fn write_trajectory(chain: &PlanarChain<NSEG>, tr: &Trajectory<NSEG>, out: &Path, title: &str) -> Result<(), AppError> {
+pub fn write_trajectory(
+    chain: &PlanarChain<NSEG>,
+    tr: &Trajectory<NSEG>,
+    out: &Path,
+    title: &str,
+) -> Result<(), AppError> {
     let csv = out.join("trajectory.csv");
     let header = [
-        "t", "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4", "tau1", "tau2", "tau3", "tau4",
+        "t", "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4", "tau1", "tau2",
+        "tau3", "tau4",
     ];
     let rows = (0..tr.t.len()).map(|k| {
         let mut r = vec![tr.t[k]];
@@ -86,18 +103,54 @@ pub fn write_trajectory(chain: &PlanarChain<NSEG>, tr: &Trajectory<NSEG>, out: &
     let phi = cols(&|i| tr.phi.iter().map(|p| p[i]).collect());
     let tau = cols(&|i| tr.torque.iter().map(|p| p[i]).collect());
     let names = ["phi1 thigh", "phi2 shank", "phi3 foot", "phi4 toes"];
-    let series: Vec<Series> = (0..NSEG).map(|i| Series { name: names[i], x: &tr.t, y: &phi[i] }).collect();
+    let series: Vec<Series> = (0..NSEG)
+        .map(|i| Series {
+            name: names[i],
+            x: &tr.t,
+            y: &phi[i],
+        })
+        .collect();
     let p = out.join("angles.svg");
-    plot::line_plot(&p, &format!("{title}: absolute segment angles"), "time t (s)", "angle phi from horizontal (rad)", &series, &[])
-        .map_err(plot_err(&p))?;
-    let tnames = ["T1 / tau1 hip", "T2 / tau2 knee", "T3 / tau3 ankle", "T4 / tau4 toes"];
-    let series: Vec<Series> = (0..NSEG).map(|i| Series { name: tnames[i], x: &tr.t, y: &tau[i] }).collect();
+    plot::line_plot(
+        &p,
+        &format!("{title}: absolute segment angles"),
+        "time t (s)",
+        "angle phi from horizontal (rad)",
+        &series,
+        &[],
+    )
+    .map_err(plot_err(&p))?;
+    let tnames = [
+        "T1 / tau1 hip",
+        "T2 / tau2 knee",
+        "T3 / tau3 ankle",
+        "T4 / tau4 toes",
+    ];
+    let series: Vec<Series> = (0..NSEG)
+        .map(|i| Series {
+            name: tnames[i],
+            x: &tr.t,
+            y: &tau[i],
+        })
+        .collect();
     let p = out.join("torques.svg");
-    plot::line_plot(&p, &format!("{title}: torques"), "time t (s)", "torque (N m; model units for Model P)", &series, &[])
-        .map_err(plot_err(&p))?;
+    plot::line_plot(
+        &p,
+        &format!("{title}: torques"),
+        "time t (s)",
+        "torque (N m; model units for Model P)",
+        &series,
+        &[],
+    )
+    .map_err(plot_err(&p))?;
     let p = out.join("stick.svg");
-    plot::stick_strip(&p, &format!("{title}: leg at evenly spaced times"), &stick_frames(chain, &tr.t, &tr.phi, 10), leg_length(chain) * 1.2)
-        .map_err(plot_err(&p))?;
+    plot::stick_strip(
+        &p,
+        &format!("{title}: leg at evenly spaced times"),
+        &stick_frames(chain, &tr.t, &tr.phi, 10),
+        leg_length(chain) * 1.2,
+    )
+    .map_err(plot_err(&p))?;
     Ok(())
 }
 
@@ -107,14 +160,23 @@ pub fn leg_length(chain: &PlanarChain<NSEG>) -> f64 {
 }
 
 /// `n` evenly spaced stick-figure frames.
-pub fn stick_frames(chain: &PlanarChain<NSEG>, t: &[f64], phi: &[[f64; NSEG]], n: usize) -> Vec<Frame> {
+pub fn stick_frames(
+    chain: &PlanarChain<NSEG>,
+    t: &[f64],
+    phi: &[[f64; NSEG]],
+    n: usize,
+) -> Vec<Frame> {
     if t.is_empty() {
         return vec![];
     }
     let n = n.min(t.len()).max(1);
     (0..n)
         .map(|j| {
-            let k = if n == 1 { 0 } else { j * (t.len() - 1) / (n - 1) };
+            let k = if n == 1 {
+                0
+            } else {
+                j * (t.len() - 1) / (n - 1)
+            };
             Frame {
                 t: t[k],
                 points: chain.joint_positions(&phi[k].into()),

@@ -238,7 +238,8 @@ impl Dopri5 {
                             let r2 = x1 - x;
                             let r3 = k1 * hs - r2;
                             let r4 = r2 - k7 * hs - r3;
-                            let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * hs;
+                            let r5 =
+                                (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * hs;
                             [x, r2, r3, r4, r5]
                         },
                     };
@@ -247,7 +248,7 @@ impl Dopri5 {
                     t = if hits { to } else { t + hs };
                     x = x1;
                     k1 = k7; // first-same-as-last
-                    // a step shortened to hit an output keeps the proposed size
+                             // a step shortened to hit an output keeps the proposed size
                     let proposal = hs * fac;
                     h = if hits { h.max(proposal) } else { proposal };
                 } else {
@@ -275,7 +276,11 @@ impl Dopri5 {
         let sc: SVector<f64, D> = x.map(|v| s.atol + s.rtol * v.abs());
         let d0 = (x.component_div(&sc).norm_squared() / D as f64).sqrt();
         let d1 = (f0.component_div(&sc).norm_squared() / D as f64).sqrt();
-        let mut h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+        let mut h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
         h0 = h0.min(span.abs().max(1e-12));
         let f1 = f.rhs(t + h0, &(x + f0 * h0));
         stats.evaluations += 1;
@@ -285,6 +290,9 @@ impl Dopri5 {
         } else {
             (0.01 / d1.max(d2)).powf(1.0 / 5.0)
         };
-        (100.0 * h0).min(h1).min(s.max_step).min(span.abs().max(1e-12))
+        (100.0 * h0)
+            .min(h1)
+            .min(s.max_step)
+            .min(span.abs().max(1e-12))
     }
 }

@@ -21,7 +21,12 @@ pub struct InputError {
 
 impl InputError {
     /// An error about `field` of `file`.
-    pub fn new(file: &Path, field: impl Into<String>, message: impl Into<String>, hint: impl Into<String>) -> Self {
+    pub fn new(
+        file: &Path,
+        field: impl Into<String>,
+        message: impl Into<String>,
+        hint: impl Into<String>,
+    ) -> Self {
         Self {
             file: file.to_path_buf(),
             field: field.into(),
@@ -56,7 +61,12 @@ pub fn finite(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(InputError::new(file, field, format!("must be a finite number, got {v}"), "give a finite value"))
+        Err(InputError::new(
+            file,
+            field,
+            format!("must be a finite number, got {v}"),
+            "give a finite value",
+        ))
     }
 }
 
@@ -66,7 +76,12 @@ pub fn positive(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
     if v > 0.0 {
         Ok(v)
     } else {
-        Err(InputError::new(file, field, format!("must be > 0, got {v}"), "give a positive value"))
+        Err(InputError::new(
+            file,
+            field,
+            format!("must be > 0, got {v}"),
+            "give a positive value",
+        ))
     }
 }
 
@@ -76,6 +91,11 @@ pub fn non_negative(file: &Path, field: &str, v: f64) -> Result<f64, InputError>
     if v >= 0.0 {
         Ok(v)
     } else {
-        Err(InputError::new(file, field, format!("must be >= 0, got {v}"), "give a non-negative value"))
+        Err(InputError::new(
+            file,
+            field,
+            format!("must be >= 0, got {v}"),
+            "give a non-negative value",
+        ))
     }
 }

@@ -221,7 +221,12 @@ fn default_output() -> f64 {
 /// Read and parse a problem file; every failure names the file and field.
 pub fn load(path: &Path) -> Result<Problem, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
-        InputError::new(path, "", format!("cannot read the problem file ({e})"), "check the path given to --problem")
+        InputError::new(
+            path,
+            "",
+            format!("cannot read the problem file ({e})"),
+            "check the path given to --problem",
+        )
     })?;
     parse(path, &text)
 }
@@ -241,18 +246,33 @@ pub fn parse(path: &Path, text: &str) -> Result<Problem, InputError> {
             "remove the field or correct its spelling"
         } else if msg.contains("missing field") {
             "add the field"
-        } else if msg.contains("expected value") || msg.contains("expected ident") {
+        } else if msg.contains("expected value") && text_has_nonfinite(text)
+            || msg.contains("expected ident")
+            || msg.contains("invalid number")
+        {
             "NaN and Infinity are not JSON numbers: write a finite number"
         } else if inner.is_syntax() || inner.is_eof() {
             "fix the JSON syntax"
         } else {
             "give a value of the type shown"
         };
-        let mut err = InputError::new(path, if field == "." { String::new() } else { field }, msg, hint);
+        let mut err = InputError::new(
+            path,
+            if field == "." { String::new() } else { field },
+            msg,
+            hint,
+        );
         err.position = Some((inner.line(), inner.column()));
         err
     })?;
     Ok(p)
+}
+
+/// Whether the text spells a non-finite number JSON cannot hold.
+fn text_has_nonfinite(text: &str) -> bool {
+    ["NaN", "Infinity", "inf", "nan"]
+        .iter()
+        .any(|w| text.contains(w))
 }
 
 /// Resolve a path from a problem file relative to that file's directory.
@@ -304,7 +324,10 @@ impl Problem {
                 positive(file, "model.height", *height)?;
                 non_negative(file, "model.gravity", *gravity)?;
                 let (text, tfile) = match table {
-                    None => (presets::DELEVA_TABLE.to_string(), PathBuf::from("data/anthropometry_deleva1996.csv")),
+                    None => (
+                        presets::DELEVA_TABLE.to_string(),
+                        PathBuf::from("data/anthropometry_deleva1996.csv"),
+                    ),
                     Some(t) => {
                         let full = resolve(file, t);
                         let text = std::fs::read_to_string(&full).map_err(|e| {
@@ -318,8 +341,9 @@ impl Problem {
                         (text, full)
                     }
                 };
-                let fr = presets::deleva_fractions(&text, *sex)
-                    .map_err(|e| InputError::new(&tfile, "", e.to_string(), "use a table in de Leva's format"))?;
+                let fr = presets::deleva_fractions(&text, *sex).map_err(|e| {
+                    InputError::new(&tfile, "", e.to_string(), "use a table in de Leva's format")
+                })?;
                 let mut c = presets::adult(*body_mass, *height, &fr);
                 c = PlanarChain::new(c.segments, *gravity, c.pelvis_angle);
                 c
@@ -365,18 +389,28 @@ impl Problem {
     }
 
     /// The torque law and its convention (simulate problems).
-    pub fn torque_law(&self, file: &Path) -> Result<(TorqueLaw<NSEG>, TorqueConvention), InputError> {
+    pub fn torque_law(
+        &self,
+        file: &Path,
+    ) -> Result<(TorqueLaw<NSEG>, TorqueConvention), InputError> {
         let spec = self.torque.as_ref().ok_or_else(|| {
             InputError::new(file, "torque", "is missing", "add a torque schedule (e.g. {\"convention\": \"absolute\", \"law\": {\"type\": \"zero\"}})")
         })?;
         let law = match &spec.law {
             LawSpec::Zero => TorqueLaw::Zero,
-            LawSpec::Cosine { amplitude, omega, delay } => TorqueLaw::Cosine(CosineTorque {
+            LawSpec::Cosine {
+                amplitude,
+                omega,
+                delay,
+            } => TorqueLaw::Cosine(CosineTorque {
                 amplitude: amplitudes(file, amplitude)?,
                 omega: per_joint(file, "torque.law.omega", omega)?,
                 delay: per_joint(file, "torque.law.delay", delay)?,
             }),
-            LawSpec::Table { file: tf, interpolation } => {
+            LawSpec::Table {
+                file: tf,
+                interpolation,
+            } => {
                 let full = resolve(file, tf);
                 TorqueLaw::Table(read_torque_table(&full, *interpolation, file)?)
             }
@@ -385,9 +419,17 @@ impl Problem {
     }
 
     /// The initial state (default: hanging at rest for Model P's pelvis).
-    pub fn initial_state(&self, file: &Path) -> Result<(SVector<f64, NSEG>, SVector<f64, NSEG>), InputError> {
+    pub fn initial_state(
+        &self,
+        file: &Path,
+    ) -> Result<(SVector<f64, NSEG>, SVector<f64, NSEG>), InputError> {
         let s = self.initial.as_ref().ok_or_else(|| {
-            InputError::new(file, "initial", "is missing", "add {\"phi\": [..4 angles in rad..]}")
+            InputError::new(
+                file,
+                "initial",
+                "is missing",
+                "add {\"phi\": [..4 angles in rad..]}",
+            )
         })?;
         let phi = vector(file, "initial.phi", &s.phi)?;
         let dphi = match &s.dphi {
@@ -400,25 +442,62 @@ impl Problem {
     /// Simulation settings, validated.
     pub fn simulation(&self, file: &Path) -> Result<&SimulationSpec, InputError> {
         let s = self.simulation.as_ref().ok_or_else(|| {
-            InputError::new(file, "simulation", "is missing", "add {\"duration\": .., \"integrator\": \"rk4\"|\"adaptive\"}")
+            InputError::new(
+                file,
+                "simulation",
+                "is missing",
+                "add {\"duration\": .., \"integrator\": \"rk4\"|\"adaptive\"}",
+            )
         })?;
         positive(file, "simulation.duration", s.duration)?;
         positive(file, "simulation.step", s.step)?;
         positive(file, "simulation.output_interval", s.output_interval)?;
         positive(file, "simulation.adaptive.rtol", s.adaptive.rtol)?;
         positive(file, "simulation.adaptive.atol", s.adaptive.atol)?;
-        positive(file, "simulation.adaptive.max_step", s.adaptive.max_step)
-            .or_else(|e| if s.adaptive.max_step == f64::INFINITY { Ok(0.0) } else { Err(e) })?;
+        positive(file, "simulation.adaptive.max_step", s.adaptive.max_step).or_else(|e| {
+            if s.adaptive.max_step == f64::INFINITY {
+                Ok(0.0)
+            } else {
+                Err(e)
+            }
+        })?;
+        if s.duration / s.output_interval > crate::simulate::MAX_OUTPUT_SAMPLES {
+            return Err(InputError::new(
+                file,
+                "simulation.output_interval",
+                format!(
+                    "{} s over {} s asks for more than {:e} samples",
+                    s.output_interval,
+                    s.duration,
+                    crate::simulate::MAX_OUTPUT_SAMPLES
+                ),
+                "use a coarser output interval",
+            ));
+        }
         if s.step > s.duration {
-            return Err(InputError::new(file, "simulation.step", format!("{} s is longer than the duration {} s", s.step, s.duration), "use a smaller step"));
+            return Err(InputError::new(
+                file,
+                "simulation.step",
+                format!("{} s is longer than the duration {} s", s.step, s.duration),
+                "use a smaller step",
+            ));
         }
         Ok(s)
     }
 
     /// Check everything a run of this problem needs, without running it.
     pub fn validate(&self, file: &Path) -> Result<(), InputError> {
-        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
-            return Err(InputError::new(file, "name", format!("'{}' cannot name a results folder", self.name), "use a plain non-empty name without slashes"));
+        if self.name.trim().is_empty()
+            || self.name.contains(['/', '\\'])
+            || self.name == "."
+            || self.name == ".."
+        {
+            return Err(InputError::new(
+                file,
+                "name",
+                format!("'{}' cannot name a results folder", self.name),
+                "use a plain non-empty name without slashes",
+            ));
         }
         self.chain(file)?;
         match self.task {
@@ -429,12 +508,23 @@ impl Problem {
             }
             Task::Optimize => {
                 let spec = self.optimize.as_ref().ok_or_else(|| {
-                    InputError::new(file, "optimize", "is missing for task `optimize`", "add the optimal-control problem")
+                    InputError::new(
+                        file,
+                        "optimize",
+                        "is missing for task `optimize`",
+                        "add the optimal-control problem",
+                    )
                 })?;
-                spec.validate(file, &self.chain(file)?)?;
+                // transcribing reads every data file the run needs
+                crate::ocp::build::transcribe(spec, file, self.chain(file)?)?;
             }
             Task::Fit => {
-                return Err(InputError::new(file, "task", "`fit` is not available in this version", "use `simulate` or `optimize`"));
+                return Err(InputError::new(
+                    file,
+                    "task",
+                    "`fit` is not available in this version",
+                    "use `simulate` or `optimize`",
+                ));
             }
         }
         Ok(())
@@ -444,7 +534,11 @@ impl Problem {
 fn amplitudes(file: &Path, a: &AmplitudeSpec) -> Result<SVector<f64, NSEG>, InputError> {
     match a {
         AmplitudeSpec::Each(v) => vector(file, "torque.law.amplitude", v),
-        AmplitudeSpec::Draw { seed, center, half_width } => {
+        AmplitudeSpec::Draw {
+            seed,
+            center,
+            half_width,
+        } => {
             finite(file, "torque.law.amplitude.center", *center)?;
             non_negative(file, "torque.law.amplitude.half_width", *half_width)?;
             Ok(draw_amplitudes(*seed, *center, *half_width))
@@ -460,30 +554,66 @@ pub fn draw_amplitudes(seed: u64, center: f64, half_width: f64) -> SVector<f64, 
 
 /// Read a torque table: comment lines start with '#', a header `time,...`
 /// then one column per joint; time strictly increasing, values finite.
-pub fn read_torque_table(path: &Path, interp: Interpolation, problem: &Path) -> Result<TableTorque<NSEG>, InputError> {
+pub fn read_torque_table(
+    path: &Path,
+    interp: Interpolation,
+    problem: &Path,
+) -> Result<TableTorque<NSEG>, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
-        InputError::new(problem, "torque.law.file", format!("cannot read data file {} ({e})", path.display()), "fix the path (it is relative to the problem file)")
+        InputError::new(
+            problem,
+            "torque.law.file",
+            format!("cannot read data file {} ({e})", path.display()),
+            "fix the path (it is relative to the problem file)",
+        )
     })?;
     let table = super::results::read_csv(path, &text)?;
     if table.header.first().map(|s| s.as_str()) != Some("time") || table.header.len() != NSEG + 1 {
-        return Err(InputError::new(path, "header", format!("is `{}`", table.header.join(",")), "write `time` then one torque column per joint (4 columns)"));
+        return Err(InputError::new(
+            path,
+            "header",
+            format!("is `{}`", table.header.join(",")),
+            "write `time` then one torque column per joint (4 columns)",
+        ));
     }
     let mut times = Vec::new();
     let mut values = Vec::new();
     for (r, row) in table.rows.iter().enumerate() {
         if let Some(&prev) = times.last() {
             if row[0] <= prev {
-                return Err(InputError::new(path, format!("time (row {})", r + 1), format!("{} does not increase after {prev}", row[0]), "sort the rows by time, without repeats"));
+                return Err(InputError::new(
+                    path,
+                    format!("time (row {})", r + 1),
+                    format!("{} does not increase after {prev}", row[0]),
+                    "sort the rows by time, without repeats",
+                ));
             }
         }
         times.push(row[0]);
         values.push(SVector::from_fn(|i, _| row[i + 1]));
     }
     if times.is_empty() {
-        return Err(InputError::new(path, "", "has no data rows", "add at least one row"));
+        return Err(InputError::new(
+            path,
+            "",
+            "has no data rows",
+            "add at least one row",
+        ));
     }
     if interp == Interpolation::Quadratic && times.len() % 2 == 0 {
-        return Err(InputError::new(path, "", format!("has {} rows; quadratic interpolation needs node, midpoint, node triples", times.len()), "give an odd number of rows or use `linear`"));
+        return Err(InputError::new(
+            path,
+            "",
+            format!(
+                "has {} rows; quadratic interpolation needs node, midpoint, node triples",
+                times.len()
+            ),
+            "give an odd number of rows or use `linear`",
+        ));
     }
-    Ok(TableTorque { times, values, interpolation: interp })
+    Ok(TableTorque {
+        times,
+        values,
+        interpolation: interp,
+    })
 }

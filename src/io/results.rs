@@ -30,23 +30,39 @@ pub fn read_csv(path: &Path, text: &str) -> Result<Table, InputError> {
             continue;
         };
         if cells.len() != h.len() {
-            let mut e = InputError::new(path, format!("line {}", i + 1), format!("has {} cells, the header has {}", cells.len(), h.len()), "give one value per column");
+            let mut e = InputError::new(
+                path,
+                format!("line {}", i + 1),
+                format!("has {} cells, the header has {}", cells.len(), h.len()),
+                "give one value per column",
+            );
             e.position = Some((i + 1, 1));
             return Err(e);
         }
         let mut row = Vec::with_capacity(cells.len());
         for (c, cell) in cells.iter().enumerate() {
             let v: f64 = cell.parse().map_err(|_| {
-                InputError::new(path, format!("{} (line {})", h[c], i + 1), format!("`{cell}` is not a number"), "write a decimal number")
+                InputError::new(
+                    path,
+                    format!("{} (line {})", h[c], i + 1),
+                    format!("`{cell}` is not a number"),
+                    "write a decimal number",
+                )
             })?;
             if !v.is_finite() {
-                return Err(InputError::new(path, format!("{} (line {})", h[c], i + 1), format!("is {v}"), "replace NaN/inf with a finite value or drop the row"));
+                return Err(InputError::new(
+                    path,
+                    format!("{} (line {})", h[c], i + 1),
+                    format!("is {v}"),
+                    "replace NaN/inf with a finite value or drop the row",
+                ));
             }
             row.push(v);
         }
         rows.push(row);
     }
-    let header = header.ok_or_else(|| InputError::new(path, "", "is empty", "add a header line and data rows"))?;
+    let header = header
+        .ok_or_else(|| InputError::new(path, "", "is empty", "add a header line and data rows"))?;
     Ok(Table { header, rows })
 }
 
@@ -67,7 +83,11 @@ pub fn format_csv(header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> Stri
 }
 
 /// Write a CSV atomically.
-pub fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> std::io::Result<()> {
+pub fn write_csv(
+    path: &Path,
+    header: &[&str],
+    rows: impl Iterator<Item = Vec<f64>>,
+) -> std::io::Result<()> {
     write_atomic(path, format_csv(header, rows).as_bytes())
 }
 

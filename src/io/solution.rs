@@ -22,7 +22,10 @@ pub struct SolutionTrajectory {
 
 impl SolutionTrajectory {
     /// Linear interpolation at `t` (held constant outside).
-    pub fn interpolate(&self, t: f64) -> (SVector<f64, NSEG>, SVector<f64, NSEG>, SVector<f64, NSEG>) {
+    pub fn interpolate(
+        &self,
+        t: f64,
+    ) -> (SVector<f64, NSEG>, SVector<f64, NSEG>, SVector<f64, NSEG>) {
         let n = self.time.len();
         let at = |v: &Vec<[f64; NSEG]>| -> SVector<f64, NSEG> {
             if n == 1 || t <= self.time[0] {
@@ -42,16 +45,37 @@ impl SolutionTrajectory {
 /// Read a previous solution for an initial guess.
 pub fn read_solution(path: &Path, problem: &Path) -> Result<SolutionTrajectory, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
-        InputError::new(problem, "optimize.initial_guess.solution", format!("cannot read {} ({e})", path.display()), "give the path of a solution.json (relative to the problem file)")
+        InputError::new(
+            problem,
+            "optimize.initial_guess.solution",
+            format!("cannot read {} ({e})", path.display()),
+            "give the path of a solution.json (relative to the problem file)",
+        )
     })?;
-    let s: SolutionTrajectory = serde_json::from_str(&text)
-        .map_err(|e| InputError::new(path, "", format!("not a solution.json: {e}"), "use a file written by `optimize`"))?;
+    let s: SolutionTrajectory = serde_json::from_str(&text).map_err(|e| {
+        InputError::new(
+            path,
+            "",
+            format!("not a solution.json: {e}"),
+            "use a file written by `optimize`",
+        )
+    })?;
     let n = s.time.len();
     if n == 0 || s.phi.len() != n || s.dphi.len() != n || s.torque.len() != n {
-        return Err(InputError::new(path, "time", "time, phi, dphi and torque lengths differ or are empty", "use a file written by `optimize`"));
+        return Err(InputError::new(
+            path,
+            "time",
+            "time, phi, dphi and torque lengths differ or are empty",
+            "use a file written by `optimize`",
+        ));
     }
     if s.time.windows(2).any(|w| w[1] <= w[0]) {
-        return Err(InputError::new(path, "time", "is not strictly increasing", "use a file written by `optimize`"));
+        return Err(InputError::new(
+            path,
+            "time",
+            "is not strictly increasing",
+            "use a file written by `optimize`",
+        ));
     }
     Ok(s)
 }

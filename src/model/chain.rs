@@ -253,7 +253,8 @@ impl<const N: usize> PlanarChain<N> {
 
     /// Whether any passive joint term is non-zero.
     pub fn has_passive_joints(&self) -> bool {
-        self.joints.stiffness.iter().any(|v| *v != 0.0) || self.joints.damping.iter().any(|v| *v != 0.0)
+        self.joints.stiffness.iter().any(|v| *v != 0.0)
+            || self.joints.damping.iter().any(|v| *v != 0.0)
     }
 
     /// Forward dynamics: `phi'' = M^{-1} (Q + Q_passive - C - G)` by Cholesky.
@@ -298,7 +299,9 @@ impl<const N: usize> PlanarChain<N> {
     pub fn potential_energy(&self, phi: &SVector<f64, N>) -> f64 {
         let grav: f64 = (0..N).map(|j| self.gcoef[j] * phi[j].sin()).sum();
         let q = self.relative_angles(phi) - self.joints.rest;
-        let elastic: f64 = (0..N).map(|j| 0.5 * self.joints.stiffness[j] * q[j] * q[j]).sum();
+        let elastic: f64 = (0..N)
+            .map(|j| 0.5 * self.joints.stiffness[j] * q[j] * q[j])
+            .sum();
         grav + elastic
     }
 

@@ -3,4 +3,6 @@
 pub mod chain;
 pub mod presets;
 
-pub use chain::{joint_to_generalized, Kinematics, PassiveJoints, PlanarChain, Segment, TorqueConvention};
+pub use chain::{
+    joint_to_generalized, Kinematics, PassiveJoints, PlanarChain, Segment, TorqueConvention,
+};

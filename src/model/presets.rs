@@ -92,7 +92,9 @@ pub fn deleva_fractions(csv: &str, sex: Sex) -> Result<[SegmentFractions; 3], Ta
             })
         };
         let (iseg, isex) = (col("segment")?, col("sex")?);
-        let Some(slot) = names.iter().position(|n| cols.get(iseg).map(|s| s.as_str()) == Some(*n))
+        let Some(slot) = names
+            .iter()
+            .position(|n| cols.get(iseg).map(|s| s.as_str()) == Some(*n))
         else {
             continue;
         };
@@ -101,10 +103,13 @@ pub fn deleva_fractions(csv: &str, sex: Sex) -> Result<[SegmentFractions; 3], Ta
         }
         let num = |name: &str| -> Result<f64, TableError> {
             let c = col(name)?;
-            let v: f64 = cols.get(c).and_then(|s| s.parse().ok()).ok_or(TableError::Parse {
-                line: i + 1,
-                msg: format!("column '{name}' is not a number"),
-            })?;
+            let v: f64 = cols
+                .get(c)
+                .and_then(|s| s.parse().ok())
+                .ok_or(TableError::Parse {
+                    line: i + 1,
+                    msg: format!("column '{name}' is not a number"),
+                })?;
             if !v.is_finite() || v <= 0.0 {
                 return Err(TableError::Parse {
                     line: i + 1,

@@ -26,8 +26,12 @@ pub struct SinusoidReference {
 
 impl Reference for SinusoidReference {
     fn eval(&self, t: f64) -> (SVector<f64, NSEG>, SVector<f64, NSEG>) {
-        let r = SVector::from_fn(|i, _| self.offset[i] + self.amplitude[i] * (self.omega * t + self.phase[i]).sin());
-        let dr = SVector::from_fn(|i, _| self.amplitude[i] * self.omega * (self.omega * t + self.phase[i]).cos());
+        let r = SVector::from_fn(|i, _| {
+            self.offset[i] + self.amplitude[i] * (self.omega * t + self.phase[i]).sin()
+        });
+        let dr = SVector::from_fn(|i, _| {
+            self.amplitude[i] * self.omega * (self.omega * t + self.phase[i]).cos()
+        });
         (r, dr)
     }
 }
@@ -63,10 +67,17 @@ fn per_joint(file: &Path, field: &str, v: &PerJoint) -> Result<SVector<f64, NSEG
 
 /// The reference of the tracking term, if any.
 pub fn reference(spec: &OcpSpec, file: &Path) -> Result<Option<Box<dyn Reference>>, InputError> {
-    let Some(tr) = &spec.objective.tracking else { return Ok(None) };
+    let Some(tr) = &spec.objective.tracking else {
+        return Ok(None);
+    };
     let f = "optimize.objective.tracking.reference";
     Ok(Some(match &tr.reference {
-        ReferenceSpec::Sinusoid { offset, amplitude, omega, phase } => Box::new(SinusoidReference {
+        ReferenceSpec::Sinusoid {
+            offset,
+            amplitude,
+            omega,
+            phase,
+        } => Box::new(SinusoidReference {
             offset: per_joint(file, &format!("{f}.sinusoid.offset"), offset)?,
             amplitude: per_joint(file, &format!("{f}.sinusoid.amplitude"), amplitude)?,
             omega: *omega,
@@ -75,17 +86,32 @@ pub fn reference(spec: &OcpSpec, file: &Path) -> Result<Option<Box<dyn Reference
         ReferenceSpec::Table(p) => {
             let full = resolve(file, p);
             let text = std::fs::read_to_string(&full).map_err(|e| {
-                InputError::new(file, format!("{f}.table"), format!("cannot read data file {} ({e})", full.display()), "fix the path (relative to the problem file)")
+                InputError::new(
+                    file,
+                    format!("{f}.table"),
+                    format!("cannot read data file {} ({e})", full.display()),
+                    "fix the path (relative to the problem file)",
+                )
             })?;
             let tab = read_csv(&full, &text)?;
             if tab.header.len() != NSEG + 1 || tab.header[0] != "time" || tab.rows.len() < 2 {
-                return Err(InputError::new(&full, "header", "a reference table needs `time,phi1,phi2,phi3,phi4` and at least 2 rows", "fix the table"));
+                return Err(InputError::new(
+                    &full,
+                    "header",
+                    "a reference table needs `time,phi1,phi2,phi3,phi4` and at least 2 rows",
+                    "fix the table",
+                ));
             }
             let mut t = Vec::new();
             let mut phi = Vec::new();
             for (r, row) in tab.rows.iter().enumerate() {
                 if t.last().is_some_and(|&p: &f64| row[0] <= p) {
-                    return Err(InputError::new(&full, format!("time (row {})", r + 1), "does not increase", "sort the rows by time"));
+                    return Err(InputError::new(
+                        &full,
+                        format!("time (row {})", r + 1),
+                        "does not increase",
+                        "sort the rows by time",
+                    ));
                 }
                 t.push(row[0]);
                 phi.push(SVector::from_fn(|i, _| row[i + 1]));
@@ -112,7 +138,11 @@ pub struct Transcribed {
 }
 
 /// Transcribe the problem's `optimize` section for `chain`.
-pub fn transcribe(spec: &OcpSpec, file: &Path, chain: PlanarChain<NSEG>) -> Result<Transcribed, InputError> {
+pub fn transcribe(
+    spec: &OcpSpec,
+    file: &Path,
+    chain: PlanarChain<NSEG>,
+) -> Result<Transcribed, InputError> {
     spec.validate(file, &chain)?;
     let sch = scheme(spec.transcription);
     let [relative, absolute, rate, torque] = spec.all_bounds(file)?;
@@ -205,7 +235,9 @@ fn initial_guess(
             for p in 0..np {
                 let s = nlp.times[p] / t_end;
                 for i in 0..NSEG {
-                    for (off, b_start, b_end, dflt) in [(PHI, b0.0[i], b1.0[i], hang), (W, b0.1[i], b1.1[i], 0.0)] {
+                    for (off, b_start, b_end, dflt) in
+                        [(PHI, b0.0[i], b1.0[i], hang), (W, b0.1[i], b1.1[i], 0.0)]
+                    {
                         let a = b_start.or(b_end).unwrap_or(dflt);
                         let b = b_end.or(b_start).unwrap_or(dflt);
                         x[var(p, off, i)] = a + (b - a) * s;

@@ -235,7 +235,9 @@ fn d_vtol() -> f64 {
 
 impl Default for VerificationSpec {
     fn default() -> Self {
-        Self { tolerance: d_vtol() }
+        Self {
+            tolerance: d_vtol(),
+        }
     }
 }
 
@@ -258,17 +260,29 @@ impl Bounds {
     }
 }
 
-fn opt_vec(file: &Path, field: &str, v: &[Option<f64>], absent: f64) -> Result<SVector<f64, NSEG>, InputError> {
+fn opt_vec(
+    file: &Path,
+    field: &str,
+    v: &[Option<f64>],
+    absent: f64,
+) -> Result<SVector<f64, NSEG>, InputError> {
     let filled: Vec<f64> = v.iter().map(|x| x.unwrap_or(absent)).collect();
     if filled.len() != NSEG {
-        return Err(InputError::new(file, field, format!("has {} values", filled.len()), "give one per joint (hip, knee, ankle, toes); null for none"));
+        return Err(InputError::new(
+            file,
+            field,
+            format!("has {} values", filled.len()),
+            "give one per joint (hip, knee, ankle, toes); null for none",
+        ));
     }
     Ok(SVector::from_fn(|i, _| filled[i]))
 }
 
 /// Parse bounds, checking lower <= upper and that numbers are not NaN.
 pub fn bounds(file: &Path, field: &str, b: &Option<BoundsSpec>) -> Result<Bounds, InputError> {
-    let Some(b) = b else { return Ok(Bounds::free()) };
+    let Some(b) = b else {
+        return Ok(Bounds::free());
+    };
     let lower = opt_vec(file, &format!("{field}.lower"), &b.lower, f64::NEG_INFINITY)?;
     let upper = opt_vec(file, &format!("{field}.upper"), &b.upper, f64::INFINITY)?;
     for i in 0..NSEG {
@@ -276,7 +290,10 @@ pub fn bounds(file: &Path, field: &str, b: &Option<BoundsSpec>) -> Result<Bounds
             return Err(InputError::new(
                 file,
                 format!("{field}.lower[{i}]"),
-                format!("lower bound {} is above the upper bound {}", lower[i], upper[i]),
+                format!(
+                    "lower bound {} is above the upper bound {}",
+                    lower[i], upper[i]
+                ),
                 "make lower <= upper",
             ));
         }
@@ -292,7 +309,12 @@ fn boundary(file: &Path, field: &str, b: &BoundarySpec) -> Result<Boundary, Inpu
     for (name, src, dst) in [("phi", &b.phi, &mut out.0), ("dphi", &b.dphi, &mut out.1)] {
         if let Some(v) = src {
             if v.len() != NSEG {
-                return Err(InputError::new(file, format!("{field}.{name}"), format!("has {} values", v.len()), "give one per joint; null for free"));
+                return Err(InputError::new(
+                    file,
+                    format!("{field}.{name}"),
+                    format!("has {} values", v.len()),
+                    "give one per joint; null for free",
+                ));
             }
             for (i, x) in v.iter().enumerate() {
                 if let Some(x) = x {
@@ -308,7 +330,10 @@ fn boundary(file: &Path, field: &str, b: &BoundarySpec) -> Result<Boundary, Inpu
 impl OcpSpec {
     /// Initial and final boundary states.
     pub fn boundaries(&self, file: &Path) -> Result<(Boundary, Boundary), InputError> {
-        Ok((boundary(file, "optimize.initial_state", &self.initial_state)?, boundary(file, "optimize.final_state", &self.final_state)?))
+        Ok((
+            boundary(file, "optimize.initial_state", &self.initial_state)?,
+            boundary(file, "optimize.final_state", &self.final_state)?,
+        ))
     }
 
     /// All path limits: (relative, absolute, rate, torque).
@@ -330,52 +355,114 @@ impl OcpSpec {
             Scheme::HermiteSimpson => 1,
         };
         if self.intervals < min_n {
-            return Err(InputError::new(file, "optimize.intervals", format!("{} is too few mesh intervals", self.intervals), format!("use at least {min_n} (typically 25-400)")));
+            return Err(InputError::new(
+                file,
+                "optimize.intervals",
+                format!("{} is too few mesh intervals", self.intervals),
+                format!("use at least {min_n} (typically 25-400)"),
+            ));
         }
         if self.intervals > 20_000 {
-            return Err(InputError::new(file, "optimize.intervals", format!("{} intervals is beyond what this solver is meant for", self.intervals), "use at most 20000"));
+            return Err(InputError::new(
+                file,
+                "optimize.intervals",
+                format!(
+                    "{} intervals is beyond what this solver is meant for",
+                    self.intervals
+                ),
+                "use at most 20000",
+            ));
         }
-        crate::io::error::non_negative(file, "optimize.verification.tolerance", self.verification.tolerance)?;
+        crate::io::error::non_negative(
+            file,
+            "optimize.verification.tolerance",
+            self.verification.tolerance,
+        )?;
         let s = &self.solver;
         positive(file, "optimize.solver.tol_primal", s.tol_primal)?;
         positive(file, "optimize.solver.tol_dual", s.tol_dual)?;
         if s.max_iterations == 0 {
-            return Err(InputError::new(file, "optimize.solver.max_iterations", "is 0", "allow at least one iteration"));
+            return Err(InputError::new(
+                file,
+                "optimize.solver.max_iterations",
+                "is 0",
+                "allow at least one iteration",
+            ));
         }
         let obj = &self.objective;
         finite(file, "optimize.objective.effort", obj.effort)?;
         if obj.effort < 0.0 {
-            return Err(InputError::new(file, "optimize.objective.effort", "is negative", "use a weight >= 0"));
+            return Err(InputError::new(
+                file,
+                "optimize.objective.effort",
+                "is negative",
+                "use a weight >= 0",
+            ));
         }
         if let Some(t) = &obj.tracking {
             finite(file, "optimize.objective.tracking.weight", t.weight)?;
             if t.weight < 0.0 {
-                return Err(InputError::new(file, "optimize.objective.tracking.weight", "is negative", "use a weight >= 0"));
+                return Err(InputError::new(
+                    file,
+                    "optimize.objective.tracking.weight",
+                    "is negative",
+                    "use a weight >= 0",
+                ));
             }
             if let Some(w) = &t.joint_weights {
                 let w = vector(file, "optimize.objective.tracking.joint_weights", w)?;
                 if w.iter().any(|x| *x < 0.0) {
-                    return Err(InputError::new(file, "optimize.objective.tracking.joint_weights", "has a negative weight", "use weights >= 0"));
+                    return Err(InputError::new(
+                        file,
+                        "optimize.objective.tracking.joint_weights",
+                        "has a negative weight",
+                        "use weights >= 0",
+                    ));
                 }
             }
             if let ReferenceSpec::Sinusoid { omega, .. } = &t.reference {
-                finite(file, "optimize.objective.tracking.reference.sinusoid.omega", *omega)?;
+                finite(
+                    file,
+                    "optimize.objective.tracking.reference.sinusoid.omega",
+                    *omega,
+                )?;
             }
         } else if self.initial_guess == GuessSpec::Reference {
-            return Err(InputError::new(file, "optimize.initial_guess", "is `reference` but there is no tracking reference", "use `linear` or add objective.tracking"));
+            return Err(InputError::new(
+                file,
+                "optimize.initial_guess",
+                "is `reference` but there is no tracking reference",
+                "use `linear` or add objective.tracking",
+            ));
         }
         if obj.effort == 0.0 && obj.tracking.as_ref().is_none_or(|t| t.weight == 0.0) {
-            return Err(InputError::new(file, "optimize.objective", "has no term with a positive weight", "set `effort` > 0 or add a tracking term"));
+            return Err(InputError::new(
+                file,
+                "optimize.objective",
+                "has no term with a positive weight",
+                "set `effort` > 0 or add a tracking term",
+            ));
         }
         let [rel, abs, rate, _tq] = self.all_bounds(file)?;
         let (b0, b1) = self.boundaries(file)?;
         // fixed boundary states must lie inside the bounds
-        for (name, b) in [("optimize.initial_state", &b0), ("optimize.final_state", &b1)] {
+        for (name, b) in [
+            ("optimize.initial_state", &b0),
+            ("optimize.final_state", &b1),
+        ] {
             let phi = SVector::<f64, NSEG>::from_fn(|i, _| b.0[i].unwrap_or(f64::NAN));
             for i in 0..NSEG {
                 if let Some(p) = b.0[i] {
                     if p < abs.lower[i] || p > abs.upper[i] {
-                        return Err(InputError::new(file, format!("{name}.phi[{i}]"), format!("{p} is outside the absolute-angle limits [{}, {}]", abs.lower[i], abs.upper[i]), "move the boundary state inside the limits or widen them"));
+                        return Err(InputError::new(
+                            file,
+                            format!("{name}.phi[{i}]"),
+                            format!(
+                                "{p} is outside the absolute-angle limits [{}, {}]",
+                                abs.lower[i], abs.upper[i]
+                            ),
+                            "move the boundary state inside the limits or widen them",
+                        ));
                     }
                 }
             }
@@ -391,12 +478,25 @@ impl OcpSpec {
             for i in 0..NSEG {
                 let known = b.1[i].is_some() && (i == 0 || b.1[i - 1].is_some());
                 if known && (dq[i] < rate.lower[i] || dq[i] > rate.upper[i]) {
-                    return Err(InputError::new(file, format!("{name}.dphi[{i}]"), format!("gives joint rate {:.6} rad/s outside the rate limits", dq[i]), "change the boundary rates or widen the rate limits"));
+                    return Err(InputError::new(
+                        file,
+                        format!("{name}.dphi[{i}]"),
+                        format!(
+                            "gives joint rate {:.6} rad/s outside the rate limits",
+                            dq[i]
+                        ),
+                        "change the boundary rates or widen the rate limits",
+                    ));
                 }
             }
         }
         if self.periodic && (b1.0.iter().any(|x| x.is_some()) || b1.1.iter().any(|x| x.is_some())) {
-            return Err(InputError::new(file, "optimize.final_state", "is given for a periodic problem", "remove final_state (periodicity fixes it) or set periodic to false"));
+            return Err(InputError::new(
+                file,
+                "optimize.final_state",
+                "is given for a periodic problem",
+                "remove final_state (periodicity fixes it) or set periodic to false",
+            ));
         }
         Ok(())
     }

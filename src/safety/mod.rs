@@ -61,12 +61,21 @@ fn state_at(x: &[f64], p: usize) -> (SVector<f64, NSEG>, SVector<f64, NSEG>) {
 }
 
 /// Largest crossing of the limits by a state (rad, rad/s).
-pub fn limit_violation(chain: &PlanarChain<NSEG>, lim: &PathLimits, phi: &SVector<f64, NSEG>, dphi: &SVector<f64, NSEG>) -> f64 {
+pub fn limit_violation(
+    chain: &PlanarChain<NSEG>,
+    lim: &PathLimits,
+    phi: &SVector<f64, NSEG>,
+    dphi: &SVector<f64, NSEG>,
+) -> f64 {
     let q = chain.relative_angles(phi);
     let dq = PlanarChain::<NSEG>::relative_rates(dphi);
     let mut v = 0.0f64;
     for i in 0..NSEG {
-        for (val, b) in [(q[i], &lim.relative), (phi[i], &lim.absolute), (dq[i], &lim.rate)] {
+        for (val, b) in [
+            (q[i], &lim.relative),
+            (phi[i], &lim.absolute),
+            (dq[i], &lim.rate),
+        ] {
             v = v.max(b.lower[i] - val).max(val - b.upper[i]);
         }
     }

@@ -173,24 +173,36 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
     let mut hess = vec![0.0; nlp.hessian_pattern().len()];
     let mut history = Vec::new();
     let mut mu = 1.0f64;
-    let finish = |x: Vec<f64>, lambda: Vec<f64>, status, message: String, it, e: &Eval, hist, dual| {
-        let (_, vmax) = violation(&e.c, &l, &u);
-        SqpResult {
-            x,
-            lambda,
-            status,
-            message,
-            iterations: it,
-            objective: e.f,
-            violation: vmax,
-            dual_residual: dual,
-            history: hist,
-            seconds: start.elapsed().as_secs_f64(),
-        }
-    };
+    let finish =
+        |x: Vec<f64>, lambda: Vec<f64>, status, message: String, it, e: &Eval, hist, dual| {
+            let (_, vmax) = violation(&e.c, &l, &u);
+            SqpResult {
+                x,
+                lambda,
+                status,
+                message,
+                iterations: it,
+                objective: e.f,
+                violation: vmax,
+                dual_residual: dual,
+                history: hist,
+                seconds: start.elapsed().as_secs_f64(),
+            }
+        };
     let mut qp = match QpSubproblem::new(nlp, false, 0.0) {
         Ok(q) => q,
-        Err(msg) => return finish(x, lambda, SqpStatus::Failed, msg, 0, &e, history, f64::INFINITY),
+        Err(msg) => {
+            return finish(
+                x,
+                lambda,
+                SqpStatus::Failed,
+                msg,
+                0,
+                &e,
+                history,
+                f64::INFINITY,
+            )
+        }
     };
     let mut elastic_qp: Option<QpSubproblem> = None;
     let mut stall = 0usize;
@@ -205,10 +217,28 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             if elastic_qp.is_none() {
                 match QpSubproblem::new(nlp, true, rho) {
                     Ok(q) => elastic_qp = Some(q),
-                    Err(msg) => return finish(x, lambda, SqpStatus::Failed, msg, it - 1, &e, history, f64::INFINITY),
+                    Err(msg) => {
+                        return finish(
+                            x,
+                            lambda,
+                            SqpStatus::Failed,
+                            msg,
+                            it - 1,
+                            &e,
+                            history,
+                            f64::INFINITY,
+                        )
+                    }
                 }
             }
-            outcome = elastic_qp.as_mut().expect("built").solve(nlp, &e.g, &e.c, &e.jac, &hess, s.regularization);
+            outcome = elastic_qp.as_mut().expect("built").solve(
+                nlp,
+                &e.g,
+                &e.c,
+                &e.jac,
+                &hess,
+                s.regularization,
+            );
         }
         let (d, lam_qp, qp_iters, slack) = match outcome {
             QpOutcome::Solved {
@@ -223,7 +253,16 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             }
             QpOutcome::Failed(msg) => {
                 let dual = dual_residual(nlp, &e, &lambda);
-                return finish(x, lambda, SqpStatus::Failed, format!("QP subproblem failed: {msg}"), it - 1, &e, history, dual);
+                return finish(
+                    x,
+                    lambda,
+                    SqpStatus::Failed,
+                    format!("QP subproblem failed: {msg}"),
+                    it - 1,
+                    &e,
+                    history,
+                    dual,
+                );
             }
         };
         // penalty parameter of the l1 merit function
@@ -234,7 +273,11 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         let gd: f64 = e.g.iter().zip(&d).map(|(a, b)| a * b).sum();
         let phi0 = e.f + mu * v1;
         // predicted decrease of the linearised violation (0 with elastic slack left)
-        let lin_decrease = if used_elastic { (v1 - slack).max(0.0) } else { v1 };
+        let lin_decrease = if used_elastic {
+            (v1 - slack).max(0.0)
+        } else {
+            v1
+        };
         let dphi = gd - mu * lin_decrease;
         let try_point = |xt: &[f64]| -> (Eval, f64) {
             let et = evaluate(nlp, xt, m, nnz);
@@ -242,12 +285,25 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             let ph = et.f + mu * vt;
             (et, ph)
         };
-        let step_to = |d: &[f64], a: f64| -> Vec<f64> { x.iter().zip(d).map(|(xi, di)| xi + a * di).collect() };
+        let step_to = |d: &[f64], a: f64| -> Vec<f64> {
+            x.iter().zip(d).map(|(xi, di)| xi + a * di).collect()
+        };
         let eta = 1e-4;
         let mut accepted: Option<(Vec<f64>, Eval, f64, f64)> = None;
         let xt = step_to(&d, 1.0);
         let (et, ph) = try_point(&xt);
-        if ph <= phi0 + eta * dphi.min(0.0) || ph <= phi0 - 1e-14 * phi0.abs() && dphi >= 0.0 {
+        // round-off allowance: near a solution the merit changes by less than
+        // its own rounding error, and a strict Armijo test would stall there
+        let noise = 1e-12 * (1.0 + phi0.abs());
+        // near-feasible objective test (as a filter would): both iterates
+        // feasible to tolerance and the objective not worse; this keeps the
+        // QP's own feasibility error (~1e-10 per row, summed and multiplied
+        // by mu) from blocking the last steps
+        let (_, v_cur_max) = violation(&e.c, &l, &u);
+        let (_, v_t_max) = violation(&et.c, &l, &u);
+        let feasible_ok =
+            v_cur_max <= s.tol_primal && v_t_max <= s.tol_primal && et.f <= e.f + noise;
+        if ph <= phi0 + eta * dphi.min(0.0) + noise || feasible_ok {
             accepted = Some((xt, et, 1.0, d.iter().fold(0.0f64, |a, v| a.max(v.abs()))));
         } else if !used_elastic {
             // second-order correction: re-linearise around the trial constraint values
@@ -260,7 +316,9 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             for i in 0..m {
                 c_corr[i] -= jd[i];
             }
-            if let QpOutcome::Solved { d: dsoc, .. } = qp.solve(nlp, &e.g, &c_corr, &e.jac, &hess, s.regularization) {
+            if let QpOutcome::Solved { d: dsoc, .. } =
+                qp.solve(nlp, &e.g, &c_corr, &e.jac, &hess, s.regularization)
+            {
                 let xs = step_to(&dsoc, 1.0);
                 let (es, phs) = try_point(&xs);
                 if phs <= phi0 + eta * dphi.min(0.0) {
@@ -286,9 +344,16 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             let dual = dual_residual(nlp, &e, &lambda);
             let (_, vmax) = violation(&e.c, &l, &u);
             let (status, msg) = if vmax > s.tol_primal && used_elastic {
-                (SqpStatus::Infeasible, "no step reduces the constraint violation: the constraints cannot be met here".to_string())
+                (
+                    SqpStatus::Infeasible,
+                    "no step reduces the constraint violation: the constraints cannot be met here"
+                        .to_string(),
+                )
             } else {
-                (SqpStatus::Failed, "line search failed: no step decreases the merit function".to_string())
+                (
+                    SqpStatus::Failed,
+                    "line search failed: no step decreases the merit function".to_string(),
+                )
             };
             return finish(x, lambda, status, msg, it - 1, &e, history, dual);
         };
@@ -310,7 +375,16 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             elastic: used_elastic,
         });
         if vmax <= s.tol_primal && dual <= s.tol_dual && !used_elastic {
-            return finish(x, lambda, SqpStatus::Converged, String::new(), it, &e, history, dual);
+            return finish(
+                x,
+                lambda,
+                SqpStatus::Converged,
+                String::new(),
+                it,
+                &e,
+                history,
+                dual,
+            );
         }
         // infeasibility detection: elastic steps that no longer reduce the violation
         if used_elastic && vmax > s.tol_primal && step_norm < 1e-9 {
@@ -324,5 +398,14 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
     }
     let dual = dual_residual(nlp, &e, &lambda);
     let it = s.max_iterations;
-    finish(x, lambda, SqpStatus::MaxIterations, format!("iteration limit {it} reached"), it, &e, history, dual)
+    finish(
+        x,
+        lambda,
+        SqpStatus::MaxIterations,
+        format!("iteration limit {it} reached"),
+        it,
+        &e,
+        history,
+        dual,
+    )
 }

@@ -9,7 +9,9 @@
 
 use super::nlp::Nlp;
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 
 /// Where a QP constraint row comes from.
 #[derive(Debug, Clone, Copy)]
@@ -84,7 +86,11 @@ pub fn qp_settings() -> DefaultSettings<f64> {
 
 /// Build a CSC matrix from triplets `(row, col, source)`; returns the
 /// matrix (values zero) and the source of each stored entry.
-fn csc_from<T: Copy>(m: usize, n: usize, mut trip: Vec<(usize, usize, T)>) -> (CscMatrix<f64>, Vec<T>) {
+fn csc_from<T: Copy>(
+    m: usize,
+    n: usize,
+    mut trip: Vec<(usize, usize, T)>,
+) -> (CscMatrix<f64>, Vec<T>) {
     trip.sort_by_key(|&(r, c, _)| (c, r));
     let mut colptr = vec![0usize; n + 1];
     let mut rowval = Vec::with_capacity(trip.len());
@@ -237,7 +243,14 @@ impl QpSubproblem {
         } else {
             self.a_pattern.nzval.copy_from_slice(&self.a_vals);
             self.p_pattern.nzval.copy_from_slice(&self.p_vals);
-            match DefaultSolver::new(&self.p_pattern, &self.q, &self.a_pattern, &self.b, &self.cones, qp_settings()) {
+            match DefaultSolver::new(
+                &self.p_pattern,
+                &self.q,
+                &self.a_pattern,
+                &self.b,
+                &self.cones,
+                qp_settings(),
+            ) {
                 Ok(s) => self.solver = Some(s),
                 Err(e) => return QpOutcome::Failed(format!("Clarabel setup: {e}")),
             }
@@ -262,7 +275,9 @@ impl QpSubproblem {
                     elastic_slack,
                 }
             }
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => QpOutcome::Infeasible,
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                QpOutcome::Infeasible
+            }
             s => QpOutcome::Failed(format!("Clarabel status {s:?}")),
         }
     }

@@ -21,10 +21,12 @@ impl Scheme for HermiteSimpson {
         "hermite-simpson"
     }
     fn point_times(&self, t_end: f64, n: usize) -> Vec<f64> {
-        (0..=2 * n).map(|p| t_end * p as f64 / (2 * n) as f64).collect()
+        (0..=2 * n)
+            .map(|p| t_end * p as f64 / (2 * n) as f64)
+            .collect()
     }
     fn is_node(&self, p: usize) -> bool {
-        p % 2 == 0
+        p.is_multiple_of(2)
     }
     fn quadrature_weights(&self, t_end: f64, n: usize) -> Vec<f64> {
         let h = t_end / n as f64;

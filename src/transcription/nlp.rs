@@ -133,17 +133,22 @@ impl CollocationNlp {
         let is_node: Vec<bool> = (0..np).map(|p| scheme.is_node(p)).collect();
         let reference_vals = times
             .iter()
-            .map(|&t| reference.map(|r| r.eval(t).0).unwrap_or_else(SVector::zeros))
+            .map(|&t| {
+                reference
+                    .map(|r| r.eval(t).0)
+                    .unwrap_or_else(SVector::zeros)
+            })
             .collect();
         let n_dyn = N * np;
         let mut lower = vec![0.0; n_dyn];
         let mut upper = vec![0.0; n_dyn];
         let mut linear: Vec<Vec<(usize, f64)>> = Vec::new();
-        let mut push = |terms: Vec<(usize, f64)>, l: f64, u: f64, linear: &mut Vec<Vec<(usize, f64)>>| {
-            linear.push(terms);
-            lower.push(l);
-            upper.push(u);
-        };
+        let mut push =
+            |terms: Vec<(usize, f64)>, l: f64, u: f64, linear: &mut Vec<Vec<(usize, f64)>>| {
+                linear.push(terms);
+                lower.push(l);
+                upper.push(u);
+            };
         for row in scheme.defects(t_end, intervals) {
             push(row.terms, row.rhs, row.rhs, &mut linear);
         }
@@ -157,14 +162,19 @@ impl CollocationNlp {
         if bc.periodic {
             for off in [PHI, W] {
                 for i in 0..N {
-                    push(vec![(var(last, off, i), 1.0), (var(0, off, i), -1.0)], 0.0, 0.0, &mut linear);
+                    push(
+                        vec![(var(last, off, i), 1.0), (var(0, off, i), -1.0)],
+                        0.0,
+                        0.0,
+                        &mut linear,
+                    );
                 }
             }
         }
         let limit_start = n_dyn + linear.len();
         let mut limit_rows = Vec::new();
-        for p in 0..np {
-            let interior_ok = is_node[p] || limits.at_interior_points;
+        for (p, &node) in is_node.iter().enumerate() {
+            let interior_ok = node || limits.at_interior_points;
             for i in 0..N {
                 let b = &limits.relative;
                 if interior_ok && (b.lower[i].is_finite() || b.upper[i].is_finite()) {
@@ -178,7 +188,12 @@ impl CollocationNlp {
                 }
                 let b = &limits.absolute;
                 if interior_ok && (b.lower[i].is_finite() || b.upper[i].is_finite()) {
-                    push(vec![(var(p, PHI, i), 1.0)], b.lower[i], b.upper[i], &mut linear);
+                    push(
+                        vec![(var(p, PHI, i), 1.0)],
+                        b.lower[i],
+                        b.upper[i],
+                        &mut linear,
+                    );
                     limit_rows.push((LimitKind::Absolute, i, p));
                 }
                 let b = &limits.rate;
@@ -193,7 +208,12 @@ impl CollocationNlp {
                 }
                 let b = &limits.torque;
                 if b.lower[i].is_finite() || b.upper[i].is_finite() {
-                    push(vec![(var(p, TAU, i), 1.0)], b.lower[i], b.upper[i], &mut linear);
+                    push(
+                        vec![(var(p, TAU, i), 1.0)],
+                        b.lower[i],
+                        b.upper[i],
+                        &mut linear,
+                    );
                     limit_rows.push((LimitKind::Torque, i, p));
                 }
             }
@@ -271,7 +291,8 @@ impl CollocationNlp {
     /// Residual of point `p`: `M a + C + G - Q_passive - Q(tau)`.
     pub fn residual(&self, v: &PointVars) -> SVector<f64, N> {
         let q = PlanarChain::<N>::generalized_force(&v.block(TAU), self.convention);
-        self.chain.residual(&v.block(PHI), &v.block(W), &v.block(ACC), &q)
+        self.chain
+            .residual(&v.block(PHI), &v.block(W), &v.block(ACC), &q)
     }
 
     /// Jacobian of the residual w.r.t. `(phi, w, a)` (4 x 12); the torque
@@ -324,7 +345,11 @@ impl CollocationNlp {
     }
 
     /// `sum_j lambda_j d^2 r_j / d(phi, w, a)^2` (12 x 12, symmetric).
-    pub fn residual_hessian(&self, v: &PointVars, lambda: &SVector<f64, N>) -> SMatrix<f64, 12, 12> {
+    pub fn residual_hessian(
+        &self,
+        v: &PointVars,
+        lambda: &SVector<f64, N>,
+    ) -> SMatrix<f64, 12, 12> {
         let (phi, w, a) = (v.block(PHI), v.block(W), v.block(ACC));
         let k = Kinematics::new(&phi);
         let h = self.chain.coupling();
@@ -387,7 +412,8 @@ impl Nlp for CollocationNlp {
             let tau = v.block(TAU);
             let e = v.block(PHI) - o.reference[p];
             f += self.weights[p]
-                * (o.effort * tau.norm_squared() + o.tracking * o.joint_weights.dot(&e.component_mul(&e)));
+                * (o.effort * tau.norm_squared()
+                    + o.tracking * o.joint_weights.dot(&e.component_mul(&e)));
         }
         f
     }

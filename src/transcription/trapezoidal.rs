@@ -21,7 +21,9 @@ impl Scheme for Trapezoidal {
     }
     fn quadrature_weights(&self, t_end: f64, n: usize) -> Vec<f64> {
         let h = t_end / n as f64;
-        (0..=n).map(|k| if k == 0 || k == n { 0.5 * h } else { h }).collect()
+        (0..=n)
+            .map(|k| if k == 0 || k == n { 0.5 * h } else { h })
+            .collect()
     }
     fn node_point(&self, k: usize) -> usize {
         k

@@ -1,0 +1,160 @@
+//! B1 and B2 of benchmarks.md by direct collocation: the optimal J against
+//! CasADi + IPOPT (same scheme, same N, same initial guess), convergence,
+//! joint limits respected on the mesh; and bad problems get a clear status.
+
+use serde_json::Value;
+use std::path::Path;
+use swimleg::io::problem::{parse, Problem};
+use swimleg::ocp::build::transcribe;
+use swimleg::ocp::spec::Scheme;
+use swimleg::sqp::{self, SqpStatus};
+use swimleg::transcription::{var, PHI};
+
+const REFERENCE: &str = include_str!("data/collocation_reference.json");
+const B1: &str = include_str!("../problems/bench_b1.json");
+const B2: &str = include_str!("../problems/bench_b2.json");
+
+fn reference_j(problem: &str, scheme: &str, n: usize) -> f64 {
+    let v: Value = serde_json::from_str(REFERENCE).unwrap();
+    v["solves"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["problem"] == problem && s["transcription"] == scheme && s["intervals"] == n)
+        .and_then(|s| s["objective"].as_f64())
+        .expect("reference row")
+}
+
+fn load(text: &str, name: &str) -> (Problem, &'static Path) {
+    let file: &'static Path = Box::leak(Path::new(name).to_path_buf().into_boxed_path());
+    (parse(file, text).unwrap(), file)
+}
+
+/// Solve at (scheme, n); check status, J and the joint limits on the mesh.
+fn check(text: &str, name: &str, bench: &str, scheme: Scheme, n: usize) {
+    let (p, file) = load(text, name);
+    let mut spec = p.optimize.clone().unwrap();
+    spec.intervals = n;
+    spec.transcription = scheme;
+    let chain = p.chain(file).unwrap();
+    let t = transcribe(&spec, file, chain.clone()).unwrap();
+    let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
+    assert_eq!(
+        r.status,
+        SqpStatus::Converged,
+        "{bench} {} N={n}: {}",
+        scheme.name(),
+        r.message
+    );
+    let j_ref = reference_j(bench, scheme.name(), n);
+    let rel = (r.objective - j_ref).abs() / j_ref;
+    eprintln!(
+        "{bench} {:<16} N={n}: J = {:.10} (IPOPT {j_ref:.10}), rel {rel:.2e}, {} it, {:.3} s",
+        scheme.name(),
+        r.objective,
+        r.iterations,
+        r.seconds
+    );
+    assert!(
+        rel <= 1e-6,
+        "{bench} {} N={n}: J = {} vs {j_ref} (rel {rel:e})",
+        scheme.name(),
+        r.objective
+    );
+    assert!(r.violation <= 1e-8, "constraint violation {}", r.violation);
+    // joint limits at every collocation point
+    let rel_lim = t.limits.relative;
+    for p in 0..t.nlp.num_points() {
+        let phi = nalgebra::SVector::<f64, 4>::from_fn(|i, _| r.x[var(p, PHI, i)]);
+        let q = chain.relative_angles(&phi);
+        for i in 0..4 {
+            assert!(
+                q[i] >= rel_lim.lower[i] - 1e-8 && q[i] <= rel_lim.upper[i] + 1e-8,
+                "point {p} joint {i}: q = {}",
+                q[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn b1_trapezoidal_n50_matches_ipopt() {
+    check(B1, "problems/bench_b1.json", "B1", Scheme::Trapezoidal, 50);
+}
+
+#[test]
+fn b1_hermite_simpson_n50_matches_ipopt() {
+    check(
+        B1,
+        "problems/bench_b1.json",
+        "B1",
+        Scheme::HermiteSimpson,
+        50,
+    );
+}
+
+#[test]
+fn b2_trapezoidal_n50_matches_ipopt() {
+    check(B2, "problems/bench_b2.json", "B2", Scheme::Trapezoidal, 50);
+}
+
+#[test]
+fn b2_hermite_simpson_n50_matches_ipopt() {
+    check(
+        B2,
+        "problems/bench_b2.json",
+        "B2",
+        Scheme::HermiteSimpson,
+        50,
+    );
+}
+
+#[test]
+fn unreachable_final_state_is_never_converged() {
+    // B1 with torques capped at 0.5: the leg cannot lift to the final pose
+    let (p, file) = load(B1, "problems/bench_b1.json");
+    let mut spec = p.optimize.clone().unwrap();
+    spec.intervals = 20;
+    let tb = spec.limits.torque.as_mut().unwrap();
+    tb.lower = vec![Some(-0.5); 4];
+    tb.upper = vec![Some(0.5); 4];
+    spec.solver.max_iterations = 60;
+    let t = transcribe(&spec, file, p.chain(file).unwrap()).unwrap();
+    let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
+    assert_ne!(
+        r.status,
+        SqpStatus::Converged,
+        "J = {}, violation {}",
+        r.objective,
+        r.violation
+    );
+    assert!(r.violation > 1e-3, "violation {}", r.violation);
+    assert!(!r.message.is_empty());
+}
+
+#[test]
+fn infeasible_limits_and_too_few_intervals_are_input_errors() {
+    let (p, file) = load(B1, "problems/bench_b1.json");
+    let chain = p.chain(file).unwrap();
+    let mut spec = p.optimize.clone().unwrap();
+    spec.limits.relative.as_mut().unwrap().lower[1] = Some(1.0); // above the upper 0.8
+    let e = transcribe(&spec, file, chain.clone())
+        .err()
+        .expect("rejected");
+    assert!(
+        e.to_string().contains("optimize.limits.relative.lower[1]"),
+        "{e}"
+    );
+    let mut spec = p.optimize.clone().unwrap();
+    spec.intervals = 1;
+    spec.transcription = Scheme::Trapezoidal;
+    let e = transcribe(&spec, file, chain.clone())
+        .err()
+        .expect("rejected");
+    assert!(e.to_string().contains("optimize.intervals"), "{e}");
+    let mut spec = p.optimize.clone().unwrap();
+    // the final knee angle q2 = 0.3 lies outside [0, 0.2]
+    spec.limits.relative.as_mut().unwrap().upper[1] = Some(0.2);
+    let e = transcribe(&spec, file, chain).err().expect("rejected");
+    assert!(e.to_string().contains("optimize.final_state.phi[1]"), "{e}");
+}
