@@ -284,7 +284,8 @@ pub fn resolve(problem_file: &Path, p: &Path) -> PathBuf {
     }
 }
 
-fn per_joint(file: &Path, field: &str, v: &PerJoint) -> Result<SVector<f64, NSEG>, InputError> {
+/// One finite value per joint from a shared value or a list.
+pub fn per_joint(file: &Path, field: &str, v: &PerJoint) -> Result<SVector<f64, NSEG>, InputError> {
     match v {
         PerJoint::Shared(x) => Ok(SVector::repeat(finite(file, field, *x)?)),
         PerJoint::Each(xs) => vector(file, field, xs),

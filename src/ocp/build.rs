@@ -1,8 +1,8 @@
 //! From a problem's `optimize` section to a transcribed NLP and its initial guess.
 
-use super::spec::{GuessSpec, OcpSpec, ReferenceSpec, Scheme as SchemeKind};
+use super::spec::{GuessSpec, OcpSpec, ReferenceSpec};
 use crate::io::error::InputError;
-use crate::io::problem::{resolve, vector, PerJoint, NSEG};
+use crate::io::problem::{per_joint, resolve, vector, NSEG};
 use crate::io::results::read_csv;
 use crate::model::PlanarChain;
 use crate::sqp::nlp::HessianModel;
@@ -55,13 +55,6 @@ impl Reference for TableReference {
         let s = ((t - self.t[k]) / h).clamp(0.0, 1.0);
         let slope = (self.phi[k + 1] - self.phi[k]) / h;
         (self.phi[k] * (1.0 - s) + self.phi[k + 1] * s, slope)
-    }
-}
-
-fn per_joint(file: &Path, field: &str, v: &PerJoint) -> Result<SVector<f64, NSEG>, InputError> {
-    match v {
-        PerJoint::Shared(x) => Ok(SVector::repeat(*x)),
-        PerJoint::Each(xs) => vector(file, field, xs),
     }
 }
 
@@ -205,7 +198,6 @@ pub fn transcribe(
         },
         ..Default::default()
     };
-    let _ = SchemeKind::default();
     Ok(Transcribed {
         nlp,
         x0,
