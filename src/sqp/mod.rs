@@ -136,17 +136,30 @@ struct Eval {
     jac: Vec<f64>,
 }
 
-fn evaluate(nlp: &dyn Nlp, x: &[f64], m: usize, nnz: usize) -> Eval {
+/// Objective and constraint values at `x` (what a line-search trial needs);
+/// gradient and Jacobian stay empty until [`complete`].
+fn evaluate_values(nlp: &dyn Nlp, x: &[f64], m: usize) -> Eval {
     let mut e = Eval {
         f: nlp.objective(x),
-        g: vec![0.0; x.len()],
+        g: Vec::new(),
         c: vec![0.0; m],
-        jac: vec![0.0; nnz],
+        jac: Vec::new(),
     };
-    nlp.gradient(x, &mut e.g);
     nlp.constraints(x, &mut e.c);
-    nlp.jacobian_values(x, &mut e.jac);
     e
+}
+
+/// Add the gradient and Jacobian at `x` (once, for an accepted point).
+fn complete(nlp: &dyn Nlp, x: &[f64], e: &mut Eval) {
+    e.g = vec![0.0; x.len()];
+    e.jac = vec![0.0; nlp.jacobian_pattern().len()];
+    nlp.gradient(x, &mut e.g);
+    nlp.jacobian_values(x, &mut e.jac);
+}
+
+/// Largest absolute entry.
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |acc, x| acc.max(x.abs()))
 }
 
 /// Scaled dual residual `||g + J^T lambda||_inf / s_d` (IPOPT's s_d, s_max = 100).
@@ -157,7 +170,7 @@ fn dual_residual(nlp: &dyn Nlp, e: &Eval, lambda: &[f64]) -> f64 {
     }
     let m = lambda.len().max(1) as f64;
     let s_d = (lambda.iter().map(|v| v.abs()).sum::<f64>() / m).max(100.0) / 100.0;
-    r.iter().fold(0.0f64, |a, v| a.max(v.abs())) / s_d
+    inf_norm(&r) / s_d
 }
 
 /// Solve the NLP from `x0`.
@@ -166,10 +179,10 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
     let (l, u) = nlp.constraint_bounds();
     let (l, u) = (l.to_vec(), u.to_vec());
     let m = l.len();
-    let nnz = nlp.jacobian_pattern().len();
     let mut x = x0;
     let mut lambda = vec![0.0; m];
-    let mut e = evaluate(nlp, &x, m, nnz);
+    let mut e = evaluate_values(nlp, &x, m);
+    complete(nlp, &x, &mut e);
     let mut hess = vec![0.0; nlp.hessian_pattern().len()];
     let mut history = Vec::new();
     let mut mu = 1.0f64;
@@ -266,7 +279,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             }
         };
         // penalty parameter of the l1 merit function
-        let lam_inf = lam_qp.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let lam_inf = inf_norm(&lam_qp);
         if mu < 1.1 * lam_inf {
             mu = (1.5 * lam_inf).max(mu);
         }
@@ -280,7 +293,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         };
         let dphi = gd - mu * lin_decrease;
         let try_point = |xt: &[f64]| -> (Eval, f64) {
-            let et = evaluate(nlp, xt, m, nnz);
+            let et = evaluate_values(nlp, xt, m);
             let (vt, _) = violation(&et.c, &l, &u);
             let ph = et.f + mu * vt;
             (et, ph)
@@ -304,7 +317,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         let feasible_ok =
             v_cur_max <= s.tol_primal && v_t_max <= s.tol_primal && et.f <= e.f + noise;
         if ph <= phi0 + eta * dphi.min(0.0) + noise || feasible_ok {
-            accepted = Some((xt, et, 1.0, d.iter().fold(0.0f64, |a, v| a.max(v.abs()))));
+            accepted = Some((xt, et, 1.0, inf_norm(&d)));
         } else if !used_elastic {
             // second-order correction: re-linearise around the trial constraint values
             let mut c_corr = et.c.clone();
@@ -322,8 +335,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                 let xs = step_to(&dsoc, 1.0);
                 let (es, phs) = try_point(&xs);
                 if phs <= phi0 + eta * dphi.min(0.0) {
-                    let nrm = dsoc.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                    accepted = Some((xs, es, 1.0, nrm));
+                    accepted = Some((xs, es, 1.0, inf_norm(&dsoc)));
                 }
             }
         }
@@ -333,8 +345,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                 let xt = step_to(&d, a);
                 let (et, ph) = try_point(&xt);
                 if ph <= phi0 + eta * a * dphi.min(0.0) {
-                    let nrm = a * d.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-                    accepted = Some((xt, et, a, nrm));
+                    accepted = Some((xt, et, a, a * inf_norm(&d)));
                     break;
                 }
                 a *= 0.5;
@@ -362,6 +373,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         }
         x = xn;
         e = en;
+        complete(nlp, &x, &mut e);
         let (_, vmax) = violation(&e.c, &l, &u);
         let dual = dual_residual(nlp, &e, &lambda);
         history.push(IterationRecord {
