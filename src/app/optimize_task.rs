@@ -1,6 +1,7 @@
 //! `task: optimize`: transcribe, solve with the SQP, verify by
 //! re-simulation, and write solution.json, solution.csv and the plots.
 
+use super::simulate_task::columns;
 use super::{plot_err, write_err, AppError};
 use crate::io::problem::{Problem, NSEG};
 use crate::io::results::{write_csv, write_json};
@@ -101,8 +102,9 @@ pub fn solution_record(t: &Transcribed, r: &SqpResult, tolerance: f64) -> Soluti
 
 /// Run an optimize problem, write results, return the solution.
 pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<Solution, AppError> {
-    problem.validate(file)?;
-    let spec = problem.optimize.as_ref().expect("validated");
+    // transcribe validates the spec and reads its data files, once
+    problem.check_name(file)?;
+    let spec = problem.optimize_spec(file)?;
     let chain = problem.chain(file)?;
     let t = transcribe(spec, file, chain)?;
     let r = solve(&t);
@@ -195,15 +197,9 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
         .iter()
         .map(|p| chain.relative_angles(&(*p).into()).into())
         .collect();
-    let qcol: Vec<Vec<f64>> = (0..NSEG)
-        .map(|i| q.iter().map(|r| r[i]).collect())
-        .collect();
-    let phicol: Vec<Vec<f64>> = (0..NSEG)
-        .map(|i| sol.phi.iter().map(|r| r[i]).collect())
-        .collect();
-    let refcol: Vec<Vec<f64>> = (0..NSEG)
-        .map(|i| t.nlp.objective.reference.iter().map(|r| r[i]).collect())
-        .collect();
+    let qcol = columns(&q);
+    let phicol = columns(&sol.phi);
+    let refcol = columns(&t.nlp.objective.reference);
     let has_ref = t.nlp.objective.tracking > 0.0;
     let joint = ["hip q1", "knee q2", "ankle q3", "toes q4"];
     let titles = [
@@ -287,9 +283,7 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
         &abs_panels,
     )
     .map_err(plot_err(&p))?;
-    let taucol: Vec<Vec<f64>> = (0..NSEG)
-        .map(|i| sol.torque.iter().map(|r| r[i]).collect())
-        .collect();
+    let taucol = columns(&sol.torque);
     let tnames = ["tau1 hip", "tau2 knee", "tau3 ankle", "tau4 toes"];
     let series: Vec<Series> = (0..NSEG)
         .map(|i| Series {

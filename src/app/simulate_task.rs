@@ -33,7 +33,8 @@ pub fn run(
     file: &Path,
     out: &Path,
 ) -> Result<(SimulateSummary, Trajectory<NSEG>), AppError> {
-    problem.validate(file)?;
+    // the steps below validate what they read; each data file is read once
+    problem.check_name(file)?;
     let chain = problem.chain(file)?;
     let (law, conv) = problem.torque_law(file)?;
     let (phi0, dphi0) = problem.initial_state(file)?;
@@ -99,9 +100,8 @@ pub fn write_trajectory(
     });
     write_csv(&csv, &header, rows).map_err(write_err(&csv))?;
 
-    let cols = |f: &dyn Fn(usize) -> Vec<f64>| -> Vec<Vec<f64>> { (0..NSEG).map(f).collect() };
-    let phi = cols(&|i| tr.phi.iter().map(|p| p[i]).collect());
-    let tau = cols(&|i| tr.torque.iter().map(|p| p[i]).collect());
+    let phi = columns(&tr.phi);
+    let tau = columns(&tr.torque);
     let names = ["phi1 thigh", "phi2 shank", "phi3 foot", "phi4 toes"];
     let series: Vec<Series> = (0..NSEG)
         .map(|i| Series {
@@ -152,6 +152,13 @@ pub fn write_trajectory(
     )
     .map_err(plot_err(&p))?;
     Ok(())
+}
+
+/// Per-joint columns of a list of per-sample rows (for plotting).
+pub fn columns<R: AsRef<[f64]>>(rows: &[R]) -> Vec<Vec<f64>> {
+    (0..NSEG)
+        .map(|i| rows.iter().map(|r| r.as_ref()[i]).collect())
+        .collect()
 }
 
 /// Total leg length (m).

@@ -486,8 +486,8 @@ impl Problem {
         Ok(s)
     }
 
-    /// Check everything a run of this problem needs, without running it.
-    pub fn validate(&self, file: &Path) -> Result<(), InputError> {
+    /// The problem's name, checked to be usable as a results folder.
+    pub fn check_name(&self, file: &Path) -> Result<&str, InputError> {
         if self.name.trim().is_empty()
             || self.name.contains(['/', '\\'])
             || self.name == "."
@@ -500,7 +500,25 @@ impl Problem {
                 "use a plain non-empty name without slashes",
             ));
         }
-        self.chain(file)?;
+        Ok(&self.name)
+    }
+
+    /// The `optimize` section (required for task `optimize`).
+    pub fn optimize_spec(&self, file: &Path) -> Result<&crate::ocp::spec::OcpSpec, InputError> {
+        self.optimize.as_ref().ok_or_else(|| {
+            InputError::new(
+                file,
+                "optimize",
+                "is missing for task `optimize`",
+                "add the optimal-control problem",
+            )
+        })
+    }
+
+    /// Check everything a run of this problem needs, without running it.
+    pub fn validate(&self, file: &Path) -> Result<(), InputError> {
+        self.check_name(file)?;
+        let chain = self.chain(file)?;
         match self.task {
             Task::Simulate => {
                 self.torque_law(file)?;
@@ -508,16 +526,8 @@ impl Problem {
                 self.simulation(file)?;
             }
             Task::Optimize => {
-                let spec = self.optimize.as_ref().ok_or_else(|| {
-                    InputError::new(
-                        file,
-                        "optimize",
-                        "is missing for task `optimize`",
-                        "add the optimal-control problem",
-                    )
-                })?;
                 // transcribing reads every data file the run needs
-                crate::ocp::build::transcribe(spec, file, self.chain(file)?)?;
+                crate::ocp::build::transcribe(self.optimize_spec(file)?, file, chain)?;
             }
             Task::Fit => {
                 return Err(InputError::new(
