@@ -8,7 +8,11 @@ use crate::torque::TorqueLaw;
 use nalgebra::{SVector, SVector as V};
 
 /// The leg under a torque law as a first-order system in `x = (phi, phi')`.
-/// `D` must equal `2 N`.
+/// `D` is `2 N`, or `2 N + 3` to also integrate the water's force on the
+/// leg and the active joint power: `x[2N] = int F_x dt`,
+/// `x[2N+1] = int F_y dt`, `x[2N+2] = int Q . phi' dt` (the work of the
+/// schedule's torques), so that cycle means are exact to the integrator's
+/// tolerance.
 pub struct LegOde<'a, const N: usize, const D: usize> {
     /// The chain.
     pub chain: &'a PlanarChain<N>,
@@ -19,13 +23,16 @@ pub struct LegOde<'a, const N: usize, const D: usize> {
 }
 
 impl<'a, const N: usize, const D: usize> LegOde<'a, N, D> {
-    /// Wrap a chain and a law; panics at construction if `D != 2 N`.
+    /// Wrap a chain and a law; panics at construction unless `D` is `2 N` or `2 N + 3`.
     pub fn new(
         chain: &'a PlanarChain<N>,
         law: &'a TorqueLaw<N>,
         convention: TorqueConvention,
     ) -> Self {
-        assert_eq!(D, 2 * N, "state dimension must be twice the segment count");
+        assert!(
+            D == 2 * N || D == 2 * N + 3,
+            "state dimension must be 2 N or 2 N + 3"
+        );
         Self {
             chain,
             law,
@@ -51,7 +58,15 @@ pub fn join<const N: usize, const D: usize>(
     phi: &SVector<f64, N>,
     dphi: &SVector<f64, N>,
 ) -> SVector<f64, D> {
-    SVector::from_fn(|i, _| if i < N { phi[i] } else { dphi[i - N] })
+    SVector::from_fn(|i, _| {
+        if i < N {
+            phi[i]
+        } else if i < 2 * N {
+            dphi[i - N]
+        } else {
+            0.0
+        }
+    })
 }
 
 impl<const N: usize, const D: usize> Ode<D> for LegOde<'_, N, D> {
@@ -63,7 +78,14 @@ impl<const N: usize, const D: usize> Ode<D> for LegOde<'_, N, D> {
             .chain
             .accelerations(&phi, &dphi, &q)
             .unwrap_or_else(|| SVector::repeat(f64::NAN));
-        join(&dphi, &acc)
+        let mut dx = join::<N, D>(&dphi, &acc);
+        if D == 2 * N + 3 {
+            let f = self.chain.drag(&phi, &dphi).1;
+            dx[2 * N] = f[0];
+            dx[2 * N + 1] = f[1];
+            dx[2 * N + 2] = q.dot(&dphi);
+        }
+        dx
     }
 }
 
@@ -90,6 +112,9 @@ pub struct Trajectory<const N: usize> {
     pub dphi: Vec<[f64; N]>,
     /// Torques of the schedule per sample, in its convention.
     pub torque: Vec<[f64; N]>,
+    /// With `D = 2 N + 3`: `(int F_x, int F_y, int Q . phi')` from the start
+    /// (N s, N s, J) per sample; empty otherwise.
+    pub integrals: Vec<[f64; 3]>,
     /// Integrator work (adaptive only).
     pub stats: StepStats,
 }
@@ -121,6 +146,7 @@ pub fn simulate<const N: usize, const D: usize>(
         phi: Vec::with_capacity(xs.len()),
         dphi: Vec::with_capacity(xs.len()),
         torque: Vec::with_capacity(xs.len()),
+        integrals: Vec::new(),
         stats,
     };
     for (x, &t) in xs.iter().zip(t_out) {
@@ -128,6 +154,9 @@ pub fn simulate<const N: usize, const D: usize>(
         tr.phi.push(p.into());
         tr.dphi.push(d.into());
         tr.torque.push(law.at(t).into());
+        if D == 2 * N + 3 {
+            tr.integrals.push([x[2 * N], x[2 * N + 1], x[2 * N + 2]]);
+        }
     }
     Ok(tr)
 }
@@ -151,3 +180,19 @@ pub fn output_times(t0: f64, t_end: f64, dt: f64) -> Vec<f64> {
 
 /// Most output samples a simulate problem may ask for.
 pub const MAX_OUTPUT_SAMPLES: f64 = 1e7;
+
+impl<const N: usize> Trajectory<N> {
+    /// Means of `(F_x, F_y, Q . phi')` over `[t0, t1]`, from the integrated
+    /// states at the two samples nearest those times (which must be samples,
+    /// to 1e-9 s). `None` without integrals or samples there.
+    pub fn window_means(&self, t0: f64, t1: f64) -> Option<[f64; 3]> {
+        if self.integrals.is_empty() || t1 <= t0 {
+            return None;
+        }
+        let find = |t: f64| self.t.iter().position(|&s| (s - t).abs() <= 1e-9);
+        let (a, b) = (find(t0)?, find(t1)?);
+        let (ia, ib) = (self.integrals[a], self.integrals[b]);
+        let span = self.t[b] - self.t[a];
+        Some(std::array::from_fn(|k| (ib[k] - ia[k]) / span))
+    }
+}

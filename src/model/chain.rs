@@ -18,6 +18,8 @@
 //! For unit point masses at the distal ends (`c = l = 1`, `I = 0`) this is
 //! `h_jk = 5 - max(j, k)`: exactly the paper's four equations (Model P).
 
+use crate::model::water::terms::{self, Trig};
+use crate::model::water::Water;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -81,10 +83,29 @@ pub struct PlanarChain<const N: usize> {
     pub pelvis_angle: f64,
     /// Passive joint stiffness and damping (zero by default).
     pub joints: PassiveJoints<N>,
+    /// The water's terms (none: the dry leg of the paper's simulation).
+    pub water: Option<Water<N>>,
+    /// Segment lengths (derived, cached).
+    lengths: [f64; N],
     /// Coupling coefficients `h_jk` of the mass matrix (derived, cached).
     h: SMatrix<f64, N, N>,
-    /// Gravity coefficients `g (m_j c_j + l_j sum_{i>j} m_i)` (derived, cached).
+    /// Gravity coefficients `g (w_j c_j + l_j sum_{i>j} w_i)` with `w` the
+    /// mass less the buoyant mass (derived, cached).
     gcoef: SVector<f64, N>,
+}
+
+/// `g (w_j c_j + l_j sum_{i>j} w_i)`, `w_i = m_i - buoyant_i`: buoyancy acts
+/// at the centre of mass, so it only lowers each segment's weight.
+fn gravity_coefficients<const N: usize>(
+    segments: &[Segment; N],
+    gravity: f64,
+    buoyant: &SVector<f64, N>,
+) -> SVector<f64, N> {
+    let w = |i: usize| segments[i].mass - buoyant[i];
+    SVector::from_fn(|j, _| {
+        let distal: f64 = (j + 1..N).map(w).sum();
+        gravity * (w(j) * segments[j].com + segments[j].length * distal)
+    })
 }
 
 /// Mass matrix, bias and their trigonometric ingredients at one configuration.
@@ -133,11 +154,23 @@ impl<const N: usize> Kinematics<N> {
     }
 }
 
+impl<const N: usize> Kinematics<N> {
+    /// The same table in the water terms' layout.
+    #[inline]
+    pub fn trig(&self) -> Trig<f64, N> {
+        Trig {
+            c: std::array::from_fn(|i| std::array::from_fn(|j| self.cos_d[(i, j)])),
+            s: std::array::from_fn(|i| std::array::from_fn(|j| self.sin_d[(i, j)])),
+            sin: self.sin.into(),
+            cos: self.cos.into(),
+        }
+    }
+}
+
 impl<const N: usize> PlanarChain<N> {
     /// A chain from its segments, gravity and pelvis angle, without passive joints.
     pub fn new(segments: [Segment; N], gravity: f64, pelvis_angle: f64) -> Self {
         let mut h = SMatrix::<f64, N, N>::zeros();
-        let mut gcoef = SVector::<f64, N>::zeros();
         // mass distal to segment j (exclusive)
         let distal = |j: usize| -> f64 { segments[j + 1..].iter().map(|s| s.mass).sum() };
         for j in 0..N {
@@ -149,16 +182,29 @@ impl<const N: usize> PlanarChain<N> {
                 h[(j, k)] = v;
                 h[(k, j)] = v;
             }
-            gcoef[j] = gravity * (sj.mass * sj.com + sj.length * distal(j));
         }
         Self {
             segments,
             gravity,
             pelvis_angle,
             joints: PassiveJoints::default(),
+            water: None,
+            lengths: std::array::from_fn(|i| segments[i].length),
             h,
-            gcoef,
+            gcoef: gravity_coefficients(&segments, gravity, &SVector::zeros()),
         }
+    }
+
+    /// The same chain in water (buoyancy, added mass, drag as `water` says).
+    pub fn with_water(mut self, water: Water<N>) -> Self {
+        self.gcoef = gravity_coefficients(&self.segments, self.gravity, &water.buoyant_mass);
+        self.water = Some(water);
+        self
+    }
+
+    /// Segment lengths.
+    pub fn lengths(&self) -> &[f64; N] {
+        &self.lengths
     }
 
     /// The same chain with passive viscoelastic joints.
@@ -180,7 +226,12 @@ impl<const N: usize> PlanarChain<N> {
     /// Mass matrix `M(phi)`.
     #[inline]
     pub fn mass_matrix_k(&self, k: &Kinematics<N>) -> SMatrix<f64, N, N> {
-        self.h.component_mul(&k.cos_d)
+        let mut m = self.h.component_mul(&k.cos_d);
+        if let Some(w) = self.water.as_ref().filter(|w| w.has_added_mass()) {
+            let ma = terms::added_mass_matrix(w, &self.lengths, &k.trig());
+            m += SMatrix::from_fn(|i, j| ma[i][j]);
+        }
+        m
     }
 
     /// Mass matrix `M(phi)`.
@@ -192,7 +243,34 @@ impl<const N: usize> PlanarChain<N> {
     #[inline]
     pub fn coriolis_k(&self, k: &Kinematics<N>, dphi: &SVector<f64, N>) -> SVector<f64, N> {
         let w2 = dphi.component_mul(dphi);
-        self.h.component_mul(&k.sin_d) * w2
+        let mut c = self.h.component_mul(&k.sin_d) * w2;
+        if let Some(w) = self.water.as_ref().filter(|w| w.has_added_mass()) {
+            let b = terms::added_mass_bias(w, &self.lengths, &k.trig(), &(*dphi).into());
+            c += SVector::from(b);
+        }
+        c
+    }
+
+    /// Drag: generalised force on the absolute angles and the total force
+    /// `(F_x, F_y)` of the water on the leg (zero when dry or drag is off).
+    #[inline]
+    pub fn drag_k(&self, k: &Kinematics<N>, dphi: &SVector<f64, N>) -> (SVector<f64, N>, [f64; 2]) {
+        match self.water.as_ref().filter(|w| w.has_drag()) {
+            Some(w) => {
+                let (q, f) = terms::drag_forces(w, &self.lengths, &k.trig(), &(*dphi).into());
+                (SVector::from(q), f)
+            }
+            None => (SVector::zeros(), [0.0; 2]),
+        }
+    }
+
+    /// Drag: generalised force and total force `(F_x, F_y)`; see [`Self::drag_k`].
+    pub fn drag(
+        &self,
+        phi: &SVector<f64, N>,
+        dphi: &SVector<f64, N>,
+    ) -> (SVector<f64, N>, [f64; 2]) {
+        self.drag_k(&Kinematics::new(phi), dphi)
     }
 
     /// Velocity-product terms `C(phi, phi')`.
@@ -271,11 +349,14 @@ impl<const N: usize> PlanarChain<N> {
         if self.has_passive_joints() {
             rhs += self.passive_force(phi, dphi);
         }
+        if self.water.is_some() {
+            rhs += self.drag_k(&k, dphi).0;
+        }
         let chol = self.mass_matrix_k(&k).cholesky()?;
         Some(chol.solve(&rhs))
     }
 
-    /// Inverse dynamics residual `M a + C + G - Q_passive - Q`.
+    /// Inverse dynamics residual `M a + C + G - Q_passive - Q_drag - Q`.
     pub fn residual(
         &self,
         phi: &SVector<f64, N>,
@@ -286,16 +367,17 @@ impl<const N: usize> PlanarChain<N> {
         let k = Kinematics::new(phi);
         self.mass_matrix_k(&k) * acc + self.coriolis_k(&k, dphi) + self.gravity_k(&k)
             - self.passive_force(phi, dphi)
+            - self.drag_k(&k, dphi).0
             - q_applied
     }
 
-    /// Kinetic energy `1/2 phi'^T M phi'`.
+    /// Kinetic energy `1/2 phi'^T M phi'` (with the added mass's in water).
     pub fn kinetic_energy(&self, phi: &SVector<f64, N>, dphi: &SVector<f64, N>) -> f64 {
         0.5 * dphi.dot(&(self.mass_matrix(phi) * dphi))
     }
 
-    /// Gravitational plus elastic potential energy (zero with every segment
-    /// horizontal and every spring relaxed).
+    /// Gravitational (less buoyancy) plus elastic potential energy (zero
+    /// with every segment horizontal and every spring relaxed).
     pub fn potential_energy(&self, phi: &SVector<f64, N>) -> f64 {
         let grav: f64 = (0..N).map(|j| self.gcoef[j] * phi[j].sin()).sum();
         let q = self.relative_angles(phi) - self.joints.rest;

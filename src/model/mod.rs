@@ -2,6 +2,7 @@
 
 pub mod chain;
 pub mod presets;
+pub mod water;
 
 pub use chain::{
     joint_to_generalized, Kinematics, PassiveJoints, PlanarChain, Segment, TorqueConvention,

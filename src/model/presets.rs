@@ -1,7 +1,8 @@
 //! Parameter presets: the paper's normalised leg (Model P) and an adult leg
 //! scaled from body mass and height with de Leva's (1996) segment table.
 
-use super::chain::{PlanarChain, Segment};
+use super::chain::{PassiveJoints, PlanarChain, Segment};
+use super::water::{Water, WaterSettings};
 use std::f64::consts::FRAC_PI_2;
 use thiserror::Error;
 
@@ -183,4 +184,41 @@ pub fn adult_segments(body_mass: f64, height: f64, fr: &[SegmentFractions; 3]) -
 /// Adult leg hanging from the hip in air (g = 9.81, pelvis angle -pi/2).
 pub fn adult(body_mass: f64, height: f64, fr: &[SegmentFractions; 3]) -> PlanarChain<4> {
     PlanarChain::new(adult_segments(body_mass, height, fr), 9.81, -FRAC_PI_2)
+}
+
+/// Tissue densities (kg/m^3) of thigh, shank, foot and toes: Winter (2009)
+/// Table 4.1 after Dempster (1955), `data/segment_densities.csv`; the toes
+/// take the foot's. These are Model W's densities.
+pub const TISSUE_DENSITY: [f64; 4] = [1050.0, 1090.0, 1100.0, 1100.0];
+
+/// Model W's passive joints (benchmarks.md): stiffness (N m/rad) and damping
+/// (N m s/rad) of hip, knee, ankle and toes, relaxed with the leg straight.
+pub const MODEL_W_JOINTS: ([f64; 4], [f64; 4]) = ([30.0, 20.0, 10.0, 2.0], [1.0, 0.5, 0.2, 0.05]);
+
+/// Model W of benchmarks.md: the 75 kg adult leg, prone and tethered in
+/// still water (g = 9.81 in -y, the leg trailing straight behind at
+/// `phi = pi`, which is the pelvis angle), with its passive joints and water
+/// terms (`C_a = 1`, `C_d = 1`, rho = 1000).
+pub fn model_w() -> PlanarChain<4> {
+    let table = [
+        (0.42, 10.6, 0.41, 0.33),
+        (0.43, 3.25, 0.44, 0.25),
+        (0.15, 1.03, 0.44, 0.26),
+        (0.06, 0.20, 0.50, 0.30),
+    ];
+    let segs = table.map(|(l, m, c, k): (f64, f64, f64, f64)| Segment {
+        length: l,
+        mass: m,
+        com: c * l,
+        inertia: m * (k * l) * (k * l),
+    });
+    let joints = PassiveJoints {
+        stiffness: MODEL_W_JOINTS.0.into(),
+        damping: MODEL_W_JOINTS.1.into(),
+        rest: nalgebra::SVector::zeros(),
+    };
+    let water = Water::cylinders(&segs, &TISSUE_DENSITY.into(), WaterSettings::default());
+    PlanarChain::new(segs, 9.81, std::f64::consts::PI)
+        .with_joints(joints)
+        .with_water(water)
 }

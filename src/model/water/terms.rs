@@ -1,0 +1,162 @@
+//! The water's terms in the equations of motion, generic over the scalar so
+//! that dual numbers give their exact derivatives.
+//!
+//! Notation for link `i` (length `l`, added mass `m_a`, drag `k_d`):
+//! `c_ij = cos(phi_i - phi_j)`, `s_ij = sin(phi_i - phi_j)`,
+//! `u = sum_{j<i} l_j c_ij w_j` and `w_t = sum_{j<i} l_j s_ij w_j` (normal and
+//! tangential velocity of the proximal joint), `v_n(s) = u + s w_i`.
+//!
+//! **Added mass.** `dv_n/dphi'_k = l_k c_ik` (`k < i`), `s` (`k = i`), so
+//! Lagrange's `d/dt dT_a/dphi'_k - dT_a/dphi_k` is
+//!
+//! ```text
+//! k < i:  m_a l_k [ c_ik int v_n' ds - s_ik w_i int v_n ds ]
+//! k = i:  m_a     [ int s v_n' ds + w_t int v_n ds ]
+//! ```
+//!
+//! with `int v_n = l u + l^2/2 w_i`, `int v_n' = l u' + l^2/2 w_i'`,
+//! `int s v_n' = l^2/2 u' + l^3/3 w_i'` and
+//! `u' = sum_{j<i} l_j [c_ij w_j' - s_ij (w_i - w_j) w_j]`. The accelerations'
+//! part is `M_a = m_a [l a a^T + l^2/2 (a e_i^T + e_i a^T) + l^3/3 e_i e_i^T]`,
+//! `a_j = l_j c_ij` (`j < i`); the rest is the velocity (Coriolis and Munk)
+//! term. The `- s_ik w_i int v_n` and `w_t int v_n` parts are the Munk couple.
+//!
+//! **Drag.** `dr/dphi_j . n_i = l_j c_ij` (`j < i`), `s` (`j = i`), so
+//! `Q_j = -k_d l_j c_ij I0` (`j < i`), `Q_i = -k_d I1` with the strip
+//! integrals `I0, I1` of [`super::strip`]; the force on the leg is
+//! `-k_d I0 n_i`, `n_i = (-sin phi_i, cos phi_i)`.
+
+use super::strip::drag_moments;
+use super::Water;
+use num_dual::DualNum;
+
+/// Angle-difference table `c[i][j] = cos(phi_i - phi_j)`, `s[i][j] = sin(phi_i - phi_j)`.
+#[derive(Debug, Clone, Copy)]
+pub struct Trig<T, const N: usize> {
+    /// `cos(phi_i - phi_j)`.
+    pub c: [[T; N]; N],
+    /// `sin(phi_i - phi_j)`.
+    pub s: [[T; N]; N],
+    /// `sin(phi_i)`.
+    pub sin: [T; N],
+    /// `cos(phi_i)`.
+    pub cos: [T; N],
+}
+
+impl<T: DualNum<f64> + Copy, const N: usize> Trig<T, N> {
+    /// The table at `phi`.
+    pub fn new(phi: &[T; N]) -> Self {
+        let sc: [(T, T); N] = std::array::from_fn(|i| phi[i].sin_cos());
+        let sin = std::array::from_fn(|i| sc[i].0);
+        let cos = std::array::from_fn(|i| sc[i].1);
+        let c = std::array::from_fn(|i| std::array::from_fn(|j| cos[i] * cos[j] + sin[i] * sin[j]));
+        let s = std::array::from_fn(|i| std::array::from_fn(|j| sin[i] * cos[j] - cos[i] * sin[j]));
+        Self { c, s, sin, cos }
+    }
+}
+
+/// The added-mass matrix `M_a(phi)`.
+pub fn added_mass_matrix<T: DualNum<f64> + Copy, const N: usize>(
+    water: &Water<N>,
+    lengths: &[f64; N],
+    trig: &Trig<T, N>,
+) -> [[T; N]; N] {
+    let zero = T::from(0.0);
+    let mut m = [[zero; N]; N];
+    for i in 0..N {
+        let (ma, l) = (water.added_mass[i], lengths[i]);
+        if ma == 0.0 {
+            continue;
+        }
+        let a: [T; N] = std::array::from_fn(|j| {
+            if j < i {
+                trig.c[i][j] * lengths[j]
+            } else {
+                zero
+            }
+        });
+        for j in 0..i {
+            for k in 0..i {
+                m[j][k] += a[j] * a[k] * (ma * l);
+            }
+            let v = a[j] * (ma * l * l / 2.0);
+            m[j][i] += v;
+            m[i][j] += v;
+        }
+        m[i][i] += T::from(ma * l * l * l / 3.0);
+    }
+    m
+}
+
+/// The added mass's velocity terms (Coriolis and the Munk couple): the part of
+/// `d/dt dT_a/dphi' - dT_a/dphi` without accelerations.
+pub fn added_mass_bias<T: DualNum<f64> + Copy, const N: usize>(
+    water: &Water<N>,
+    lengths: &[f64; N],
+    trig: &Trig<T, N>,
+    dphi: &[T; N],
+) -> [T; N] {
+    let zero = T::from(0.0);
+    let mut e = [zero; N];
+    for i in 0..N {
+        let (ma, l) = (water.added_mass[i], lengths[i]);
+        if ma == 0.0 {
+            continue;
+        }
+        let (mut u, mut wt, mut ud) = (zero, zero, zero);
+        for j in 0..i {
+            u += trig.c[i][j] * dphi[j] * lengths[j];
+            wt += trig.s[i][j] * dphi[j] * lengths[j];
+            ud -= trig.s[i][j] * (dphi[i] - dphi[j]) * dphi[j] * lengths[j];
+        }
+        let s0 = u * l + dphi[i] * (l * l / 2.0);
+        for k in 0..i {
+            e[k] += (trig.c[i][k] * ud * l - trig.s[i][k] * dphi[i] * s0) * (ma * lengths[k]);
+        }
+        e[i] += (ud * (l * l / 2.0) + wt * s0) * ma;
+    }
+    e
+}
+
+/// Drag: generalised forces `Q` on the absolute angles and the total force
+/// `(F_x, F_y)` on the leg (`F_x` along the swimming direction is the thrust).
+pub fn drag_forces<T: DualNum<f64> + Copy, const N: usize>(
+    water: &Water<N>,
+    lengths: &[f64; N],
+    trig: &Trig<T, N>,
+    dphi: &[T; N],
+) -> ([T; N], [T; 2]) {
+    let zero = T::from(0.0);
+    let mut q = [zero; N];
+    let mut f = [zero; 2];
+    for i in 0..N {
+        let (kd, l) = (water.drag[i], lengths[i]);
+        if kd == 0.0 {
+            continue;
+        }
+        let mut u = zero;
+        for j in 0..i {
+            u += trig.c[i][j] * dphi[j] * lengths[j];
+        }
+        let (i0, i1) = drag_moments(u, u + dphi[i] * l, l);
+        for j in 0..i {
+            q[j] -= trig.c[i][j] * i0 * (kd * lengths[j]);
+        }
+        q[i] -= i1 * kd;
+        f[0] += trig.sin[i] * i0 * kd;
+        f[1] -= trig.cos[i] * i0 * kd;
+    }
+    (q, f)
+}
+
+/// Normal velocities at both ends of every link, `(v_n(0), v_n(l))`.
+pub fn end_normal_velocities<const N: usize>(
+    lengths: &[f64; N],
+    trig: &Trig<f64, N>,
+    dphi: &[f64; N],
+) -> [(f64, f64); N] {
+    std::array::from_fn(|i| {
+        let u: f64 = (0..i).map(|j| trig.c[i][j] * dphi[j] * lengths[j]).sum();
+        (u, u + dphi[i] * lengths[i])
+    })
+}
