@@ -94,6 +94,19 @@ pub enum TorqueLaw<const N: usize> {
 }
 
 impl<const N: usize> TorqueLaw<N> {
+    /// The period of a cosine law whose active joints share one frequency
+    /// (`2 pi / omega`); `None` otherwise.
+    pub fn period(&self) -> Option<f64> {
+        let TorqueLaw::Cosine(c) = self else {
+            return None;
+        };
+        let mut omegas = (0..N)
+            .filter(|&i| c.amplitude[i] != 0.0)
+            .map(|i| c.omega[i]);
+        let w = omegas.next()?;
+        (w > 0.0 && omegas.all(|o| o == w)).then(|| 2.0 * std::f64::consts::PI / w)
+    }
+
     /// The torques at time `t`.
     #[inline]
     pub fn at(&self, t: f64) -> SVector<f64, N> {

@@ -382,3 +382,33 @@ fn closed_form_drag_integrals_equal_quadrature() {
         "too few sign changes tested: {sign_changes}"
     );
 }
+
+/// End to end: `optimize --problem problems/bench_w2.json` reports W2's
+/// mean thrust in run.json and writes the force columns.
+#[test]
+fn bench_w2_problem_reports_the_reference_thrust() {
+    let out = std::env::temp_dir().join(format!("swimleg_w2_{}", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args([
+            "--problem",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/problems/bench_w2.json"),
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let run: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let thrust = run["water"]["mean_thrust"].as_f64().unwrap();
+    let want = reference()["W2"]["mean_thrust_N"].as_f64().unwrap();
+    assert!(((thrust - want) / want).abs() < 1e-6, "{thrust} vs {want}");
+    assert_eq!(run["water"]["window"][0].as_f64().unwrap(), 3.75);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with("force_x,force_y"));
+    std::fs::remove_dir_all(&out).ok();
+}

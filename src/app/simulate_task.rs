@@ -25,6 +25,25 @@ pub struct SimulateSummary {
     pub seconds: f64,
     /// Torque amplitudes used (cosine laws), after any seeded draw.
     pub amplitudes: Option<Vec<f64>>,
+    /// Propulsion and intensity in water (absent when dry).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub water: Option<WaterSummary>,
+}
+
+/// Means of the water's force on the leg and of the schedule's power.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct WaterSummary {
+    /// Averaging window `[t0, t1]` (s): the last two kick cycles of a
+    /// periodic schedule that ran that long, else the whole run.
+    pub window: [f64; 2],
+    /// Mean thrust: the x-component (swimming direction) of the drag on the leg (N).
+    pub mean_thrust: f64,
+    /// Mean y-component of the drag (N).
+    pub mean_force_y: f64,
+    /// Mean mechanical power of the active torques (W).
+    pub mean_active_power: f64,
+    /// Work of the active torques per kick cycle (J), periodic schedules only.
+    pub work_per_cycle: Option<f64>,
 }
 
 /// Run a simulate problem and write its results under `out`.
@@ -54,9 +73,12 @@ pub fn run(
         ),
     };
     let start = Instant::now();
-    let tr =
+    let tr = if chain.water.is_some() {
+        simulate::<NSEG, { 2 * NSEG + 3 }>(&chain, &law, conv, 0.0, phi0, dphi0, &t_out, method)
+    } else {
         simulate::<NSEG, { 2 * NSEG }>(&chain, &law, conv, 0.0, phi0, dphi0, &t_out, method)
-            .map_err(|e| AppError::Failed(format!("{}: simulation failed: {e}", file.display())))?;
+    }
+    .map_err(|e| AppError::Failed(format!("{}: simulation failed: {e}", file.display())))?;
     let seconds = start.elapsed().as_secs_f64();
     write_trajectory(&chain, &tr, out, &problem.name)?;
     write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
@@ -71,9 +93,29 @@ pub fn run(
         steps: tr.stats.accepted,
         seconds,
         amplitudes,
+        water: water_summary(&tr, law.period()),
     };
     write_json(&out.join("run.json"), &summary).map_err(write_err(&out.join("run.json")))?;
     Ok((summary, tr))
+}
+
+/// Window means of a trajectory with integrated force and power: the last
+/// two cycles of a schedule with period `period`, if the run holds them and
+/// they start on a sample, else the whole run.
+pub fn water_summary(tr: &Trajectory<NSEG>, period: Option<f64>) -> Option<WaterSummary> {
+    let (first, last) = (*tr.t.first()?, *tr.t.last()?);
+    let cycle_start = period
+        .map(|p| last - 2.0 * p)
+        .filter(|&s| s >= first && tr.t.iter().any(|&t| (t - s).abs() <= 1e-9));
+    let t0 = cycle_start.unwrap_or(first);
+    let m = tr.window_means(t0, last)?;
+    Some(WaterSummary {
+        window: [t0, last],
+        mean_thrust: m[0],
+        mean_force_y: m[1],
+        mean_active_power: m[2],
+        work_per_cycle: cycle_start.and(period).map(|p| m[2] * p),
+    })
 }
 
 /// Joint names, hip first.
@@ -87,15 +129,24 @@ pub fn write_trajectory(
     title: &str,
 ) -> Result<(), AppError> {
     let csv = out.join("trajectory.csv");
-    let header = [
+    let mut header = vec![
         "t", "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4", "tau1", "tau2",
         "tau3", "tau4",
     ];
+    let wet = chain.water.is_some();
+    if wet {
+        // drag force on the leg (x: thrust) and the schedule's power
+        header.extend(["force_x", "force_y"]);
+    }
     let rows = (0..tr.t.len()).map(|k| {
         let mut r = vec![tr.t[k]];
         r.extend_from_slice(&tr.phi[k]);
         r.extend_from_slice(&tr.dphi[k]);
         r.extend_from_slice(&tr.torque[k]);
+        if wet {
+            let f = chain.drag(&tr.phi[k].into(), &tr.dphi[k].into()).1;
+            r.extend_from_slice(&f);
+        }
         r
     });
     write_csv(&csv, &header, rows).map_err(write_err(&csv))?;

@@ -4,6 +4,7 @@ pub mod error;
 pub mod problem;
 pub mod results;
 pub mod solution;
+pub mod water_spec;
 
 pub use error::InputError;
 

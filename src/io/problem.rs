@@ -5,7 +5,7 @@
 use super::error::{finite, non_negative, positive, InputError};
 use crate::integrate::Dopri5Settings;
 use crate::model::presets::{self, Sex};
-use crate::model::{PassiveJoints, PlanarChain, Segment, TorqueConvention};
+use crate::model::{PlanarChain, Segment, TorqueConvention};
 use crate::torque::{CosineTorque, Interpolation, TableTorque, TorqueLaw};
 use nalgebra::SVector;
 use rand::{Rng, SeedableRng};
@@ -43,6 +43,12 @@ pub struct Problem {
     /// Passive joint stiffness and damping (default none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub joints: Option<JointsSpec>,
+    /// How the swimmer lies (default: `hanging` in air, `prone` for Model W).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posture: Option<super::water_spec::Posture>,
+    /// The water (default none: dry; Model W brings its own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub water: Option<super::water_spec::WaterSpec>,
     /// The torque schedule (simulate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub torque: Option<TorqueSpec>,
@@ -80,6 +86,10 @@ pub enum ModelSpec {
         #[serde(default = "default_gravity")]
         gravity: f64,
     },
+    /// Model W of benchmarks.md: the 75 kg adult leg with its passive
+    /// joints, prone in water (the `joints` and `water` sections override).
+    #[serde(rename = "model_w")]
+    ModelW,
     /// Segments given explicitly.
     Custom {
         /// Thigh, shank, foot, toes.
@@ -314,6 +324,7 @@ impl Problem {
     pub fn chain(&self, file: &Path) -> Result<PlanarChain<NSEG>, InputError> {
         let chain = match &self.model {
             ModelSpec::Paper => presets::paper(),
+            ModelSpec::ModelW => presets::model_w(),
             ModelSpec::Adult {
                 body_mass,
                 height,
@@ -371,7 +382,17 @@ impl Problem {
                 PlanarChain::new(segs, *gravity, -std::f64::consts::FRAC_PI_2)
             }
         };
-        let mut joints = PassiveJoints::default();
+        let model_w = self.model == ModelSpec::ModelW;
+        // posture: pelvis angle and sense of gravity
+        let posture = self.posture.unwrap_or(if model_w {
+            super::water_spec::Posture::Prone
+        } else {
+            super::water_spec::Posture::Hanging
+        });
+        let (pelvis, sign) = posture.frame();
+        let chain = PlanarChain::new(chain.segments, sign * chain.gravity.abs(), pelvis)
+            .with_joints(chain.joints);
+        let mut joints = chain.joints;
         if let Some(j) = &self.joints {
             if let Some(k) = &j.stiffness {
                 joints.stiffness = vector(file, "joints.stiffness", k)?;
@@ -386,7 +407,12 @@ impl Problem {
                 }
             }
         }
-        Ok(chain.with_joints(joints))
+        let chain = chain.with_joints(joints);
+        match (&self.water, model_w) {
+            (Some(w), _) => w.apply(file, chain),
+            (None, true) => super::water_spec::WaterSpec::default().apply(file, chain),
+            (None, false) => Ok(chain),
+        }
     }
 
     /// The torque law and its convention (simulate problems).
