@@ -3,10 +3,13 @@
 //! differentiation and finite differences in tests/derivatives.rs).
 
 use super::{var, Scheme, ACC, NV, PHI, TAU, W};
+use crate::model::water::terms::{added_mass_matrix, water_residual, Trig};
+use crate::model::water::Water;
 use crate::model::{Kinematics, PlanarChain, TorqueConvention};
 use crate::ocp::spec::Bounds;
 use crate::sqp::nlp::{HessianModel, Nlp};
 use nalgebra::{SMatrix, SVector};
+use num_dual::{Dual64, HyperDual64};
 
 const N: usize = 4;
 
@@ -341,6 +344,9 @@ impl CollocationNlp {
                 }
             }
         }
+        if let Some(water) = &self.chain.water {
+            jm += water_jacobian(water, self.chain.lengths(), v);
+        }
         jm
     }
 
@@ -382,8 +388,72 @@ impl CollocationNlp {
                 hs[(W + m, W + m)] += 2.0 * lh * s;
             }
         }
+        if let Some(water) = &self.chain.water {
+            hs += water_hessian(water, self.chain.lengths(), v, lambda);
+        }
         hs
     }
+}
+
+/// Jacobian of the water's residual w.r.t. `(phi, w, a)` by forward-mode
+/// automatic differentiation (one dual pass per angle and rate; the
+/// accelerations' columns are the added-mass matrix itself).
+fn water_jacobian(water: &Water<N>, lengths: &[f64; N], v: &PointVars) -> SMatrix<f64, N, 12> {
+    let x: [f64; 12] = std::array::from_fn(|i| v.0[i]);
+    let mut jm = SMatrix::<f64, N, 12>::zeros();
+    for c in 0..ACC {
+        let d: [Dual64; 12] =
+            std::array::from_fn(|i| Dual64::new(x[i], if i == c { 1.0 } else { 0.0 }));
+        let (phi, w, a) = blocks(&d);
+        let r = water_residual(water, lengths, &phi, &w, &a);
+        for j in 0..N {
+            jm[(j, c)] = r[j].eps;
+        }
+    }
+    let phi: [f64; N] = std::array::from_fn(|i| x[PHI + i]);
+    let ma = added_mass_matrix(water, lengths, &Trig::new(&phi));
+    for j in 0..N {
+        for m in 0..N {
+            jm[(j, ACC + m)] = ma[j][m];
+        }
+    }
+    jm
+}
+
+/// `sum_j lambda_j d^2 r_water_j / d(phi, w, a)^2` by hyper-dual numbers
+/// (the residual is linear in `a`, so the `(a, a)` block is zero).
+fn water_hessian(
+    water: &Water<N>,
+    lengths: &[f64; N],
+    v: &PointVars,
+    lambda: &SVector<f64, N>,
+) -> SMatrix<f64, 12, 12> {
+    let x: [f64; 12] = std::array::from_fn(|i| v.0[i]);
+    let mut hs = SMatrix::<f64, 12, 12>::zeros();
+    for c1 in 0..ACC {
+        for c2 in c1..12 {
+            let d: [HyperDual64; 12] = std::array::from_fn(|i| {
+                let e1 = if i == c1 { 1.0 } else { 0.0 };
+                let e2 = if i == c2 { 1.0 } else { 0.0 };
+                HyperDual64::new(x[i], e1, e2, 0.0)
+            });
+            let (phi, w, a) = blocks(&d);
+            let r = water_residual(water, lengths, &phi, &w, &a);
+            let h: f64 = (0..N).map(|j| lambda[j] * r[j].eps1eps2).sum();
+            hs[(c1, c2)] = h;
+            hs[(c2, c1)] = h;
+        }
+    }
+    hs
+}
+
+/// `(phi, w, a)` blocks of a point's first 12 variables.
+fn blocks<T: Copy>(x: &[T; 12]) -> ([T; N], [T; N], [T; N]) {
+    (
+        std::array::from_fn(|i| x[PHI + i]),
+        std::array::from_fn(|i| x[W + i]),
+        std::array::from_fn(|i| x[ACC + i]),
+    )
 }
 
 /// The 16 variables of one point.

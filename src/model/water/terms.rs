@@ -160,3 +160,44 @@ pub fn end_normal_velocities<const N: usize>(
         (u, u + dphi[i] * lengths[i])
     })
 }
+
+/// The water's part of the inverse-dynamics residual,
+/// `M_a(phi) a + bias_a(phi, phi') - Q_drag(phi, phi')` (buoyancy is in
+/// the chain's gravity terms), generic for automatic differentiation.
+pub fn water_residual<T: DualNum<f64> + Copy, const N: usize>(
+    water: &Water<N>,
+    lengths: &[f64; N],
+    phi: &[T; N],
+    dphi: &[T; N],
+    acc: &[T; N],
+) -> [T; N] {
+    let trig = Trig::new(phi);
+    let mut r = [T::from(0.0); N];
+    if water.has_added_mass() {
+        let m = added_mass_matrix(water, lengths, &trig);
+        let b = added_mass_bias(water, lengths, &trig, dphi);
+        for i in 0..N {
+            r[i] = b[i];
+            for j in 0..N {
+                r[i] += m[i][j] * acc[j];
+            }
+        }
+    }
+    if water.has_drag() {
+        let (q, _) = drag_forces(water, lengths, &trig, dphi);
+        for i in 0..N {
+            r[i] -= q[i];
+        }
+    }
+    r
+}
+
+/// The drag force on the leg `(F_x, F_y)` at `(phi, phi')`, generic.
+pub fn drag_force<T: DualNum<f64> + Copy, const N: usize>(
+    water: &Water<N>,
+    lengths: &[f64; N],
+    phi: &[T; N],
+    dphi: &[T; N],
+) -> [T; 2] {
+    drag_forces(water, lengths, &Trig::new(phi), dphi).1
+}
