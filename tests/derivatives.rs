@@ -104,20 +104,34 @@ fn cases() -> Vec<Case> {
                 }
             }
             // Model W in water: added mass, drag (with sign changes at the
-            // random rates), buoyancy and its passive joints
-            let (mut spec, _, path) = load(problem);
-            spec.transcription = scheme;
-            spec.torque_convention = TorqueConvention::Joint;
-            spec.intervals = 3;
-            // hanging, so that the problem's boundary states stay valid
-            let mw = presets::model_w();
-            let wet = PlanarChain::new(mw.segments, mw.gravity, -std::f64::consts::FRAC_PI_2)
-                .with_joints(mw.joints)
-                .with_water(mw.water.unwrap());
-            let t = transcribe(&spec, &path, wet).expect("transcribes");
-            seed += 1;
-            let name = format!("{problem} {} model_w in water", scheme.name());
-            out.push(Case { name, t, seed });
+            // random rates), buoyancy and its passive joints; then with the
+            // thrust terms, then with thrust and power terms
+            let cycles = [
+                ("plain", 0.0, 0.0, None, None),
+                ("thrust", 0.7, 0.0, Some(1.0), None),
+                ("thrust+power", 0.7, 0.3, Some(1.0), Some(10.0)),
+            ];
+            for (what, tw, pw, tmin, pmax) in cycles {
+                let (mut spec, _, path) = load(problem);
+                spec.transcription = scheme;
+                spec.torque_convention = TorqueConvention::Joint;
+                spec.intervals = 3;
+                spec.objective.thrust = tw;
+                spec.objective.power = pw;
+                spec.cycle = Some(swimleg::ocp::spec::CycleSpec {
+                    min_mean_thrust: tmin,
+                    max_mean_power: pmax,
+                });
+                // hanging, so that the problem's boundary states stay valid
+                let mw = presets::model_w();
+                let wet = PlanarChain::new(mw.segments, mw.gravity, -std::f64::consts::FRAC_PI_2)
+                    .with_joints(mw.joints)
+                    .with_water(mw.water.unwrap());
+                let t = transcribe(&spec, &path, wet).expect("transcribes");
+                seed += 1;
+                let name = format!("{problem} {} model_w in water, {what}", scheme.name());
+                out.push(Case { name, t, seed });
+            }
         }
     }
     out
@@ -593,7 +607,11 @@ fn check_hessian_pattern(nlp: &CollocationNlp, case: &str) {
 
 #[test]
 fn gauss_newton_hessian_is_the_objective_hessian() {
-    for case in cases() {
+    // Gauss-Newton keeps the least-squares (quadratic) objective terms only,
+    // so the check applies where the objective has no thrust or power term
+    let quadratic =
+        |c: &Case| c.t.nlp.cycle.thrust_weight == 0.0 && c.t.nlp.cycle.power_weight == 0.0;
+    for case in cases().into_iter().filter(quadratic) {
         let nlp = &case.t.nlp;
         check_hessian_pattern(nlp, &case.name);
         let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 4);
@@ -623,8 +641,13 @@ fn gauss_newton_hessian_is_the_objective_hessian() {
 
 #[test]
 fn exact_hessian_is_the_convexified_lagrangian_hessian() {
-    // finite differences of grad f + J^T lambda, per point block, convexified
-    for case in cases() {
+    // finite differences of grad f + J^T lambda, per point block, convexified;
+    // the power's tau-w curvature is outside the block pattern and is left
+    // out of the model by design (transcription/nlp.rs), so cases with
+    // power terms are not compared here
+    let no_power =
+        |c: &Case| c.t.nlp.cycle.power_weight == 0.0 && c.t.nlp.cycle.max_mean_power.is_none();
+    for case in cases().into_iter().filter(no_power) {
         let nlp = &case.t.nlp;
         let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 5);
         let x = random_x(nlp, &mut rng);

@@ -7,7 +7,9 @@ use crate::io::results::read_csv;
 use crate::model::PlanarChain;
 use crate::sqp::nlp::HessianModel;
 use crate::sqp::SqpSettings;
-use crate::transcription::nlp::{BoundaryConditions, CollocationNlp, PathLimits, Reference};
+use crate::transcription::nlp::{
+    BoundaryConditions, CollocationNlp, CycleTerms, PathLimits, Reference,
+};
 use crate::transcription::{scheme, var, Scheme, ACC, PHI, TAU, W};
 use nalgebra::SVector;
 use std::path::Path;
@@ -186,7 +188,16 @@ pub fn transcribe(
         reference.as_deref(),
         limits,
         &bc,
-    );
+    )
+    .with_cycle({
+        let c = spec.cycle.clone().unwrap_or_default();
+        CycleTerms {
+            thrust_weight: spec.objective.thrust,
+            power_weight: spec.objective.power,
+            min_mean_thrust: c.min_mean_thrust,
+            max_mean_power: c.max_mean_power,
+        }
+    });
     let x0 = initial_guess(spec, file, &nlp, &b0, &b1, reference.as_deref())?;
     let settings = SqpSettings {
         max_iterations: spec.solver.max_iterations,

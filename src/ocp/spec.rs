@@ -113,6 +113,25 @@ pub struct ObjectiveSpec {
     /// Tracking term.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tracking: Option<TrackingSpec>,
+    /// Weight on the mean thrust (N), subtracted: a positive weight rewards
+    /// thrust (needs water with drag). Default 0.
+    #[serde(default)]
+    pub thrust: f64,
+    /// Weight on the mean mechanical power of the torques (W). Default 0.
+    #[serde(default)]
+    pub power: f64,
+}
+
+/// Constraints on cycle means over the horizon `[0, T]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct CycleSpec {
+    /// Least mean thrust: mean x-force of the water on the leg (N).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_mean_thrust: Option<f64>,
+    /// Most mean mechanical power of the torques, `mean tau . q'` (W).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_mean_power: Option<f64>,
 }
 
 /// Initial guess.
@@ -208,6 +227,9 @@ pub struct OcpSpec {
     /// Path limits.
     #[serde(default)]
     pub limits: LimitsSpec,
+    /// Constraints on the horizon's mean thrust and power.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycle: Option<CycleSpec>,
     /// Initial guess.
     #[serde(default)]
     pub initial_guess: GuessSpec,
@@ -350,6 +372,32 @@ impl OcpSpec {
     /// Load-time checks: the problem can make sense.
     pub fn validate(&self, file: &Path, chain: &PlanarChain<NSEG>) -> Result<(), InputError> {
         positive(file, "optimize.duration", self.duration)?;
+        finite(file, "optimize.objective.thrust", self.objective.thrust)?;
+        finite(file, "optimize.objective.power", self.objective.power)?;
+        let c = self.cycle.clone().unwrap_or_default();
+        if let Some(v) = c.min_mean_thrust {
+            finite(file, "optimize.cycle.min_mean_thrust", v)?;
+        }
+        if let Some(v) = c.max_mean_power {
+            finite(file, "optimize.cycle.max_mean_power", v)?;
+        }
+        let drag = chain.water.as_ref().is_some_and(|w| w.has_drag());
+        for (used, field) in [
+            (self.objective.thrust != 0.0, "optimize.objective.thrust"),
+            (
+                c.min_mean_thrust.is_some(),
+                "optimize.cycle.min_mean_thrust",
+            ),
+        ] {
+            if used && !drag {
+                return Err(InputError::new(
+                    file,
+                    field,
+                    "needs the water's drag, and this leg is dry (or has drag off)",
+                    "add a `water` section (or use the model_w preset) with drag on, or remove the thrust term",
+                ));
+            }
+        }
         let min_n = match self.transcription {
             Scheme::Trapezoidal => 2,
             Scheme::HermiteSimpson => 1,

@@ -3,7 +3,7 @@
 //! differentiation and finite differences in tests/derivatives.rs).
 
 use super::{var, Scheme, ACC, NV, PHI, TAU, W};
-use crate::model::water::terms::{added_mass_matrix, water_residual, Trig};
+use crate::model::water::terms::{added_mass_matrix, drag_force, water_residual, Trig};
 use crate::model::water::Water;
 use crate::model::{Kinematics, PlanarChain, TorqueConvention};
 use crate::ocp::spec::Bounds;
@@ -87,6 +87,51 @@ pub struct CollocationNlp {
     pub limit_rows: Vec<(LimitKind, usize, usize)>,
     /// First constraint index of the limit rows.
     pub limit_start: usize,
+    /// Mean-thrust and mean-power terms and rows.
+    pub cycle: CycleTerms,
+    /// First constraint index of the cycle rows (after every linear row).
+    cycle_start: usize,
+    /// Start of the cycle rows' entries in the Jacobian value array.
+    cycle_offset: usize,
+}
+
+/// Horizon means as objective terms and constraint rows:
+/// `mean F_x = (1/T) sum_p w_p F_x(phi_p, w_p)` (thrust, the water's drag
+/// along the swimming direction) and `mean P = (1/T) sum_p w_p Q(tau_p) . w_p`
+/// (the torques' mechanical power), with the scheme's quadrature weights.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CycleTerms {
+    /// Objective weight on the mean thrust (subtracted).
+    pub thrust_weight: f64,
+    /// Objective weight on the mean power.
+    pub power_weight: f64,
+    /// Row `mean F_x >= min`.
+    pub min_mean_thrust: Option<f64>,
+    /// Row `mean P <= max`.
+    pub max_mean_power: Option<f64>,
+}
+
+/// Which mean a cycle row constrains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CycleRow {
+    /// Mean thrust.
+    Thrust,
+    /// Mean power.
+    Power,
+}
+
+impl CycleTerms {
+    /// The rows, in order.
+    pub fn rows(&self) -> Vec<CycleRow> {
+        let mut v = Vec::new();
+        if self.min_mean_thrust.is_some() {
+            v.push(CycleRow::Thrust);
+        }
+        if self.max_mean_power.is_some() {
+            v.push(CycleRow::Power);
+        }
+        v
+    }
 }
 
 /// Which limit a constraint row expresses.
@@ -277,7 +322,130 @@ impl CollocationNlp {
             n_dyn,
             limit_rows,
             limit_start,
+            cycle: CycleTerms::default(),
+            cycle_start: 0,
+            cycle_offset: 0,
         }
+        .with_cycle(CycleTerms::default())
+    }
+
+    /// The same NLP with mean-thrust and mean-power terms (replacing any).
+    pub fn with_cycle(mut self, cycle: CycleTerms) -> Self {
+        let n_lin = self.linear.len();
+        self.cycle_start = self.n_dyn + n_lin;
+        self.lower.truncate(self.cycle_start);
+        self.upper.truncate(self.cycle_start);
+        let lin_entries: usize = self.linear.iter().map(|t| t.len()).sum();
+        let first_linear = self
+            .linear_offset
+            .first()
+            .copied()
+            .unwrap_or(self.jac_pattern.len());
+        self.jac_pattern.truncate(first_linear + lin_entries);
+        self.cycle_offset = self.jac_pattern.len();
+        for (k, row) in cycle.rows().into_iter().enumerate() {
+            let r = self.cycle_start + k;
+            let (lo, hi, cols): (f64, f64, [usize; 2]) = match row {
+                CycleRow::Thrust => (cycle.min_mean_thrust.unwrap(), f64::INFINITY, [PHI, W]),
+                CycleRow::Power => (f64::NEG_INFINITY, cycle.max_mean_power.unwrap(), [W, TAU]),
+            };
+            self.lower.push(lo);
+            self.upper.push(hi);
+            for p in 0..self.num_points() {
+                for off in cols {
+                    for i in 0..N {
+                        self.jac_pattern.push((r, var(p, off, i)));
+                    }
+                }
+            }
+        }
+        self.cycle = cycle;
+        self
+    }
+
+    /// Horizon length `T`.
+    fn horizon(&self) -> f64 {
+        self.weights.iter().sum()
+    }
+
+    /// Mean thrust over the horizon (N); zero when dry.
+    pub fn mean_thrust(&self, x: &[f64]) -> f64 {
+        let Some(water) = &self.chain.water else {
+            return 0.0;
+        };
+        let mut f = 0.0;
+        for p in 0..self.num_points() {
+            let v = self.point(x, p);
+            let phi: [f64; N] = v.block(PHI).into();
+            let w: [f64; N] = v.block(W).into();
+            f += self.weights[p] * drag_force(water, self.chain.lengths(), &phi, &w)[0];
+        }
+        f / self.horizon()
+    }
+
+    /// Mean mechanical power of the torques over the horizon (W).
+    pub fn mean_power(&self, x: &[f64]) -> f64 {
+        let mut f = 0.0;
+        for p in 0..self.num_points() {
+            let v = self.point(x, p);
+            let q = PlanarChain::<N>::generalized_force(&v.block(TAU), self.convention);
+            f += self.weights[p] * q.dot(&v.block(W));
+        }
+        f / self.horizon()
+    }
+
+    /// `d(w_p F_x / T) / d(phi_p, w_p)` at point `p` (8 entries), by dual numbers.
+    fn thrust_gradient_at(&self, x: &[f64], p: usize) -> [f64; 8] {
+        let Some(water) = &self.chain.water else {
+            return [0.0; 8];
+        };
+        let v = self.point(x, p);
+        let scale = self.weights[p] / self.horizon();
+        std::array::from_fn(|c| {
+            let d: [Dual64; 8] =
+                std::array::from_fn(|i| Dual64::new(v.0[i], if i == c { 1.0 } else { 0.0 }));
+            let phi: [Dual64; N] = std::array::from_fn(|i| d[PHI + i]);
+            let w: [Dual64; N] = std::array::from_fn(|i| d[W + i]);
+            scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps
+        })
+    }
+
+    /// `d^2(w_p F_x / T) / d(phi_p, w_p)^2` at point `p`, by hyper-duals.
+    fn thrust_hessian_at(&self, x: &[f64], p: usize) -> SMatrix<f64, 8, 8> {
+        let mut h = SMatrix::<f64, 8, 8>::zeros();
+        let Some(water) = &self.chain.water else {
+            return h;
+        };
+        let v = self.point(x, p);
+        let scale = self.weights[p] / self.horizon();
+        for c1 in 0..8 {
+            for c2 in c1..8 {
+                let d: [HyperDual64; 8] = std::array::from_fn(|i| {
+                    let e1 = if i == c1 { 1.0 } else { 0.0 };
+                    let e2 = if i == c2 { 1.0 } else { 0.0 };
+                    HyperDual64::new(v.0[i], e1, e2, 0.0)
+                });
+                let phi: [HyperDual64; N] = std::array::from_fn(|i| d[PHI + i]);
+                let w: [HyperDual64; N] = std::array::from_fn(|i| d[W + i]);
+                let val = scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps1eps2;
+                h[(c1, c2)] = val;
+                h[(c2, c1)] = val;
+            }
+        }
+        h
+    }
+
+    /// `d(w_p Q . w_p / T)` w.r.t. `(w_p, tau_p)` at point `p` (8 entries).
+    fn power_gradient_at(&self, x: &[f64], p: usize) -> [f64; 8] {
+        let v = self.point(x, p);
+        let scale = self.weights[p] / self.horizon();
+        let q = PlanarChain::<N>::generalized_force(&v.block(TAU), self.convention);
+        // Q = B tau, so d(Q . w)/d tau = B^T w
+        let btw = match self.convention {
+            TorqueConvention::Absolute => v.block(W),
+            TorqueConvention::Joint => PlanarChain::<N>::relative_rates(&v.block(W)),
+        };
+        std::array::from_fn(|c| scale * if c < N { q[c] } else { btw[c - N] })
     }
 
     /// Number of collocation points.
@@ -485,6 +653,13 @@ impl Nlp for CollocationNlp {
                 * (o.effort * tau.norm_squared()
                     + o.tracking * o.joint_weights.dot(&e.component_mul(&e)));
         }
+        let c = &self.cycle;
+        if c.thrust_weight != 0.0 {
+            f -= c.thrust_weight * self.mean_thrust(x);
+        }
+        if c.power_weight != 0.0 {
+            f += c.power_weight * self.mean_power(x);
+        }
         f
     }
     fn gradient(&self, x: &[f64], g: &mut [f64]) {
@@ -498,6 +673,23 @@ impl Nlp for CollocationNlp {
                 g[var(p, TAU, i)] = 2.0 * self.weights[p] * o.effort * tau[i];
                 g[var(p, PHI, i)] = 2.0 * self.weights[p] * o.tracking * o.joint_weights[i] * e[i];
             }
+            let c = &self.cycle;
+            if c.thrust_weight != 0.0 {
+                let gt = self.thrust_gradient_at(x, p);
+                for (k, &off) in [PHI, W].iter().enumerate() {
+                    for i in 0..N {
+                        g[var(p, off, i)] -= c.thrust_weight * gt[k * N + i];
+                    }
+                }
+            }
+            if c.power_weight != 0.0 {
+                let gp = self.power_gradient_at(x, p);
+                for (k, &off) in [W, TAU].iter().enumerate() {
+                    for i in 0..N {
+                        g[var(p, off, i)] += c.power_weight * gp[k * N + i];
+                    }
+                }
+            }
         }
     }
     fn constraints(&self, x: &[f64], c: &mut [f64]) {
@@ -507,6 +699,12 @@ impl Nlp for CollocationNlp {
         }
         for (r, terms) in self.linear.iter().enumerate() {
             c[self.n_dyn + r] = terms.iter().map(|&(j, a)| a * x[j]).sum();
+        }
+        for (k, row) in self.cycle.rows().into_iter().enumerate() {
+            c[self.cycle_start + k] = match row {
+                CycleRow::Thrust => self.mean_thrust(x),
+                CycleRow::Power => self.mean_power(x),
+            };
         }
     }
     fn jacobian_pattern(&self) -> &[(usize, usize)] {
@@ -533,6 +731,17 @@ impl Nlp for CollocationNlp {
                 vals[off + t] = a;
             }
         }
+        let mut k = self.cycle_offset;
+        for row in self.cycle.rows() {
+            for p in 0..self.num_points() {
+                let g = match row {
+                    CycleRow::Thrust => self.thrust_gradient_at(x, p),
+                    CycleRow::Power => self.power_gradient_at(x, p),
+                };
+                vals[k..k + 8].copy_from_slice(&g);
+                k += 8;
+            }
+        }
     }
     fn hessian_pattern(&self) -> &[(usize, usize)] {
         &self.hess_pattern
@@ -549,6 +758,22 @@ impl Nlp for CollocationNlp {
             if model == HessianModel::ExactConvexified {
                 let lam = SVector::<f64, N>::from_fn(|i, _| lambda[p * N + i]);
                 blk += self.residual_hessian(&v, &lam);
+                // the thrust's curvature (objective term and row); the power's
+                // is a tau-w cross term outside the block pattern, left out
+                let mut wt = -self.cycle.thrust_weight;
+                for (r, row) in self.cycle.rows().into_iter().enumerate() {
+                    if row == CycleRow::Thrust {
+                        wt += lambda[self.cycle_start + r];
+                    }
+                }
+                if wt != 0.0 && self.chain.water.is_some() {
+                    let h = self.thrust_hessian_at(x, p);
+                    for a in 0..8 {
+                        for b in 0..8 {
+                            blk[(a, b)] += wt * h[(a, b)];
+                        }
+                    }
+                }
                 blk = convexify(&blk);
             }
             for c in 0..12 {
@@ -564,7 +789,7 @@ impl Nlp for CollocationNlp {
         }
     }
     fn is_linear_row(&self, i: usize) -> bool {
-        i >= self.n_dyn
+        i >= self.n_dyn && i < self.cycle_start
     }
 }
 
