@@ -32,10 +32,25 @@ fn load(text: &str, name: &str) -> (Problem, &'static Path) {
 
 /// Solve at (scheme, n); check status, J and the joint limits on the mesh.
 fn check(text: &str, name: &str, bench: &str, scheme: Scheme, n: usize) {
+    check_with(text, name, bench, scheme, n, None);
+}
+
+/// [`check`] with a Hessian model other than the problem's.
+fn check_with(
+    text: &str,
+    name: &str,
+    bench: &str,
+    scheme: Scheme,
+    n: usize,
+    hessian: Option<swimleg::ocp::spec::HessianKind>,
+) {
     let (p, file) = load(text, name);
     let mut spec = p.optimize.clone().unwrap();
     spec.intervals = n;
     spec.transcription = scheme;
+    if let Some(h) = hessian {
+        spec.solver.hessian = h;
+    }
     let chain = p.chain(file).unwrap();
     let t = transcribe(&spec, file, chain.clone()).unwrap();
     let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
@@ -107,6 +122,22 @@ fn b2_hermite_simpson_n50_matches_ipopt() {
         Scheme::HermiteSimpson,
         50,
     );
+}
+
+/// The exact Lagrangian Hessian made definite by `rho J_E^T J_E` plus a
+/// shift (sqp/augmented.rs) reaches the same optimum as IPOPT.
+#[test]
+fn b2_with_the_augmented_exact_hessian_matches_ipopt() {
+    for scheme in [Scheme::Trapezoidal, Scheme::HermiteSimpson] {
+        check_with(
+            B2,
+            "problems/bench_b2.json",
+            "B2",
+            scheme,
+            50,
+            Some(swimleg::ocp::spec::HessianKind::Exact),
+        );
+    }
 }
 
 #[test]

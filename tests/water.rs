@@ -306,6 +306,7 @@ fn energy_is_conserved_without_dissipation() {
 
 /// Adaptive Simpson quadrature of `f` on `[a, b]` to `tol` (at least 64 panels).
 fn quad(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
+    #[allow(clippy::too_many_arguments)]
     fn rec(
         f: &dyn Fn(f64) -> f64,
         a: f64,
@@ -411,4 +412,62 @@ fn bench_w2_problem_reports_the_reference_thrust() {
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(csv.lines().next().unwrap().ends_with("force_x,force_y"));
     std::fs::remove_dir_all(&out).ok();
+}
+
+/// The freestyle kick design (problems/kick_freestyle.json, on a coarser
+/// trapezoidal mesh to keep the suite quick) converges in water; the thrust
+/// row binds at its minimum, the mean thrust recomputed independently from
+/// the solution's states by the trapezoidal rule agrees, and every joint
+/// limit holds on the mesh.
+#[test]
+fn freestyle_kick_design_converges_in_water() {
+    use swimleg::ocp::build::transcribe;
+    use swimleg::ocp::spec::Scheme;
+    use swimleg::sqp::{self, SqpStatus};
+    use swimleg::transcription::{var, PHI, W as RATE};
+    let path = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/kick_freestyle.json"
+    ));
+    let p = swimleg::io::problem::load(path).unwrap();
+    let mut spec = p.optimize.clone().unwrap();
+    spec.intervals = 40;
+    spec.transcription = Scheme::Trapezoidal;
+    let chain = p.chain(path).unwrap();
+    let t = transcribe(&spec, path, chain.clone()).unwrap();
+    let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
+    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+    assert!(r.violation <= 1e-8);
+    let np = t.nlp.num_points();
+    let tmin = spec.cycle.as_ref().unwrap().min_mean_thrust.unwrap();
+    // trapezoidal rule by hand over the nodes
+    let h = spec.duration / spec.intervals as f64;
+    let fx = |p: usize| {
+        let phi = V4::from_fn(|i, _| r.x[var(p, PHI, i)]);
+        let w = V4::from_fn(|i, _| r.x[var(p, RATE, i)]);
+        chain.drag(&phi, &w).1[0]
+    };
+    let mean: f64 = (0..np)
+        .map(|p| {
+            if p == 0 || p == np - 1 {
+                0.5 * h * fx(p)
+            } else {
+                h * fx(p)
+            }
+        })
+        .sum::<f64>()
+        / spec.duration;
+    assert!(
+        (mean - tmin).abs() < 1e-7,
+        "mean thrust {mean} vs minimum {tmin}"
+    );
+    for p in 0..np {
+        let q = chain.relative_angles(&V4::from_fn(|i, _| r.x[var(p, PHI, i)]));
+        for i in 0..4 {
+            assert!(
+                q[i] >= t.limits.relative.lower[i] - 1e-8
+                    && q[i] <= t.limits.relative.upper[i] + 1e-8
+            );
+        }
+    }
 }

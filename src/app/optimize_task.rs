@@ -51,6 +51,11 @@ pub struct Solution {
     pub dual_residual: f64,
     /// Why the solver stopped, when not converged.
     pub message: String,
+    /// Mean thrust over the horizon (N), in water.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_thrust: Option<f64>,
+    /// Mean mechanical power of the torques over the horizon (W).
+    pub mean_power: f64,
     /// Iteration history.
     pub history: Vec<IterationRecord>,
 }
@@ -96,6 +101,8 @@ pub fn solution_record(t: &Transcribed, r: &SqpResult, tolerance: f64) -> Soluti
         torque_convention: format!("{:?}", t.nlp.convention).to_lowercase(),
         dual_residual: r.dual_residual,
         message: r.message.clone(),
+        mean_thrust: t.nlp.chain.water.is_some().then(|| t.nlp.mean_thrust(&r.x)),
+        mean_power: t.nlp.mean_power(&r.x),
         history: r.history.clone(),
     }
 }
@@ -133,6 +140,12 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
         sol.intervals, sol.transcription
     );
     println!("iterations     {}", sol.iterations);
+    if let Some(thrust) = sol.mean_thrust {
+        println!(
+            "mean thrust    {thrust:.4} N, mean power {:.4} W",
+            sol.mean_power
+        );
+    }
     println!("solve time     {:.3} s", sol.solve_seconds);
     println!(
         "violation      {:.2e} on the mesh; dual residual {:.2e}",

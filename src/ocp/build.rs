@@ -204,7 +204,8 @@ pub fn transcribe(
         tol_primal: spec.solver.tol_primal,
         tol_dual: spec.solver.tol_dual,
         hessian: match spec.solver.hessian {
-            super::spec::HessianKind::Exact => HessianModel::ExactConvexified,
+            super::spec::HessianKind::ExactClipped => HessianModel::ExactConvexified,
+            super::spec::HessianKind::Exact => HessianModel::Exact,
             super::spec::HessianKind::GaussNewton => HessianModel::GaussNewton,
         },
         ..Default::default()

@@ -152,7 +152,12 @@ pub enum GuessSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum HessianKind {
-    /// Exact Lagrangian Hessian, each dynamics block convexified.
+    /// Exact Lagrangian Hessian, each point's block convexified by clipping
+    /// its eigenvalues.
+    ExactClipped,
+    /// Exact Lagrangian Hessian made positive definite for the QP by
+    /// `rho J_E^T J_E` of the equality rows plus an inertia-style shift
+    /// (sqp/augmented.rs), which keeps the QP's solution.
     Exact,
     /// Objective Hessian only (Gauss-Newton for these least-squares costs):
     /// the default, it converged in 19 SQP iterations on B1 (N = 50) where

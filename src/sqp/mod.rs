@@ -10,9 +10,11 @@
 //! tolerance the problem is reported infeasible.  Termination on scaled KKT
 //! residuals (IPOPT's scaling of the dual residual).
 
+pub mod augmented;
 pub mod nlp;
 pub mod qp;
 
+use augmented::AugmentedHessian;
 use nlp::{HessianModel, Nlp};
 use qp::{QpOutcome, QpSubproblem};
 use serde::Serialize;
@@ -202,7 +204,13 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                 seconds: start.elapsed().as_secs_f64(),
             }
         };
-    let mut qp = match QpSubproblem::new(nlp, false, 0.0) {
+    let mut augmented = (s.hessian == HessianModel::Exact).then(|| AugmentedHessian::new(nlp));
+    let qp_pattern: Vec<(usize, usize)> = match &augmented {
+        Some(a) => a.pattern.clone(),
+        None => nlp.hessian_pattern().to_vec(),
+    };
+    let mut qp_hess = vec![0.0; qp_pattern.len()];
+    let mut qp = match QpSubproblem::new(nlp, &qp_pattern, false, 0.0) {
         Ok(q) => q,
         Err(msg) => {
             return finish(
@@ -219,16 +227,29 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
     };
     let mut elastic_qp: Option<QpSubproblem> = None;
     let mut stall = 0usize;
+    // Levenberg-Marquardt-like proximal term: grows while the line search
+    // cuts steps short (the Hessian model misses curvature), shrinks back to
+    // the floor once full steps are taken, so the local rate is unchanged
+    let mut reg = s.regularization;
     for it in 1..=s.max_iterations {
         nlp.hessian_values(&x, &lambda, s.hessian, &mut hess);
+        match augmented.as_mut() {
+            Some(a) => {
+                if let Err(msg) = a.values(&hess, &e.jac, &mut qp_hess) {
+                    let dual = dual_residual(nlp, &e, &lambda);
+                    return finish(x, lambda, SqpStatus::Failed, msg, it - 1, &e, history, dual);
+                }
+            }
+            None => qp_hess.copy_from_slice(&hess),
+        }
         let (v1, _) = violation(&e.c, &l, &u);
         let mut used_elastic = false;
-        let mut outcome = qp.solve(nlp, &e.g, &e.c, &e.jac, &hess, s.regularization);
+        let mut outcome = qp.solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
         if outcome == QpOutcome::Infeasible {
             used_elastic = true;
             let rho = (10.0 * mu).max(1e3);
             if elastic_qp.is_none() {
-                match QpSubproblem::new(nlp, true, rho) {
+                match QpSubproblem::new(nlp, &qp_pattern, true, rho) {
                     Ok(q) => elastic_qp = Some(q),
                     Err(msg) => {
                         return finish(
@@ -244,14 +265,10 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                     }
                 }
             }
-            outcome = elastic_qp.as_mut().expect("built").solve(
-                nlp,
-                &e.g,
-                &e.c,
-                &e.jac,
-                &hess,
-                s.regularization,
-            );
+            outcome = elastic_qp
+                .as_mut()
+                .expect("built")
+                .solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
         }
         let (d, lam_qp, qp_iters, slack) = match outcome {
             QpOutcome::Solved {
@@ -278,6 +295,10 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                 );
             }
         };
+        let mut lam_qp = lam_qp;
+        if let (Some(a), false) = (&augmented, used_elastic) {
+            a.true_multipliers(&mut lam_qp, &e.c, &l);
+        }
         // penalty parameter of the l1 merit function
         let lam_inf = inf_norm(&lam_qp);
         if mu < 1.1 * lam_inf {
@@ -330,7 +351,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                 c_corr[i] -= jd[i];
             }
             if let QpOutcome::Solved { d: dsoc, .. } =
-                qp.solve(nlp, &e.g, &c_corr, &e.jac, &hess, s.regularization)
+                qp.solve(nlp, &e.g, &c_corr, &e.jac, &qp_hess, reg)
             {
                 let xs = step_to(&dsoc, 1.0);
                 let (es, phs) = try_point(&xs);
@@ -370,6 +391,11 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         };
         for i in 0..m {
             lambda[i] += alpha * (lam_qp[i] - lambda[i]);
+        }
+        if alpha >= 1.0 {
+            reg = (reg * 0.1).max(s.regularization);
+        } else if alpha < 0.25 {
+            reg = (reg * 10.0).clamp(1e-4, 1e4);
         }
         x = xn;
         e = en;

@@ -9,6 +9,9 @@ pub enum HessianModel {
     /// `grad^2 f + sum lambda_i grad^2 c_i`, made positive semidefinite by
     /// the problem (for instance per block, by clipping eigenvalues).
     ExactConvexified,
+    /// `grad^2 f + sum lambda_i grad^2 c_i` as it is (indefinite); the SQP
+    /// makes the QP convex itself (see [`super::augmented`]).
+    Exact,
     /// `grad^2 f` only (Gauss-Newton for least-squares objectives).
     GaussNewton,
 }

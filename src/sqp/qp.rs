@@ -57,6 +57,7 @@ pub struct QpSubproblem {
     /// an elastic slack entry (usize::MAX).
     a_src: Vec<(usize, f64)>,
     p_src: Vec<usize>,
+    hess_pattern: Vec<(usize, usize)>,
     /// Elastic: slack pairs per nonlinear equality row.
     elastic_rows: Vec<usize>,
     elastic_rho: f64,
@@ -110,7 +111,14 @@ fn csc_from<T: Copy>(
 impl QpSubproblem {
     /// Set up the pattern from the NLP (values filled at the first `solve`).
     /// With `elastic`, every nonlinear equality row gets slacks `p - n`.
-    pub fn new(nlp: &dyn Nlp, elastic: bool, elastic_rho: f64) -> Result<Self, String> {
+    /// `hess_pattern` is the upper-triangular pattern of the Hessian values
+    /// later passed to [`Self::solve`] (the NLP's, or an augmented one).
+    pub fn new(
+        nlp: &dyn Nlp,
+        hess_pattern: &[(usize, usize)],
+        elastic: bool,
+        elastic_rho: f64,
+    ) -> Result<Self, String> {
         let n = nlp.num_vars();
         let (l, u) = nlp.constraint_bounds();
         let mut rows = Vec::new();
@@ -161,7 +169,7 @@ impl QpSubproblem {
         }
         let (a, a_src) = csc_from(m, nv, trip);
         let mut ptrip: Vec<(usize, usize, usize)> = Vec::new();
-        for (k, &(r, c)) in nlp.hessian_pattern().iter().enumerate() {
+        for (k, &(r, c)) in hess_pattern.iter().enumerate() {
             ptrip.push((r, c, k));
         }
         for s in 0..n_slack {
@@ -185,6 +193,7 @@ impl QpSubproblem {
             p_vals: vec![0.0; p_src.len()],
             a_src,
             p_src,
+            hess_pattern: hess_pattern.to_vec(),
             elastic_rows,
             elastic_rho,
             q,
@@ -193,7 +202,8 @@ impl QpSubproblem {
     }
 
     /// Solve `min 1/2 d'Hd + g'd` s.t. the linearised constraints at `c`
-    /// with Jacobian values `jac` and Hessian values `hess` (NLP order).
+    /// with Jacobian values `jac` and Hessian values `hess` (in the
+    /// pattern given to [`Self::new`]).
     /// `reg` is added to the Hessian diagonal (proximal regularisation).
     pub fn solve(
         &mut self,
@@ -205,7 +215,7 @@ impl QpSubproblem {
         reg: f64,
     ) -> QpOutcome {
         let (l, u) = nlp.constraint_bounds();
-        let hp = nlp.hessian_pattern();
+        let hp = &self.hess_pattern;
         for (k, &(s, sign)) in self.a_src.iter().enumerate() {
             self.a_vals[k] = if s == usize::MAX { sign } else { sign * jac[s] };
         }

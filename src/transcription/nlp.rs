@@ -755,7 +755,7 @@ impl Nlp for CollocationNlp {
             for i in 0..N {
                 blk[(PHI + i, PHI + i)] = 2.0 * self.weights[p] * o.tracking * o.joint_weights[i];
             }
-            if model == HessianModel::ExactConvexified {
+            if matches!(model, HessianModel::ExactConvexified | HessianModel::Exact) {
                 let lam = SVector::<f64, N>::from_fn(|i, _| lambda[p * N + i]);
                 blk += self.residual_hessian(&v, &lam);
                 // the thrust's curvature (objective term and row); the power's
@@ -774,8 +774,11 @@ impl Nlp for CollocationNlp {
                         }
                     }
                 }
-                blk = convexify(&blk);
+                if model == HessianModel::ExactConvexified {
+                    blk = convexify(&blk);
+                }
             }
+            let effort = 2.0 * self.weights[p] * o.effort;
             for c in 0..12 {
                 for r in 0..=c {
                     vals[k] = blk[(r, c)];
@@ -783,7 +786,7 @@ impl Nlp for CollocationNlp {
                 }
             }
             for _ in 0..N {
-                vals[k] = 2.0 * self.weights[p] * o.effort;
+                vals[k] = effort;
                 k += 1;
             }
         }
