@@ -749,3 +749,49 @@ fn dot_dot_name_is_rejected() {
     let out = sb.check(&p);
     assert_bad(&out, &p, &["field `name`"]);
 }
+
+// ---------------------------------------------------------------- water
+
+#[test]
+fn water_section_errors_name_the_field() {
+    let sb = Sandbox::new("water");
+    let p = variant(&sb, "typo.json", shipped("bench_w2.json"), |v| {
+        v["water"] = json!({"drag_coeficient": 1.0})
+    });
+    assert_rejected(
+        &sb,
+        &p,
+        &p,
+        &["field `water.drag_coeficient`", "unknown field"],
+    );
+    let p = variant(&sb, "negative.json", shipped("bench_w2.json"), |v| {
+        v["water"] = json!({"density": -1000.0})
+    });
+    assert_rejected(&sb, &p, &p, &["field `water.density`"]);
+    let p = variant(&sb, "tissue.json", shipped("bench_w2.json"), |v| {
+        v["water"] = json!({"tissue_density": [1050, 0, 1100, 1100]})
+    });
+    assert_rejected(&sb, &p, &p, &["field `water.tissue_density[1]`"]);
+    let p = variant(&sb, "posture.json", shipped("bench_w2.json"), |v| {
+        v["posture"] = json!("sideways")
+    });
+    assert_rejected(&sb, &p, &p, &["field `posture`"]);
+}
+
+#[test]
+fn thrust_on_a_dry_leg_and_a_second_leg_without_a_period_are_rejected() {
+    let sb = Sandbox::new("thrust-dry");
+    let p = variant(&sb, "dry.json", shipped("bench_b1.json"), |v| {
+        v["optimize"]["cycle"] = json!({"min_mean_thrust": 1.0})
+    });
+    assert_rejected(
+        &sb,
+        &p,
+        &p,
+        &["field `optimize.cycle.min_mean_thrust`", "water"],
+    );
+    let p = variant(&sb, "legs.json", shipped("bench_w1.json"), |v| {
+        v["second_leg"] = json!({"phase_lag": 0.5})
+    });
+    assert_rejected(&sb, &p, &p, &["field `second_leg`", "cosine"]);
+}

@@ -414,7 +414,7 @@ fn bench_w2_problem_reports_the_reference_thrust() {
     std::fs::remove_dir_all(&out).ok();
 }
 
-/// The freestyle kick design (problems/kick_freestyle.json, on a coarser
+/// The freestyle kick design (problems/kick_freestyle_design.json, on a coarser
 /// trapezoidal mesh to keep the suite quick) converges in water; the thrust
 /// row binds at its minimum, the mean thrust recomputed independently from
 /// the solution's states by the trapezoidal rule agrees, and every joint
@@ -427,7 +427,7 @@ fn freestyle_kick_design_converges_in_water() {
     use swimleg::transcription::{var, PHI, W as RATE};
     let path = std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/problems/kick_freestyle.json"
+        "/problems/kick_freestyle_design.json"
     ));
     let p = swimleg::io::problem::load(path).unwrap();
     let mut spec = p.optimize.clone().unwrap();
@@ -470,4 +470,42 @@ fn freestyle_kick_design_converges_in_water() {
             );
         }
     }
+}
+
+fn run_json(problem: &str) -> Value {
+    let out = std::env::temp_dir().join(format!("swimleg_{problem}_{}", std::process::id()));
+    let path = format!("{}/problems/{problem}.json", env!("CARGO_MANIFEST_DIR"));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args(["--problem", &path])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v = serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    v
+}
+
+/// Both legs: the total thrust is the sum of the legs'; and a symmetry law
+/// checks posture and phase lag together: mirroring the frame (supine) with
+/// torques `T(t + P/2) = -T(t)` makes the backstroke's first leg move as the
+/// freestyle's second leg, so their thrusts agree.
+#[test]
+fn both_legs_kick_and_the_backstroke_mirror_symmetry_holds() {
+    let free = run_json("kick_freestyle");
+    let back = run_json("kick_backstroke");
+    let t = |v: &Value, k: &str| v[k]["mean_thrust"].as_f64().unwrap();
+    let total = free["total_mean_thrust"].as_f64().unwrap();
+    assert!((total - t(&free, "water") - t(&free, "second_leg_water")).abs() < 1e-12);
+    let (a, b) = (t(&back, "water"), t(&free, "second_leg_water"));
+    assert!(
+        ((a - b) / b).abs() < 1e-6,
+        "backstroke leg 1 {a} vs freestyle leg 2 {b}"
+    );
+    let (a, b) = (t(&back, "second_leg_water"), t(&free, "water"));
+    assert!(
+        ((a - b) / b).abs() < 1e-6,
+        "backstroke leg 2 {a} vs freestyle leg 1 {b}"
+    );
 }

@@ -28,6 +28,12 @@ pub struct SimulateSummary {
     /// Propulsion and intensity in water (absent when dry).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub water: Option<WaterSummary>,
+    /// The second leg's, when both legs kick.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub second_leg_water: Option<WaterSummary>,
+    /// Both legs' mean thrust (N), when both kick in water.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_mean_thrust: Option<f64>,
 }
 
 /// Means of the water's force on the leg and of the schedule's power.
@@ -73,14 +79,30 @@ pub fn run(
         ),
     };
     let start = Instant::now();
-    let tr = if chain.water.is_some() {
-        simulate::<NSEG, { 2 * NSEG + 3 }>(&chain, &law, conv, 0.0, phi0, dphi0, &t_out, method)
-    } else {
-        simulate::<NSEG, { 2 * NSEG }>(&chain, &law, conv, 0.0, phi0, dphi0, &t_out, method)
-    }
-    .map_err(|e| AppError::Failed(format!("{}: simulation failed: {e}", file.display())))?;
+    let run_leg = |law: &crate::torque::TorqueLaw<NSEG>, phi0, dphi0, which: &str| {
+        if chain.water.is_some() {
+            simulate::<NSEG, { 2 * NSEG + 3 }>(&chain, law, conv, 0.0, phi0, dphi0, &t_out, method)
+        } else {
+            simulate::<NSEG, { 2 * NSEG }>(&chain, law, conv, 0.0, phi0, dphi0, &t_out, method)
+        }
+        .map_err(|e| {
+            AppError::Failed(format!(
+                "{}: simulation of the {which} failed: {e}",
+                file.display()
+            ))
+        })
+    };
+    let tr = run_leg(&law, phi0, dphi0, "leg")?;
+    let second = match &problem.second_leg {
+        Some(s) => {
+            let law2 = s.law(file, &law)?;
+            let (p2, d2) = s.initial_state(file, (phi0, dphi0))?;
+            Some(run_leg(&law2, p2, d2, "second leg")?)
+        }
+        None => None,
+    };
     let seconds = start.elapsed().as_secs_f64();
-    write_trajectory(&chain, &tr, out, &problem.name)?;
+    write_trajectory(&chain, &tr, second.as_ref(), out, &problem.name)?;
     write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
     let amplitudes = match &law {
         crate::torque::TorqueLaw::Cosine(c) => Some(c.amplitude.iter().copied().collect()),
@@ -94,6 +116,16 @@ pub fn run(
         seconds,
         amplitudes,
         water: water_summary(&tr, law.period()),
+        second_leg_water: second.as_ref().and_then(|t| water_summary(t, law.period())),
+        total_mean_thrust: None,
+    };
+    let summary = SimulateSummary {
+        total_mean_thrust: summary
+            .second_leg_water
+            .as_ref()
+            .zip(summary.water.as_ref())
+            .map(|(a, b)| a.mean_thrust + b.mean_thrust),
+        ..summary
     };
     write_json(&out.join("run.json"), &summary).map_err(write_err(&out.join("run.json")))?;
     Ok((summary, tr))
@@ -121,10 +153,12 @@ pub fn water_summary(tr: &Trajectory<NSEG>, period: Option<f64>) -> Option<Water
 /// Joint names, hip first.
 pub const JOINT_NAMES: [&str; NSEG] = ["hip", "knee", "ankle", "toes"];
 
-/// Write `trajectory.csv` and the three SVG plots of a trajectory.
+/// Write `trajectory.csv` and the SVG plots of a trajectory (and of the
+/// second leg's, after the first leg's columns, with `_2` names).
 pub fn write_trajectory(
     chain: &PlanarChain<NSEG>,
     tr: &Trajectory<NSEG>,
+    second: Option<&Trajectory<NSEG>>,
     out: &Path,
     title: &str,
 ) -> Result<(), AppError> {
@@ -135,8 +169,17 @@ pub fn write_trajectory(
     ];
     let wet = chain.water.is_some();
     if wet {
-        // drag force on the leg (x: thrust) and the schedule's power
+        // drag force on the leg (x: thrust)
         header.extend(["force_x", "force_y"]);
+    }
+    if second.is_some() {
+        header.extend([
+            "phi1_2", "phi2_2", "phi3_2", "phi4_2", "dphi1_2", "dphi2_2", "dphi3_2", "dphi4_2",
+            "tau1_2", "tau2_2", "tau3_2", "tau4_2",
+        ]);
+        if wet {
+            header.extend(["force_x_2", "force_y_2"]);
+        }
     }
     let rows = (0..tr.t.len()).map(|k| {
         let mut r = vec![tr.t[k]];
@@ -146,6 +189,15 @@ pub fn write_trajectory(
         if wet {
             let f = chain.drag(&tr.phi[k].into(), &tr.dphi[k].into()).1;
             r.extend_from_slice(&f);
+        }
+        if let Some(t2) = second {
+            r.extend_from_slice(&t2.phi[k]);
+            r.extend_from_slice(&t2.dphi[k]);
+            r.extend_from_slice(&t2.torque[k]);
+            if wet {
+                let f = chain.drag(&t2.phi[k].into(), &t2.dphi[k].into()).1;
+                r.extend_from_slice(&f);
+            }
         }
         r
     });
@@ -194,6 +246,38 @@ pub fn write_trajectory(
         &[],
     )
     .map_err(plot_err(&p))?;
+    if let Some(t2) = second {
+        // hip and knee relative angles of both legs, in degrees
+        let q = |t: &Trajectory<NSEG>, j: usize| -> Vec<f64> {
+            (0..t.t.len())
+                .map(|k| chain.relative_angles(&t.phi[k].into())[j].to_degrees())
+                .collect()
+        };
+        let ys = [q(tr, 0), q(tr, 1), q(t2, 0), q(t2, 1)];
+        let names = [
+            "hip q1, leg 1",
+            "knee q2, leg 1",
+            "hip q1, leg 2",
+            "knee q2, leg 2",
+        ];
+        let series: Vec<Series> = (0..4)
+            .map(|i| Series {
+                name: names[i],
+                x: &tr.t,
+                y: &ys[i],
+            })
+            .collect();
+        let p = out.join("legs.svg");
+        plot::line_plot(
+            &p,
+            &format!("{title}: both legs"),
+            "time t (s)",
+            "relative joint angle (deg)",
+            &series,
+            &[],
+        )
+        .map_err(plot_err(&p))?;
+    }
     let p = out.join("stick.svg");
     plot::stick_strip(
         &p,

@@ -1,6 +1,7 @@
 //! Input and output: problem files, data tables, result files.
 
 pub mod error;
+pub mod legs_spec;
 pub mod problem;
 pub mod results;
 pub mod solution;

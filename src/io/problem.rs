@@ -55,6 +55,9 @@ pub struct Problem {
     /// Initial state (simulate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<StateSpec>,
+    /// A second leg kicking from the same fixed hip (simulate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_leg: Option<super::legs_spec::SecondLegSpec>,
     /// Duration, integrator and output (simulate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulation: Option<SimulationSpec>,
@@ -547,8 +550,12 @@ impl Problem {
         let chain = self.chain(file)?;
         match self.task {
             Task::Simulate => {
-                self.torque_law(file)?;
-                self.initial_state(file)?;
+                let (law, _) = self.torque_law(file)?;
+                let first = self.initial_state(file)?;
+                if let Some(s) = &self.second_leg {
+                    s.law(file, &law)?;
+                    s.initial_state(file, first)?;
+                }
                 self.simulation(file)?;
             }
             Task::Optimize => {
