@@ -34,6 +34,12 @@ pub struct BenchReport {
     pub adaptive_b3_steps: u64,
     /// Right-hand-side evaluations of that run.
     pub adaptive_b3_evaluations: u64,
+    /// RK4 steps per second, Model W in water (added mass, drag) under W2's torques.
+    pub rk4_water_steps_per_second: f64,
+    /// Wall seconds of W2 (5 s) with the adaptive integrator at rtol = atol = 1e-12.
+    pub adaptive_w2_seconds: f64,
+    /// Accepted adaptive steps of that run.
+    pub adaptive_w2_steps: u64,
     /// Collocation solves.
     pub solves: Vec<crate::app::bench::SolveRow>,
 }
@@ -57,12 +63,38 @@ pub struct SolveRow {
     pub status: String,
 }
 
+/// W2's torques (benchmarks.md): hip `30 cos(2 pi 1.6 t)`, knee `10 cos(2 pi 1.6 t - 1)` N m.
+pub fn w2_law() -> TorqueLaw<NSEG> {
+    let w = 2.0 * PI * 1.6;
+    TorqueLaw::Cosine(CosineTorque {
+        amplitude: SVector::from([30.0, 10.0, 0.0, 0.0]),
+        omega: SVector::repeat(w),
+        delay: SVector::from([0.0, 1.0 / w, 0.0, 0.0]),
+    })
+}
+
 /// Measure RK4 throughput over `steps` steps (best of three runs).
 pub fn rk4_throughput(steps: usize) -> f64 {
     let chain = presets::paper();
-    let law = b3_truth_law();
-    let ode = LegOde::<NSEG, { 2 * NSEG }>::new(&chain, &law, TorqueConvention::Absolute);
-    let x0 = join::<NSEG, { 2 * NSEG }>(&SVector::repeat(-FRAC_PI_2), &SVector::zeros());
+    rk4_throughput_of(
+        &chain,
+        &b3_truth_law(),
+        TorqueConvention::Absolute,
+        -FRAC_PI_2,
+        steps,
+    )
+}
+
+/// RK4 steps per second of `chain` under `law` from rest at `phi = start`.
+fn rk4_throughput_of(
+    chain: &crate::model::PlanarChain<NSEG>,
+    law: &TorqueLaw<NSEG>,
+    conv: TorqueConvention,
+    start: f64,
+    steps: usize,
+) -> f64 {
+    let ode = LegOde::<NSEG, { 2 * NSEG }>::new(chain, law, conv);
+    let x0 = join::<NSEG, { 2 * NSEG }>(&SVector::repeat(start), &SVector::zeros());
     let h = 1e-3;
     let mut best = f64::INFINITY;
     for _ in 0..3 {
@@ -106,7 +138,31 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         best = best.min(start.elapsed().as_secs_f64());
         stats = tr.stats;
     }
+    let water = presets::model_w();
+    let wlaw = w2_law();
+    let rate_w = rk4_throughput_of(&water, &wlaw, TorqueConvention::Joint, PI, 200_000);
+    let (mut best_w, mut stats_w) = (f64::INFINITY, Default::default());
+    let t_w = output_times(0.0, 5.0, 0.01);
+    for _ in 0..3 {
+        let start = Instant::now();
+        let tr = simulate::<NSEG, { 2 * NSEG }>(
+            &water,
+            &wlaw,
+            TorqueConvention::Joint,
+            0.0,
+            SVector::repeat(PI),
+            SVector::zeros(),
+            &t_w,
+            Method::Adaptive(settings),
+        )
+        .expect("W2 integrates");
+        best_w = best_w.min(start.elapsed().as_secs_f64());
+        stats_w = tr.stats;
+    }
     BenchReport {
+        rk4_water_steps_per_second: rate_w,
+        adaptive_w2_seconds: best_w,
+        adaptive_w2_steps: stats_w.accepted,
         rk4_steps_per_second: rate,
         rk4_ns_per_step: 1e9 / rate,
         adaptive_b3_seconds: best,
@@ -127,6 +183,15 @@ pub fn table(r: &BenchReport) -> String {
     s.push_str(&format!(
         "  DOPRI5 B3 10 s 1e-12 {:>12.4} s         ({} steps, {} evaluations)\n",
         r.adaptive_b3_seconds, r.adaptive_b3_steps, r.adaptive_b3_evaluations
+    ));
+    s.push_str("simulation (model W in water, W2)\n");
+    s.push_str(&format!(
+        "  RK4 dt=1e-3          {:>12.0} steps/s\n",
+        r.rk4_water_steps_per_second
+    ));
+    s.push_str(&format!(
+        "  DOPRI5 W2 5 s 1e-12  {:>12.4} s         ({} steps)\n",
+        r.adaptive_w2_seconds, r.adaptive_w2_steps
     ));
     if !r.solves.is_empty() {
         s.push_str("\ncollocation solves\n");

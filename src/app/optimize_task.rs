@@ -412,5 +412,26 @@ pub fn bench_solves_on(meshes: &[usize]) -> Vec<super::bench::SolveRow> {
             }
         }
     }
+    // in water: the freestyle kick design on its own mesh
+    let file = Path::new("problems/kick_freestyle_design.json");
+    if let Ok(p) = crate::io::problem::parse(file, KICK_DESIGN) {
+        if let (Some(spec), Ok(chain)) = (p.optimize.as_ref(), p.chain(file)) {
+            if let Ok(t) = transcribe(spec, file, chain) {
+                let r = solve(&t);
+                out.push(super::bench::SolveRow {
+                    problem: "KICK".to_string(),
+                    transcription: spec.transcription.name().to_string(),
+                    intervals: spec.intervals,
+                    iterations: r.iterations,
+                    solve_seconds: r.seconds,
+                    objective: r.objective,
+                    status: r.status.as_str().to_string(),
+                });
+            }
+        }
+    }
     out
 }
+
+/// The freestyle kick design problem, embedded for `bench`.
+const KICK_DESIGN: &str = include_str!("../../problems/kick_freestyle_design.json");
