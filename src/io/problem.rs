@@ -55,6 +55,9 @@ pub struct Problem {
     /// The optimal-control problem (optimize).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimize: Option<crate::ocp::spec::OcpSpec>,
+    /// The parameter identification (fit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<crate::fit::FitSpec>,
 }
 
 /// The leg model, by preset.
@@ -530,12 +533,8 @@ impl Problem {
                 crate::ocp::build::transcribe(self.optimize_spec(file)?, file, chain)?;
             }
             Task::Fit => {
-                return Err(InputError::new(
-                    file,
-                    "task",
-                    "`fit` is not available in this version",
-                    "use `simulate` or `optimize`",
-                ));
+                // reads and checks the recording too
+                crate::fit::setup(self, file, None)?;
             }
         }
         Ok(())

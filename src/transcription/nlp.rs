@@ -298,50 +298,7 @@ impl CollocationNlp {
     /// Jacobian of the residual w.r.t. `(phi, w, a)` (4 x 12); the torque
     /// part is constant (`-dQ/dtau`).
     pub fn residual_jacobian(&self, v: &PointVars) -> SMatrix<f64, N, 12> {
-        let (phi, w, a) = (v.block(PHI), v.block(W), v.block(ACC));
-        let k = Kinematics::new(&phi);
-        let h = self.chain.coupling();
-        let g = self.chain.gravity_coefficients();
-        let mut jm = SMatrix::<f64, N, 12>::zeros();
-        for j in 0..N {
-            let mut djj = -g[j] * k.sin[j];
-            for m in 0..N {
-                let (c, s) = (k.cos_d[(j, m)], k.sin_d[(j, m)]);
-                jm[(j, ACC + m)] = h[(j, m)] * c;
-                jm[(j, W + m)] = 2.0 * h[(j, m)] * s * w[m];
-                if m != j {
-                    jm[(j, PHI + m)] = h[(j, m)] * (s * a[m] - c * w[m] * w[m]);
-                    djj += h[(j, m)] * (-s * a[m] + c * w[m] * w[m]);
-                }
-            }
-            jm[(j, PHI + j)] = djj;
-        }
-        // passive joints: -Q_passive = B^T (K (q - rest) + C q'), linear
-        let jt = &self.chain.joints;
-        for jj in 0..N {
-            // joint jj torque tau_p = -(k (q_jj) + c q_jj'); Q = B^T tau_p:
-            // Q_jj += tau_p, Q_{jj-1} -= tau_p. q_jj = phi_jj - phi_{jj-1}.
-            let (kk, cc) = (jt.stiffness[jj], jt.damping[jj]);
-            if kk == 0.0 && cc == 0.0 {
-                continue;
-            }
-            let mut rows = vec![(jj, 1.0)];
-            if jj > 0 {
-                rows.push((jj - 1, -1.0));
-            }
-            let mut cols = vec![(jj, 1.0)];
-            if jj > 0 {
-                cols.push((jj - 1, -1.0));
-            }
-            for &(r, sr) in &rows {
-                for &(c, sc) in &cols {
-                    // residual has -Q_passive = +B^T (K q + C q')
-                    jm[(r, PHI + c)] += sr * sc * kk;
-                    jm[(r, W + c)] += sr * sc * cc;
-                }
-            }
-        }
-        jm
+        dynamics_jacobian(&self.chain, &v.block(PHI), &v.block(W), &v.block(ACC))
     }
 
     /// `sum_j lambda_j d^2 r_j / d(phi, w, a)^2` (12 x 12, symmetric).
@@ -515,4 +472,59 @@ pub fn convexify(m: &SMatrix<f64, 12, 12>) -> SMatrix<f64, 12, 12> {
     let d = eig.eigenvalues.map(|l| l.max(0.0));
     let q = &eig.eigenvectors;
     q * SMatrix::<f64, 12, 12>::from_diagonal(&d) * q.transpose()
+}
+
+/// Jacobian of the inverse-dynamics residual `M(phi) a + C(phi, w) + G(phi)
+/// - Q_passive(phi, w)` of `chain` with respect to `(phi, w, a)` (4 x 12:
+/// columns `PHI..PHI+4`, `W..W+4`, `ACC..ACC+4`). Shared by the collocation
+/// NLP and the forward sensitivities of the fit.
+pub fn dynamics_jacobian(
+    chain: &PlanarChain<N>,
+    phi: &SVector<f64, N>,
+    w: &SVector<f64, N>,
+    a: &SVector<f64, N>,
+) -> SMatrix<f64, N, 12> {
+    let k = Kinematics::new(phi);
+    let h = chain.coupling();
+    let g = chain.gravity_coefficients();
+    let mut jm = SMatrix::<f64, N, 12>::zeros();
+    for j in 0..N {
+        let mut djj = -g[j] * k.sin[j];
+        for m in 0..N {
+            let (c, s) = (k.cos_d[(j, m)], k.sin_d[(j, m)]);
+            jm[(j, ACC + m)] = h[(j, m)] * c;
+            jm[(j, W + m)] = 2.0 * h[(j, m)] * s * w[m];
+            if m != j {
+                jm[(j, PHI + m)] = h[(j, m)] * (s * a[m] - c * w[m] * w[m]);
+                djj += h[(j, m)] * (-s * a[m] + c * w[m] * w[m]);
+            }
+        }
+        jm[(j, PHI + j)] = djj;
+    }
+    // passive joints: -Q_passive = B^T (K (q - rest) + C q'), linear
+    let jt = &chain.joints;
+    for jj in 0..N {
+        // joint jj torque tau_p = -(k (q_jj) + c q_jj'); Q = B^T tau_p:
+        // Q_jj += tau_p, Q_{jj-1} -= tau_p. q_jj = phi_jj - phi_{jj-1}.
+        let (kk, cc) = (jt.stiffness[jj], jt.damping[jj]);
+        if kk == 0.0 && cc == 0.0 {
+            continue;
+        }
+        let mut rows = vec![(jj, 1.0)];
+        if jj > 0 {
+            rows.push((jj - 1, -1.0));
+        }
+        let mut cols = vec![(jj, 1.0)];
+        if jj > 0 {
+            cols.push((jj - 1, -1.0));
+        }
+        for &(r, sr) in &rows {
+            for &(c, sc) in &cols {
+                // residual has -Q_passive = +B^T (K q + C q')
+                jm[(r, PHI + c)] += sr * sc * kk;
+                jm[(r, W + c)] += sr * sc * cc;
+            }
+        }
+    }
+    jm
 }

@@ -1,0 +1,123 @@
+//! Parameter uncertainty at a least-squares solution: the covariance
+//! `s^2 (J^T J)^{-1}` with `s^2 = |r|^2 / (m - p)`, standard errors, the
+//! correlation matrix, and warnings for parameters the data cannot
+//! determine. (Valid for independent residuals of equal variance; for model
+//! error or serially correlated residuals they are formal values.)
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+/// Uncertainty of the fitted parameters.
+#[derive(Debug, Clone, Serialize)]
+pub struct Identifiability {
+    /// Residual variance estimate `|r|^2 / (m - p)`.
+    pub residual_variance: f64,
+    /// Standard error per parameter (infinite where `J^T J` is singular).
+    pub standard_errors: Vec<f64>,
+    /// Correlation matrix (row-major, `p x p`).
+    pub correlation: Vec<Vec<f64>>,
+    /// Condition number of `J` (ratio of extreme singular values).
+    pub jacobian_condition: f64,
+    /// Human-readable warnings: non-identifiable parameters, strong correlations.
+    pub warnings: Vec<String>,
+}
+
+/// Correlations with `|rho|` above this are reported.
+pub const CORRELATION_LIMIT: f64 = 0.99;
+/// A standard error above this multiple of `max(|value|, 1e-8)` is reported.
+pub const RELATIVE_ERROR_LIMIT: f64 = 1.0;
+
+/// Analyse the Jacobian `j` (m x p) and residuals `r` at parameters `p`
+/// named `names`.
+pub fn analyse(j: &DMatrix<f64>, r: &DVector<f64>, p: &[f64], names: &[String]) -> Identifiability {
+    let (m, np) = j.shape();
+    let dof = m.saturating_sub(np).max(1);
+    let s2 = r.norm_squared() / dof as f64;
+    let svd = j.clone().svd(false, true);
+    let sv = &svd.singular_values;
+    let smax = sv.iter().cloned().fold(0.0, f64::max);
+    let smin = sv.iter().cloned().fold(f64::INFINITY, f64::min);
+    let cond = if smin > 0.0 {
+        smax / smin
+    } else {
+        f64::INFINITY
+    };
+    // (J^T J)^{-1} = V diag(1/s^2) V^T, singular directions infinite
+    let vt = svd.v_t.expect("V^T computed");
+    let tol = smax * f64::EPSILON * (m.max(np) as f64);
+    let mut cov = DMatrix::<f64>::zeros(np, np);
+    let mut singular = vec![false; np];
+    for (k, &s) in sv.iter().enumerate() {
+        if s <= tol {
+            for i in 0..np {
+                if vt[(k, i)].abs() > 1e-8 {
+                    singular[i] = true;
+                }
+            }
+            continue;
+        }
+        for a in 0..np {
+            for b in 0..np {
+                cov[(a, b)] += vt[(k, a)] * vt[(k, b)] / (s * s);
+            }
+        }
+    }
+    // correlations from the unscaled covariance (independent of s^2)
+    let unit: Vec<f64> = (0..np).map(|i| cov[(i, i)].max(0.0).sqrt()).collect();
+    let se: Vec<f64> = (0..np)
+        .map(|i| {
+            if singular[i] {
+                f64::INFINITY
+            } else {
+                unit[i] * s2.sqrt()
+            }
+        })
+        .collect();
+    let corr: Vec<Vec<f64>> = (0..np)
+        .map(|a| {
+            (0..np)
+                .map(|b| {
+                    if a == b {
+                        1.0
+                    } else if singular[a] || singular[b] || unit[a] == 0.0 || unit[b] == 0.0 {
+                        f64::NAN
+                    } else {
+                        cov[(a, b)] / (unit[a] * unit[b])
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let mut warnings = Vec::new();
+    for i in 0..np {
+        if singular[i] {
+            warnings.push(format!(
+                "{}: not identifiable (the Jacobian is rank-deficient in its direction)",
+                names[i]
+            ));
+        } else if se[i] > RELATIVE_ERROR_LIMIT * p[i].abs().max(1e-8) {
+            warnings.push(format!(
+                "{}: not identifiable from these data (standard error {:.3e} exceeds |value| {:.3e})",
+                names[i], se[i], p[i].abs()
+            ));
+        }
+    }
+    for a in 0..np {
+        for b in (a + 1)..np {
+            let c = corr[a][b];
+            if c.is_finite() && c.abs() > CORRELATION_LIMIT {
+                warnings.push(format!(
+                    "{} and {}: correlation {:.4} (|rho| > {CORRELATION_LIMIT}): the data cannot separate them",
+                    names[a], names[b], c
+                ));
+            }
+        }
+    }
+    Identifiability {
+        residual_variance: s2,
+        standard_errors: se,
+        correlation: corr,
+        jacobian_condition: cond,
+        warnings,
+    }
+}

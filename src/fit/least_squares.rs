@@ -1,0 +1,483 @@
+//! The fit as an argmin problem: residuals (`Operator`), their exact
+//! Jacobian from forward sensitivities (`Jacobian`) and the cost
+//! `1/2 |r|^2` (`CostFunction`, for Nelder-Mead). Gauss-Newton with a
+//! backtracking Armijo line search or Nelder-Mead runs it in an argmin
+//! `Executor` with an observer recording the cost history; a multi-start
+//! over seeded frequencies and delays picks the best start.
+//!
+//! Bounds: a point outside the bounds has infinite residuals, so the line
+//! search backtracks into the box and Nelder-Mead rejects it; a fit never
+//! leaves its bounds.
+
+use super::sensitivity::{integrate, ParamModel, NX};
+use super::spec::{theta, AngleKind, FitMethod, FitSetup};
+use crate::integrate::{Dopri5Settings, IntegrationError};
+use crate::io::problem::NSEG;
+use argmin::core::observers::{Observe, ObserverMode};
+use argmin::core::{
+    CostFunction, Error, Executor, Jacobian, Operator, State, TerminationReason, TerminationStatus,
+    KV,
+};
+use argmin::solver::gaussnewton::GaussNewtonLS;
+use argmin::solver::linesearch::condition::ArmijoCondition;
+use argmin::solver::linesearch::BacktrackingLineSearch;
+use argmin::solver::neldermead::NelderMead;
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// Residuals and (optionally) their Jacobian at one parameter vector.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// Residuals (weighted, radians).
+    pub r: DVector<f64>,
+    /// Jacobian `dr/dp`, when asked for.
+    pub j: Option<DMatrix<f64>>,
+    /// Simulated states at the sample times.
+    pub x: Vec<[f64; NX]>,
+}
+
+/// Counters of model evaluations.
+#[derive(Debug, Default)]
+pub struct Counters {
+    /// Residual-only evaluations (one simulation each).
+    pub residuals: AtomicU64,
+    /// Jacobian evaluations (one sensitivity simulation each).
+    pub jacobians: AtomicU64,
+}
+
+/// The fit as an argmin problem.
+pub struct FitProblem<'a> {
+    /// The setup.
+    pub setup: &'a FitSetup,
+    free_idx: Vec<Vec<usize>>,
+    /// Evaluation counters.
+    pub counters: Arc<Counters>,
+    cache: RefCell<Option<(Vec<f64>, DVector<f64>)>>,
+}
+
+impl<'a> FitProblem<'a> {
+    /// The problem of `setup`.
+    pub fn new(setup: &'a FitSetup, counters: Arc<Counters>) -> Self {
+        Self {
+            setup,
+            free_idx: setup.free.iter().map(|f| f.indices.clone()).collect(),
+            counters,
+            cache: RefCell::new(None),
+        }
+    }
+
+    /// Number of free parameters.
+    pub fn num_params(&self) -> usize {
+        self.setup.free.len()
+    }
+
+    /// The full `theta` with the free parameters set to `p`.
+    pub fn theta(&self, p: &[f64]) -> [f64; theta::LEN] {
+        let mut th = self.setup.theta0;
+        for (k, f) in self.setup.free.iter().enumerate() {
+            for &i in &f.indices {
+                th[i] = p[k];
+            }
+        }
+        th
+    }
+
+    /// Whether `p` lies within the bounds.
+    pub fn in_bounds(&self, p: &[f64]) -> bool {
+        self.setup
+            .free
+            .iter()
+            .zip(p)
+            .all(|(f, &v)| v >= f.lower && v <= f.upper && v.is_finite())
+    }
+
+    fn settings(&self) -> Dopri5Settings {
+        Dopri5Settings {
+            rtol: self.setup.solver.rtol,
+            atol: self.setup.solver.atol,
+            max_steps: 2_000_000,
+            ..Default::default()
+        }
+    }
+
+    /// Simulate at `p` and form the residuals (and the Jacobian with `jac`).
+    pub fn evaluate(&self, p: &[f64], jac: bool) -> Result<Evaluation, IntegrationError> {
+        let s = self.setup;
+        let th = self.theta(p);
+        let model = ParamModel::new(&s.chain, s.convention, th, &self.free_idx);
+        let np = self.num_params();
+        let mut x0 = [0.0; NX];
+        x0[..NSEG].copy_from_slice(&th[theta::PHI0..theta::PHI0 + NSEG]);
+        x0[NSEG..].copy_from_slice(&th[theta::DPHI0..theta::DPHI0 + NSEG]);
+        // S(t0): identity on initial-state parameters
+        let s0: Vec<f64> = (0..np)
+            .flat_map(|k| {
+                let idx = &s.free[k].indices;
+                (0..NX).map(move |r| {
+                    if idx.contains(&(theta::PHI0 + r)) {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+            })
+            .collect();
+        let t0 = s.times[0];
+        let mut t_out = s.times.clone();
+        let per_end = s.periodic.map(|(p, _)| t0 + p);
+        if let Some(te) = per_end {
+            if te > t_out[t_out.len() - 1] {
+                t_out.push(te);
+            }
+        }
+        let traj = integrate(
+            &model,
+            t0,
+            x0,
+            jac.then_some(&s0[..]),
+            &t_out,
+            &self.settings(),
+        )?;
+        if jac {
+            self.counters.jacobians.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.counters.residuals.fetch_add(1, Ordering::Relaxed);
+        }
+        let m = s.num_residuals();
+        let ns = s.times.len();
+        let mut r = DVector::zeros(m);
+        let mut jm = if jac {
+            Some(DMatrix::zeros(m, np))
+        } else {
+            None
+        };
+        let pelvis = s.chain.pelvis_angle;
+        let mut row = 0;
+        for n in 0..ns {
+            let x = &traj.x[n];
+            for c in &s.columns {
+                let j = c.joint;
+                let ang = match c.angle {
+                    AngleKind::Absolute => x[j],
+                    AngleKind::Relative if j == 0 => x[0] - pelvis,
+                    AngleKind::Relative => x[j] - x[j - 1],
+                };
+                r[row] = c.weight * (c.sign * ang + c.offset - c.target[n]);
+                if let Some(jm) = jm.as_mut() {
+                    let sn = &traj.s[n];
+                    for k in 0..np {
+                        let d = match c.angle {
+                            AngleKind::Relative if j > 0 => sn[NX * k + j] - sn[NX * k + j - 1],
+                            _ => sn[NX * k + j],
+                        };
+                        jm[(row, k)] = c.weight * c.sign * d;
+                    }
+                }
+                row += 1;
+            }
+        }
+        if let Some((period, w)) = s.periodic {
+            let ke = traj.x.len() - 1;
+            let xe = &traj.x[ke];
+            for i in 0..NX {
+                let wi = if i < NSEG {
+                    w
+                } else {
+                    w * period / (2.0 * std::f64::consts::PI)
+                };
+                r[row + i] = wi * (xe[i] - x0[i]);
+                if let Some(jm) = jm.as_mut() {
+                    let se = &traj.s[ke];
+                    for k in 0..np {
+                        jm[(row + i, k)] = wi * (se[NX * k + i] - s0[NX * k + i]);
+                    }
+                }
+            }
+        }
+        Ok(Evaluation {
+            r,
+            j: jm,
+            x: traj.x[..ns].to_vec(),
+        })
+    }
+
+    fn residuals_or_inf(&self, p: &[f64]) -> DVector<f64> {
+        if let Some((cp, r)) = self.cache.borrow().as_ref() {
+            if cp.as_slice() == p {
+                return r.clone();
+            }
+        }
+        let r = if self.in_bounds(p) {
+            self.evaluate(p, false)
+                .map(|e| e.r)
+                .unwrap_or_else(|_| DVector::repeat(self.setup.num_residuals(), f64::INFINITY))
+        } else {
+            DVector::repeat(self.setup.num_residuals(), f64::INFINITY)
+        };
+        *self.cache.borrow_mut() = Some((p.to_vec(), r.clone()));
+        r
+    }
+}
+
+impl Operator for FitProblem<'_> {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+    fn apply(&self, p: &Self::Param) -> Result<Self::Output, Error> {
+        Ok(self.residuals_or_inf(p.as_slice()))
+    }
+}
+
+impl Jacobian for FitProblem<'_> {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+    fn jacobian(&self, p: &Self::Param) -> Result<Self::Jacobian, Error> {
+        let e = self
+            .evaluate(p.as_slice(), true)
+            .map_err(|e| Error::msg(format!("the sensitivity simulation failed: {e}")))?;
+        *self.cache.borrow_mut() = Some((p.as_slice().to_vec(), e.r.clone()));
+        Ok(e.j.expect("Jacobian requested"))
+    }
+}
+
+impl CostFunction for FitProblem<'_> {
+    type Param = DVector<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Self::Param) -> Result<f64, Error> {
+        let r = self.residuals_or_inf(p.as_slice());
+        Ok(0.5 * r.norm_squared())
+    }
+}
+
+/// How one start ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartStatus {
+    /// The solver's convergence test passed.
+    Converged,
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// The solver failed (singular normal equations, simulation failure).
+    Failed,
+}
+
+/// One start of a fit.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct StartResult {
+    /// Start parameters.
+    pub start: Vec<f64>,
+    /// Final parameters.
+    pub params: Vec<f64>,
+    /// Final cost `1/2 |r|^2`.
+    pub cost: f64,
+    /// Outcome.
+    pub status: StartStatus,
+    /// Why it stopped.
+    pub reason: String,
+    /// Iterations.
+    pub iterations: u64,
+    /// Cost after each iteration.
+    pub history: Vec<f64>,
+}
+
+/// Records the cost per iteration and reports progress.
+struct HistoryObserver {
+    history: Arc<Mutex<Vec<f64>>>,
+    progress: Option<Arc<dyn Fn(u64, f64) + Send + Sync>>,
+}
+
+impl<I: State<Float = f64>> Observe<I> for HistoryObserver {
+    fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), Error> {
+        // Gauss-Newton's line search reports |r|; convert to 1/2 |r|^2
+        let c = state.get_cost();
+        if let Ok(mut h) = self.history.lock() {
+            h.push(c);
+        }
+        if let Some(p) = &self.progress {
+            p(state.get_iter(), c);
+        }
+        Ok(())
+    }
+}
+
+/// A progress callback: `(iteration, cost)`.
+pub type Progress = Arc<dyn Fn(u64, f64) + Send + Sync>;
+
+/// Run one start with the setup's method.
+pub fn run_start(
+    setup: &FitSetup,
+    counters: &Arc<Counters>,
+    start: Vec<f64>,
+    progress: Option<Progress>,
+) -> StartResult {
+    let problem = FitProblem::new(setup, counters.clone());
+    let s = setup.solver;
+    let history = Arc::new(Mutex::new(Vec::new()));
+    let observer = HistoryObserver {
+        history: history.clone(),
+        progress,
+    };
+    let p0 = DVector::from_vec(start.clone());
+    let r0 = problem.residuals_or_inf(&start);
+    let norm0 = r0.norm();
+    let gn = s.method == FitMethod::GaussNewton;
+    type Outcome = (Vec<f64>, u64, TerminationStatus);
+    let outcome: Result<Outcome, Error> = if gn {
+        let ls = BacktrackingLineSearch::new(ArmijoCondition::new(1e-4).expect("valid c"))
+            .rho(0.5)
+            .expect("valid rho");
+        let solver = GaussNewtonLS::new(ls).with_tolerance(s.tolerance * norm0.max(1e-300));
+        match solver {
+            Err(e) => Err(e),
+            Ok(solver) => Executor::new(problem, solver)
+                .configure(|st| st.param(p0).max_iters(s.max_iterations))
+                .add_observer(observer, ObserverMode::Always)
+                .timer(false)
+                .run()
+                .map(|res| {
+                    let st = res.state();
+                    let p = st.get_best_param().or(st.get_param()).cloned();
+                    let iters = st.get_iter();
+                    let status = st.get_termination_status().clone();
+                    (
+                        p.map(|v| v.as_slice().to_vec()).unwrap_or_default(),
+                        iters,
+                        status,
+                    )
+                }),
+        }
+    } else {
+        // initial simplex: the start and one step per parameter
+        let np = start.len();
+        let mut simplex = vec![p0.clone()];
+        for k in 0..np {
+            let mut v = p0.clone();
+            let f = &setup.free[k];
+            let mut step = 0.1 * v[k].abs().max(0.05);
+            if v[k] + step > f.upper {
+                step = -step;
+            }
+            v[k] += step;
+            simplex.push(v);
+        }
+        match NelderMead::new(simplex)
+            .with_sd_tolerance(s.tolerance * (0.5 * norm0 * norm0).max(1e-300))
+        {
+            Err(e) => Err(e),
+            Ok(solver) => Executor::new(problem, solver)
+                .configure(|st| st.max_iters(s.max_iterations))
+                .add_observer(observer, ObserverMode::Always)
+                .timer(false)
+                .run()
+                .map(|res| {
+                    let st = res.state();
+                    let p = st.get_best_param().or(st.get_param()).cloned();
+                    let iters = st.get_iter();
+                    let status = st.get_termination_status().clone();
+                    (
+                        p.map(|v| v.as_slice().to_vec()).unwrap_or_default(),
+                        iters,
+                        status,
+                    )
+                }),
+        }
+    };
+    let mut hist: Vec<f64> = history.lock().map(|h| h.clone()).unwrap_or_default();
+    if gn {
+        // the Gauss-Newton state carries |r|
+        hist.iter_mut().for_each(|c| *c = 0.5 * *c * *c);
+    }
+    let prob = FitProblem::new(setup, counters.clone());
+    match outcome {
+        Ok((params, iterations, status)) if params.len() == start.len() => {
+            let r = prob.residuals_or_inf(&params);
+            let cost = 0.5 * r.norm_squared();
+            let (st, reason) = match &status {
+                TerminationStatus::Terminated(TerminationReason::SolverConverged) => {
+                    (StartStatus::Converged, "solver converged".to_string())
+                }
+                TerminationStatus::Terminated(TerminationReason::MaxItersReached) => (
+                    StartStatus::MaxIterations,
+                    "iteration limit reached".to_string(),
+                ),
+                TerminationStatus::Terminated(r) => (StartStatus::Failed, r.text().to_string()),
+                TerminationStatus::NotTerminated => (StartStatus::Failed, "not terminated".into()),
+            };
+            let (st, reason) = if cost.is_finite() {
+                (st, reason)
+            } else {
+                (
+                    StartStatus::Failed,
+                    format!("{reason}; the cost is not finite"),
+                )
+            };
+            StartResult {
+                start,
+                params,
+                cost,
+                status: st,
+                reason,
+                iterations,
+                history: hist,
+            }
+        }
+        other => {
+            let reason = match other {
+                Err(e) => e.to_string(),
+                Ok(_) => "the solver returned no parameters".into(),
+            };
+            let cost = 0.5 * prob.residuals_or_inf(&start).norm_squared();
+            StartResult {
+                params: start.clone(),
+                start,
+                cost,
+                status: StartStatus::Failed,
+                reason,
+                iterations: hist.len() as u64,
+                history: hist,
+            }
+        }
+    }
+}
+
+/// Seeded start points: the setup's start, then draws of omega and the
+/// delays uniformly within their bounds (ChaCha8).
+pub fn start_points(setup: &FitSetup) -> Vec<Vec<f64>> {
+    let ms = setup.solver.multistart;
+    let base: Vec<f64> = setup.free.iter().map(|f| f.start).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(ms.seed);
+    let mut out = vec![base.clone()];
+    for _ in 1..ms.starts {
+        let mut p = base.clone();
+        for (k, f) in setup.free.iter().enumerate() {
+            let i = f.indices[0];
+            let is_omega = (theta::OMEGA..theta::DELAY).contains(&i);
+            let is_delay = (theta::DELAY..theta::OFFSET).contains(&i);
+            if !(is_omega || is_delay) {
+                continue;
+            }
+            let (lo, hi) = if f.lower.is_finite() && f.upper.is_finite() {
+                (f.lower, f.upper)
+            } else if is_omega {
+                (0.5 * f.start.abs(), 2.0 * f.start.abs().max(0.1))
+            } else {
+                let period = 2.0 * std::f64::consts::PI
+                    / setup.theta0[theta::OMEGA + i - theta::DELAY]
+                        .abs()
+                        .max(1e-3);
+                (f.start - 0.5 * period, f.start + 0.5 * period)
+            };
+            p[k] = lo + (hi - lo) * rng.random::<f64>();
+        }
+        out.push(p);
+    }
+    out
+}
+
+/// Elapsed seconds since `t`.
+pub fn seconds_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
+}

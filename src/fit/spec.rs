@@ -1,0 +1,849 @@
+//! The `fit` section of a problem file and its validation into a
+//! [`FitSetup`]: which recording, how its columns map onto the model's
+//! angles, which parameters are free (with bounds), and solver settings.
+
+use super::data::read_recording;
+use crate::io::error::finite;
+use crate::io::problem::{resolve, PerJoint, Problem, NSEG};
+use crate::io::InputError;
+use crate::model::{PlanarChain, TorqueConvention};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+/// Joint names, hip first (the model's joint order).
+pub const JOINTS: [&str; NSEG] = ["hip", "knee", "ankle", "toes"];
+
+/// Index layout of the full parameter vector `theta` (every quantity a fit
+/// can free; those not free keep their problem-file values).
+pub mod theta {
+    /// Torque amplitudes `A_i` (4).
+    pub const AMP: usize = 0;
+    /// Angular frequencies `omega_i` (4).
+    pub const OMEGA: usize = 4;
+    /// Delays `d_i` (4).
+    pub const DELAY: usize = 8;
+    /// Constant offset torques `b_i` (4).
+    pub const OFFSET: usize = 12;
+    /// Initial angles `phi_i(t0)` (4).
+    pub const PHI0: usize = 16;
+    /// Initial rates `phi_i'(t0)` (4).
+    pub const DPHI0: usize = 20;
+    /// Scale of every segment mass and inertia (1).
+    pub const MASS: usize = 24;
+    /// Extra scale of every segment inertia (1).
+    pub const INERTIA: usize = 25;
+    /// Passive joint stiffness (4).
+    pub const STIFF: usize = 26;
+    /// Passive joint damping (4).
+    pub const DAMP: usize = 30;
+    /// Length of `theta`.
+    pub const LEN: usize = 34;
+}
+
+/// A bool for every joint, or one for all.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FreeSpec {
+    /// The same for all.
+    All(bool),
+    /// One per joint.
+    Each(Vec<bool>),
+}
+
+/// A fitted quantity: start value and bounds, shared or per joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamSpec {
+    /// Start value (one number: shared by every joint for omega, or the same
+    /// start for each joint otherwise; or one per joint).
+    pub start: PerJoint,
+    /// Lower bound (default -infinity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower: Option<PerJoint>,
+    /// Upper bound (default +infinity).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper: Option<PerJoint>,
+    /// Which entries are fitted (default all); the others stay at `start`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free: Option<FreeSpec>,
+}
+
+/// A scalar fitted quantity (model scales).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScalarSpec {
+    /// Start value.
+    pub start: f64,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+}
+
+/// The cosine torques (7) being fitted, plus optional constant offsets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitTorqueSpec {
+    /// `absolute` (the paper's T_i) or `joint` (muscle torques).
+    pub convention: TorqueConvention,
+    /// Amplitudes `A_i`.
+    pub amplitude: ParamSpec,
+    /// Frequency: one `start` number = one omega shared by all joints; a list
+    /// = one per joint.
+    pub omega: ParamSpec,
+    /// Delays `d_i` (s): `T_i = A_i cos(omega (t - d_i))`.
+    pub delay: ParamSpec,
+    /// Constant offset torques added to the cosines (default none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<ParamSpec>,
+}
+
+/// The initial state, fixed or fitted, and periodicity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitInitialSpec {
+    /// Angles at the first sample (rad, absolute); the start when fitted.
+    pub phi: Vec<f64>,
+    /// Rates (rad/s), default zero.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dphi: Option<Vec<f64>>,
+    /// Fit the initial state (default false).
+    #[serde(default)]
+    pub fit: bool,
+    /// A periodic steady state: residuals `w (x(t0 + period) - x(t0))` are
+    /// added (angles weighted by `periodic_weight`, rates by
+    /// `periodic_weight * period / (2 pi)`); needs `fit` and `fit.period`.
+    #[serde(default)]
+    pub periodic: bool,
+    /// Weight of the periodicity residuals (default 10).
+    #[serde(default = "default_periodic_weight")]
+    pub periodic_weight: f64,
+}
+
+fn default_periodic_weight() -> f64 {
+    10.0
+}
+
+/// Model parameters to fit (each optional).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ModelParamsSpec {
+    /// Scale of every segment mass and inertia.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_scale: Option<ScalarSpec>,
+    /// Extra scale of every segment inertia.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_scale: Option<ScalarSpec>,
+    /// Passive joint stiffness (N m/rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<ParamSpec>,
+    /// Passive joint damping (N m s/rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<ParamSpec>,
+}
+
+/// Which model angle a data column records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AngleKind {
+    /// The relative joint angle `q_j` (`q_1 = phi_1 - pelvis`, `q_j = phi_j - phi_{j-1}`).
+    #[default]
+    Relative,
+    /// The absolute segment angle `phi_j` from the horizontal.
+    Absolute,
+}
+
+/// Unit of a data column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AngleUnit {
+    /// Degrees (clinical data).
+    #[default]
+    Deg,
+    /// Radians.
+    Rad,
+}
+
+/// How one data column maps onto the model:
+/// `data = sign * angle + offset` (in the column's unit).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColumnSpec {
+    /// Column name in the recording.
+    pub column: String,
+    /// Model joint: hip, knee, ankle or toes.
+    pub joint: String,
+    /// Relative joint angle (default) or absolute segment angle.
+    #[serde(default)]
+    pub angle: AngleKind,
+    /// +1 or -1 (default +1): e.g. knee flexion is `-q_2`.
+    #[serde(default = "one")]
+    pub sign: f64,
+    /// Offset in the column's unit (default 0): e.g. ankle dorsiflexion is
+    /// `q_3 - 90` degrees.
+    #[serde(default)]
+    pub offset: f64,
+    /// Unit of the column (default deg).
+    #[serde(default)]
+    pub unit: AngleUnit,
+    /// Weight of the column's residuals (default 1).
+    #[serde(default = "one")]
+    pub weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Unit of the time column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeUnit {
+    /// Seconds.
+    #[default]
+    S,
+    /// Percent of a cycle of `period` seconds (gait percent).
+    Percent,
+}
+
+/// The outer loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FitMethod {
+    /// Gauss-Newton with a backtracking (Armijo) line search, exact Jacobians.
+    #[default]
+    GaussNewton,
+    /// Nelder-Mead simplex (derivative-free fallback).
+    NelderMead,
+}
+
+/// Multi-start: start 0 is the problem's start; the others draw omega and
+/// the delays uniformly within their bounds (ChaCha8, seeded).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MultiStart {
+    /// Number of starts (default 1: the given start only).
+    #[serde(default = "one_usize")]
+    pub starts: usize,
+    /// Seed of the draws (default 0).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn one_usize() -> usize {
+    1
+}
+
+impl Default for MultiStart {
+    fn default() -> Self {
+        Self { starts: 1, seed: 0 }
+    }
+}
+
+/// Solver settings; every field has a default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitSolverSpec {
+    /// Outer loop (default gauss-newton).
+    #[serde(default)]
+    pub method: FitMethod,
+    /// Iteration limit per start (default 100).
+    #[serde(default = "default_iters")]
+    pub max_iterations: u64,
+    /// Stop when `| |r|_prev - |r| |` falls below `tolerance * |r(start)|`
+    /// (default 1e-9).
+    #[serde(default = "default_tol")]
+    pub tolerance: f64,
+    /// Multi-start.
+    #[serde(default)]
+    pub multistart: MultiStart,
+    /// Integrator relative tolerance (default 1e-10).
+    #[serde(default = "default_int_tol")]
+    pub rtol: f64,
+    /// Integrator absolute tolerance (default 1e-10).
+    #[serde(default = "default_int_tol")]
+    pub atol: f64,
+}
+
+fn default_iters() -> u64 {
+    100
+}
+fn default_tol() -> f64 {
+    1e-9
+}
+fn default_int_tol() -> f64 {
+    1e-10
+}
+
+impl Default for FitSolverSpec {
+    fn default() -> Self {
+        Self {
+            method: FitMethod::default(),
+            max_iterations: default_iters(),
+            tolerance: default_tol(),
+            multistart: MultiStart::default(),
+            rtol: default_int_tol(),
+            atol: default_int_tol(),
+        }
+    }
+}
+
+/// The `fit` section of a problem file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitSpec {
+    /// The recording (CSV or OpenSim .mot/.sto), relative to the problem file.
+    pub data: PathBuf,
+    /// Name of the time column (default `time`).
+    #[serde(default = "default_time_column")]
+    pub time_column: String,
+    /// Unit of the time column (default s).
+    #[serde(default)]
+    pub time_unit: TimeUnit,
+    /// Cycle duration (s): needed for `percent` time and periodic fits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub period: Option<f64>,
+    /// The data columns and how each maps onto a model angle.
+    pub columns: Vec<ColumnSpec>,
+    /// The torques.
+    pub torque: FitTorqueSpec,
+    /// The initial state.
+    pub initial: FitInitialSpec,
+    /// Model parameters to fit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_parameters: Option<ModelParamsSpec>,
+    /// Solver settings.
+    #[serde(default)]
+    pub solver: FitSolverSpec,
+}
+
+fn default_time_column() -> String {
+    "time".into()
+}
+
+/// One free parameter of the fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeParam {
+    /// Display name, e.g. `amplitude[hip]`, `omega`.
+    pub name: String,
+    /// Entries of `theta` it sets (several for a shared omega).
+    pub indices: Vec<usize>,
+    /// Start value.
+    pub start: f64,
+    /// Lower bound.
+    pub lower: f64,
+    /// Upper bound.
+    pub upper: f64,
+}
+
+/// One data column mapped onto a model angle (values in radians).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColumnMap {
+    /// Column name.
+    pub name: String,
+    /// Model joint index (0 = hip).
+    pub joint: usize,
+    /// Absolute (`phi_j`) or relative (`q_j`).
+    pub angle: AngleKind,
+    /// Sign.
+    pub sign: f64,
+    /// Offset (rad).
+    pub offset: f64,
+    /// Residual weight.
+    pub weight: f64,
+    /// Target values (rad), one per sample.
+    pub target: Vec<f64>,
+}
+
+/// A validated fit: the model, what is free, the target.
+#[derive(Debug, Clone)]
+pub struct FitSetup {
+    /// The base model (scales 1; joints from the problem file).
+    pub chain: PlanarChain<NSEG>,
+    /// Torque convention.
+    pub convention: TorqueConvention,
+    /// The full parameter vector at the start (fixed entries stay).
+    pub theta0: [f64; theta::LEN],
+    /// The free parameters.
+    pub free: Vec<FreeParam>,
+    /// Sample times (s).
+    pub times: Vec<f64>,
+    /// Mapped columns with their targets.
+    pub columns: Vec<ColumnMap>,
+    /// Periodicity: `(period, weight)`.
+    pub periodic: Option<(f64, f64)>,
+    /// Whether omega is one shared value.
+    pub shared_omega: bool,
+    /// Solver settings.
+    pub solver: FitSolverSpec,
+    /// The recording read.
+    pub data_file: PathBuf,
+}
+
+impl FitSetup {
+    /// Number of residuals.
+    pub fn num_residuals(&self) -> usize {
+        self.times.len() * self.columns.len() + if self.periodic.is_some() { 8 } else { 0 }
+    }
+}
+
+fn joint_index(file: &Path, field: &str, name: &str) -> Result<usize, InputError> {
+    JOINTS.iter().position(|j| *j == name).ok_or_else(|| {
+        InputError::new(
+            file,
+            field,
+            format!("`{name}` is not a joint"),
+            "use hip, knee, ankle or toes",
+        )
+    })
+}
+
+fn four(file: &Path, field: &str, v: &PerJoint) -> Result<[f64; NSEG], InputError> {
+    match v {
+        PerJoint::Shared(x) => Ok([finite(file, field, *x)?; NSEG]),
+        PerJoint::Each(xs) => {
+            let v = crate::io::problem::vector(file, field, xs)?;
+            Ok([v[0], v[1], v[2], v[3]])
+        }
+    }
+}
+
+fn bound(
+    file: &Path,
+    field: &str,
+    v: &Option<PerJoint>,
+    default: f64,
+) -> Result<[f64; NSEG], InputError> {
+    match v {
+        None => Ok([default; NSEG]),
+        Some(PerJoint::Shared(x)) if x.is_nan() => {
+            Err(InputError::new(file, field, "is NaN", "give a number"))
+        }
+        Some(PerJoint::Shared(x)) => Ok([*x; NSEG]),
+        Some(PerJoint::Each(xs)) => {
+            if xs.len() != NSEG {
+                return Err(InputError::new(
+                    file,
+                    field,
+                    format!("has {} values, the leg has {NSEG} joints", xs.len()),
+                    "give one value per joint: hip, knee, ankle, toes",
+                ));
+            }
+            Ok([xs[0], xs[1], xs[2], xs[3]])
+        }
+    }
+}
+
+fn free_flags(file: &Path, field: &str, f: &Option<FreeSpec>) -> Result<[bool; NSEG], InputError> {
+    match f {
+        None => Ok([true; NSEG]),
+        Some(FreeSpec::All(b)) => Ok([*b; NSEG]),
+        Some(FreeSpec::Each(v)) if v.len() == NSEG => Ok([v[0], v[1], v[2], v[3]]),
+        Some(FreeSpec::Each(v)) => Err(InputError::new(
+            file,
+            field,
+            format!("has {} values, the leg has {NSEG} joints", v.len()),
+            "give one true/false per joint: hip, knee, ankle, toes",
+        )),
+    }
+}
+
+/// Add a per-joint (or shared) quantity to `theta0` and its free entries.
+#[allow(clippy::too_many_arguments)]
+fn add_group(
+    file: &Path,
+    field: &str,
+    name: &str,
+    base: usize,
+    spec: &ParamSpec,
+    shared: bool,
+    theta0: &mut [f64; theta::LEN],
+    free: &mut Vec<FreeParam>,
+) -> Result<(), InputError> {
+    let start = four(file, &format!("{field}.start"), &spec.start)?;
+    let lower = bound(
+        file,
+        &format!("{field}.lower"),
+        &spec.lower,
+        f64::NEG_INFINITY,
+    )?;
+    let upper = bound(file, &format!("{field}.upper"), &spec.upper, f64::INFINITY)?;
+    let flags = free_flags(file, &format!("{field}.free"), &spec.free)?;
+    for i in 0..NSEG {
+        theta0[base + i] = start[i];
+        if lower[i] > upper[i] || !(lower[i] <= start[i] && start[i] <= upper[i]) {
+            return Err(InputError::new(
+                file,
+                format!("{field}.start"),
+                format!(
+                    "{} lies outside [{}, {}] for the {}",
+                    start[i], lower[i], upper[i], JOINTS[i]
+                ),
+                "give lower <= start <= upper",
+            ));
+        }
+    }
+    if shared {
+        if flags[0] {
+            free.push(FreeParam {
+                name: name.to_string(),
+                indices: (base..base + NSEG).collect(),
+                start: start[0],
+                lower: lower[0],
+                upper: upper[0],
+            });
+        }
+    } else {
+        for i in 0..NSEG {
+            if flags[i] {
+                free.push(FreeParam {
+                    name: format!("{name}[{}]", JOINTS[i]),
+                    indices: vec![base + i],
+                    start: start[i],
+                    lower: lower[i],
+                    upper: upper[i],
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn add_scalar(
+    file: &Path,
+    field: &str,
+    name: &str,
+    idx: usize,
+    s: &ScalarSpec,
+    theta0: &mut [f64; theta::LEN],
+    free: &mut Vec<FreeParam>,
+) -> Result<(), InputError> {
+    let v = crate::io::error::positive(file, &format!("{field}.start"), s.start)?;
+    if !(s.lower <= s.start && s.start <= s.upper) || s.lower <= 0.0 {
+        return Err(InputError::new(
+            file,
+            field,
+            format!(
+                "start {} outside [{}, {}] or a bound <= 0",
+                s.start, s.lower, s.upper
+            ),
+            "give 0 < lower <= start <= upper",
+        ));
+    }
+    theta0[idx] = v;
+    free.push(FreeParam {
+        name: name.to_string(),
+        indices: vec![idx],
+        start: v,
+        lower: s.lower,
+        upper: s.upper,
+    });
+    Ok(())
+}
+
+/// Validate the `fit` section of `problem` (read from `file`) into a setup.
+/// `data_override` replaces `fit.data` (the `--data` option).
+pub fn setup(
+    problem: &Problem,
+    file: &Path,
+    data_override: Option<&Path>,
+) -> Result<FitSetup, InputError> {
+    let spec = problem.fit.as_ref().ok_or_else(|| {
+        InputError::new(
+            file,
+            "fit",
+            "is missing for task `fit`",
+            "add the fit section (data, columns, torque, initial)",
+        )
+    })?;
+    let chain = problem.chain(file)?;
+    let mut theta0 = [0.0; theta::LEN];
+    let mut free = Vec::new();
+    let t = &spec.torque;
+    add_group(
+        file,
+        "fit.torque.amplitude",
+        "amplitude",
+        theta::AMP,
+        &t.amplitude,
+        false,
+        &mut theta0,
+        &mut free,
+    )?;
+    let shared_omega = matches!(t.omega.start, PerJoint::Shared(_));
+    if shared_omega && matches!(t.omega.free, Some(FreeSpec::Each(_))) {
+        return Err(InputError::new(
+            file,
+            "fit.torque.omega.free",
+            "is a list but omega is shared",
+            "use true/false, or give one omega start per joint",
+        ));
+    }
+    add_group(
+        file,
+        "fit.torque.omega",
+        "omega",
+        theta::OMEGA,
+        &t.omega,
+        shared_omega,
+        &mut theta0,
+        &mut free,
+    )?;
+    add_group(
+        file,
+        "fit.torque.delay",
+        "delay",
+        theta::DELAY,
+        &t.delay,
+        false,
+        &mut theta0,
+        &mut free,
+    )?;
+    if let Some(o) = &t.offset {
+        add_group(
+            file,
+            "fit.torque.offset",
+            "offset",
+            theta::OFFSET,
+            o,
+            false,
+            &mut theta0,
+            &mut free,
+        )?;
+    }
+    // initial state
+    let init = &spec.initial;
+    let phi = crate::io::problem::vector(file, "fit.initial.phi", &init.phi)?;
+    let dphi = match &init.dphi {
+        Some(d) => crate::io::problem::vector(file, "fit.initial.dphi", d)?,
+        None => nalgebra::SVector::zeros(),
+    };
+    for i in 0..NSEG {
+        theta0[theta::PHI0 + i] = phi[i];
+        theta0[theta::DPHI0 + i] = dphi[i];
+    }
+    if init.fit {
+        for i in 0..NSEG {
+            free.push(FreeParam {
+                name: format!("initial_phi[{}]", JOINTS[i]),
+                indices: vec![theta::PHI0 + i],
+                start: phi[i],
+                lower: f64::NEG_INFINITY,
+                upper: f64::INFINITY,
+            });
+        }
+        for i in 0..NSEG {
+            free.push(FreeParam {
+                name: format!("initial_dphi[{}]", JOINTS[i]),
+                indices: vec![theta::DPHI0 + i],
+                start: dphi[i],
+                lower: f64::NEG_INFINITY,
+                upper: f64::INFINITY,
+            });
+        }
+    }
+    // model parameters
+    theta0[theta::MASS] = 1.0;
+    theta0[theta::INERTIA] = 1.0;
+    for i in 0..NSEG {
+        theta0[theta::STIFF + i] = chain.joints.stiffness[i];
+        theta0[theta::DAMP + i] = chain.joints.damping[i];
+    }
+    if let Some(m) = &spec.model_parameters {
+        if let Some(s) = &m.mass_scale {
+            add_scalar(
+                file,
+                "fit.model_parameters.mass_scale",
+                "mass_scale",
+                theta::MASS,
+                s,
+                &mut theta0,
+                &mut free,
+            )?;
+        }
+        if let Some(s) = &m.inertia_scale {
+            add_scalar(
+                file,
+                "fit.model_parameters.inertia_scale",
+                "inertia_scale",
+                theta::INERTIA,
+                s,
+                &mut theta0,
+                &mut free,
+            )?;
+        }
+        if let Some(s) = &m.stiffness {
+            add_group(
+                file,
+                "fit.model_parameters.stiffness",
+                "stiffness",
+                theta::STIFF,
+                s,
+                false,
+                &mut theta0,
+                &mut free,
+            )?;
+        }
+        if let Some(s) = &m.damping {
+            add_group(
+                file,
+                "fit.model_parameters.damping",
+                "damping",
+                theta::DAMP,
+                s,
+                false,
+                &mut theta0,
+                &mut free,
+            )?;
+        }
+    }
+    if free.is_empty() {
+        return Err(InputError::new(
+            file,
+            "fit",
+            "frees no parameter",
+            "free at least one parameter (every `free` is false)",
+        ));
+    }
+    // period
+    let period = match spec.period {
+        Some(p) => Some(crate::io::error::positive(file, "fit.period", p)?),
+        None => None,
+    };
+    if spec.time_unit == TimeUnit::Percent && period.is_none() {
+        return Err(InputError::new(
+            file,
+            "fit.period",
+            "is missing but the time column is in percent",
+            "give the cycle duration in seconds",
+        ));
+    }
+    let periodic = if init.periodic {
+        let Some(p) = period else {
+            return Err(InputError::new(
+                file,
+                "fit.period",
+                "is missing for a periodic fit",
+                "give the cycle duration in seconds",
+            ));
+        };
+        if !init.fit {
+            return Err(InputError::new(
+                file,
+                "fit.initial.fit",
+                "is false for a periodic fit",
+                "set `fit: true`: the periodic steady state is found by fitting the initial state",
+            ));
+        }
+        Some((
+            p,
+            crate::io::error::positive(file, "fit.initial.periodic_weight", init.periodic_weight)?,
+        ))
+    } else {
+        None
+    };
+    // solver
+    let s = &spec.solver;
+    crate::io::error::positive(file, "fit.solver.tolerance", s.tolerance)?;
+    crate::io::error::positive(file, "fit.solver.rtol", s.rtol)?;
+    crate::io::error::positive(file, "fit.solver.atol", s.atol)?;
+    if s.max_iterations == 0 {
+        return Err(InputError::new(
+            file,
+            "fit.solver.max_iterations",
+            "is 0",
+            "give at least 1",
+        ));
+    }
+    if s.multistart.starts == 0 {
+        return Err(InputError::new(
+            file,
+            "fit.solver.multistart.starts",
+            "is 0",
+            "give at least 1",
+        ));
+    }
+    // columns
+    if spec.columns.is_empty() {
+        return Err(InputError::new(
+            file,
+            "fit.columns",
+            "is empty",
+            "map at least one data column onto a joint",
+        ));
+    }
+    let mut maps = Vec::new();
+    for (k, c) in spec.columns.iter().enumerate() {
+        let f = |n: &str| format!("fit.columns[{k}].{n}");
+        let joint = joint_index(file, &f("joint"), &c.joint)?;
+        if c.sign != 1.0 && c.sign != -1.0 {
+            return Err(InputError::new(
+                file,
+                f("sign"),
+                format!("is {}", c.sign),
+                "give 1 or -1",
+            ));
+        }
+        finite(file, &f("offset"), c.offset)?;
+        crate::io::error::positive(file, &f("weight"), c.weight)?;
+        let scale = match c.unit {
+            AngleUnit::Deg => PI / 180.0,
+            AngleUnit::Rad => 1.0,
+        };
+        maps.push(ColumnMap {
+            name: c.column.clone(),
+            joint,
+            angle: c.angle,
+            sign: c.sign,
+            offset: c.offset * scale,
+            weight: c.weight,
+            target: Vec::new(),
+        });
+    }
+    // data: enough residuals for the free parameters (and their errors)
+    let data_file = match data_override {
+        Some(d) => d.to_path_buf(),
+        None => resolve(file, &spec.data),
+    };
+    let names: Vec<&str> = spec.columns.iter().map(|c| c.column.as_str()).collect();
+    let need = (free.len() / names.len() + 2).max(3);
+    let rec = read_recording(&data_file, &spec.time_column, &names, need)?;
+    let times: Vec<f64> = match spec.time_unit {
+        TimeUnit::S => rec.time.clone(),
+        TimeUnit::Percent => {
+            let p = period.unwrap_or(1.0);
+            rec.time.iter().map(|x| x / 100.0 * p).collect()
+        }
+    };
+    for (m, (c, v)) in maps.iter_mut().zip(spec.columns.iter().zip(rec.columns)) {
+        let scale = match c.unit {
+            AngleUnit::Deg => PI / 180.0,
+            AngleUnit::Rad => 1.0,
+        };
+        m.target = v.iter().map(|x| x * scale).collect();
+    }
+    if let Some((p, _)) = periodic {
+        let span = times[times.len() - 1] - times[0];
+        if span > p * (1.0 + 1e-9) {
+            return Err(InputError::new(
+                &data_file,
+                format!("column `{}`", spec.time_column),
+                format!("spans {span} s, longer than the period {p} s"),
+                "give one cycle, or a longer `fit.period`",
+            ));
+        }
+    }
+    Ok(FitSetup {
+        chain,
+        convention: t.convention,
+        theta0,
+        free,
+        times,
+        columns: maps,
+        periodic,
+        shared_omega,
+        solver: *s,
+        data_file,
+    })
+}
