@@ -40,6 +40,18 @@ enum Command {
         #[arg(long)]
         problem: PathBuf,
     },
+    /// Run a fit problem on another recording with the same columns.
+    Fit {
+        /// Fit problem file.
+        #[arg(long)]
+        problem: PathBuf,
+        /// The recording (CSV or OpenSim .mot/.sto) to fit instead of `fit.data`.
+        #[arg(long)]
+        data: PathBuf,
+        /// Output directory (default results/<problem name>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Print solve times and simulation throughput.
     Bench {
         /// Print one JSON object instead of a table.
@@ -78,6 +90,18 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
                 p.name
             );
             Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Fit { problem, data, out }) => {
+            let p = load(&problem)?;
+            if p.task != Task::Fit {
+                return Err(AppError::Failed(format!(
+                    "{}: field `task`: is `{:?}`, `optimize fit` needs a fit problem; use `optimize --problem` for it",
+                    problem.display(),
+                    p.task
+                )));
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from("results").join(&p.name));
+            app::fit_task::run_cli(&p, &problem, Some(&data), &out)
         }
         Some(Command::Bench { json, quick }) => {
             let solves = if quick {
@@ -141,10 +165,7 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
                     Ok(ExitCode::SUCCESS)
                 }
                 Task::Optimize => app::optimize_task::run_cli(&p, &file, &out),
-                Task::Fit => {
-                    p.validate(&file)?;
-                    Ok(ExitCode::from(2))
-                }
+                Task::Fit => app::fit_task::run_cli(&p, &file, None, &out),
             }
         }
     }

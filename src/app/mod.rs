@@ -3,6 +3,7 @@
 //! maps it to text and an exit code.
 
 pub mod bench;
+pub mod fit_task;
 pub mod optimize_task;
 pub mod simulate_task;
 

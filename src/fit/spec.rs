@@ -2,7 +2,7 @@
 //! [`FitSetup`]: which recording, how its columns map onto the model's
 //! angles, which parameters are free (with bounds), and solver settings.
 
-use super::data::read_recording;
+use super::data::{read_recording, Recording};
 use crate::io::error::finite;
 use crate::io::problem::{resolve, PerJoint, Problem, NSEG};
 use crate::io::InputError;
@@ -549,6 +549,26 @@ pub fn setup(
     file: &Path,
     data_override: Option<&Path>,
 ) -> Result<FitSetup, InputError> {
+    build(problem, file, DataSource::File(data_override))
+}
+
+/// Validate the `fit` section of `problem` against a recording already in
+/// memory (its columns in the order of `fit.columns`; `fit.data` is not
+/// read). For generated data: benchmarks and tests.
+pub fn setup_with_recording(
+    problem: &Problem,
+    file: &Path,
+    recording: Recording,
+) -> Result<FitSetup, InputError> {
+    build(problem, file, DataSource::Memory(recording))
+}
+
+enum DataSource<'a> {
+    File(Option<&'a Path>),
+    Memory(Recording),
+}
+
+fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup, InputError> {
     let spec = problem.fit.as_ref().ok_or_else(|| {
         InputError::new(
             file,
@@ -802,13 +822,33 @@ pub fn setup(
         });
     }
     // data: enough residuals for the free parameters (and their errors)
-    let data_file = match data_override {
-        Some(d) => d.to_path_buf(),
-        None => resolve(file, &spec.data),
-    };
     let names: Vec<&str> = spec.columns.iter().map(|c| c.column.as_str()).collect();
     let need = (free.len() / names.len() + 2).max(3);
-    let rec = read_recording(&data_file, &spec.time_column, &names, need)?;
+    let (data_file, rec) = match source {
+        DataSource::File(over) => {
+            let data_file = match over {
+                Some(d) => d.to_path_buf(),
+                None => resolve(file, &spec.data),
+            };
+            let rec = read_recording(&data_file, &spec.time_column, &names, need)?;
+            (data_file, rec)
+        }
+        DataSource::Memory(rec) => {
+            let ok = rec.time.len() >= need
+                && rec.columns.len() == names.len()
+                && rec.columns.iter().all(|c| c.len() == rec.time.len())
+                && rec.time.windows(2).all(|w| w[1] > w[0]);
+            if !ok {
+                return Err(InputError::new(
+                    file,
+                    "fit.data",
+                    "the recording given in memory does not match `fit.columns` or its times do not increase",
+                    "give one column per mapped column, increasing times, enough samples",
+                ));
+            }
+            (PathBuf::from("(in memory)"), rec)
+        }
+    };
     let times: Vec<f64> = match spec.time_unit {
         TimeUnit::S => rec.time.clone(),
         TimeUnit::Percent => {
