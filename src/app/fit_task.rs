@@ -144,7 +144,10 @@ fn parameter_maps(
     e.insert("initial_phi".into(), se_vec(theta::PHI0));
     p.insert("initial_dphi".into(), vals(&th, theta::DPHI0));
     e.insert("initial_dphi".into(), se_vec(theta::DPHI0));
-    for (name, i) in [("mass_scale", theta::MASS), ("inertia_scale", theta::INERTIA)] {
+    for (name, i) in [
+        ("mass_scale", theta::MASS),
+        ("inertia_scale", theta::INERTIA),
+    ] {
         p.insert(name.into(), json_num(th[i]));
         e.insert(name.into(), se_th[i].map_or(Value::Null, json_num));
     }
@@ -306,7 +309,9 @@ pub fn write_outputs(
             header.push(format!("{}_target_deg", c.name));
             header.push(format!("{}_fit_deg", c.name));
         }
-        for n in ["phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4"] {
+        for n in [
+            "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4",
+        ] {
             header.push(n.into());
         }
         let href: Vec<&str> = header.iter().map(String::as_str).collect();

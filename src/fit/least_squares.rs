@@ -447,7 +447,10 @@ pub fn run_start(
 /// delays uniformly within their bounds (ChaCha8).
 pub fn start_points(setup: &FitSetup) -> Vec<Vec<f64>> {
     let ms = setup.solver.multistart;
-    let base: Vec<f64> = setup.free.iter().map(|f| f.start).collect();
+    let base: Vec<f64> = match setup.initial_guess {
+        super::spec::InitialGuess::Given => setup.free.iter().map(|f| f.start).collect(),
+        super::spec::InitialGuess::InverseDynamics => super::start::inverse_dynamics_start(setup),
+    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(ms.seed);
     let mut out = vec![base.clone()];
     for _ in 1..ms.starts {

@@ -6,13 +6,15 @@
 //! - [`data`]: reading CSV and OpenSim `.mot`/`.sto` recordings;
 //! - [`sensitivity`]: forward sensitivities through Dormand-Prince, exact Jacobians;
 //! - [`least_squares`]: the argmin problem, Gauss-Newton / Nelder-Mead, multi-start;
-//! - [`identifiability`]: standard errors, correlations, warnings.
+//! - [`identifiability`]: standard errors, correlations, warnings;
+//! - [`start`]: an inverse-dynamics start for fits far from a given guess.
 
 pub mod data;
 pub mod identifiability;
 pub mod least_squares;
 pub mod sensitivity;
 pub mod spec;
+pub mod start;
 
 pub use spec::{setup, FitSetup, FitSpec};
 

@@ -313,9 +313,25 @@ pub struct FitSpec {
     /// Model parameters to fit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model_parameters: Option<ModelParamsSpec>,
+    /// Where start 0 comes from (default `given`: the `start` values).
+    #[serde(default)]
+    pub initial_guess: InitialGuess,
     /// Solver settings.
     #[serde(default)]
     pub solver: FitSolverSpec,
+}
+
+/// Where the first start comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialGuess {
+    /// The `start` values of the problem file.
+    #[default]
+    Given,
+    /// Amplitudes, delays, offsets (and the initial state, when fitted) from
+    /// inverse dynamics of the recording (see `fit::start`); the others
+    /// from `start`.
+    InverseDynamics,
 }
 
 fn default_time_column() -> String {
@@ -377,6 +393,8 @@ pub struct FitSetup {
     pub shared_omega: bool,
     /// Solver settings.
     pub solver: FitSolverSpec,
+    /// Where start 0 comes from.
+    pub initial_guess: InitialGuess,
     /// The recording read.
     pub data_file: PathBuf,
 }
@@ -884,6 +902,7 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
         periodic,
         shared_omega,
         solver: *s,
+        initial_guess: spec.initial_guess,
         data_file,
     })
 }
