@@ -116,13 +116,14 @@ pub struct FitInitialSpec {
     /// `periodic_weight * period / (2 pi)`); needs `fit` and `fit.period`.
     #[serde(default)]
     pub periodic: bool,
-    /// Weight of the periodicity residuals (default 10).
+    /// Weight of the periodicity residuals (default 1000: the orbit closes
+    /// to about 1e-5 on the shipped gait fits).
     #[serde(default = "default_periodic_weight")]
     pub periodic_weight: f64,
 }
 
 fn default_periodic_weight() -> f64 {
-    10.0
+    1000.0
 }
 
 /// Model parameters to fit (each optional).
