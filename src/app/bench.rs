@@ -36,6 +36,8 @@ pub struct BenchReport {
     pub adaptive_b3_evaluations: u64,
     /// Collocation solves.
     pub solves: Vec<crate::app::bench::SolveRow>,
+    /// B3 parameter fit from the benchmark's start, against the scipy peer.
+    pub fit_b3: Option<crate::app::fit_task::FitBenchRow>,
 }
 
 /// One optimisation benchmark row.
@@ -113,6 +115,7 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         adaptive_b3_steps: stats.accepted,
         adaptive_b3_evaluations: stats.evaluations,
         solves,
+        fit_b3: crate::app::fit_task::bench_b3(),
     }
 }
 
@@ -128,6 +131,20 @@ pub fn table(r: &BenchReport) -> String {
         "  DOPRI5 B3 10 s 1e-12 {:>12.4} s         ({} steps, {} evaluations)\n",
         r.adaptive_b3_seconds, r.adaptive_b3_steps, r.adaptive_b3_evaluations
     ));
+    if let Some(f) = &r.fit_b3 {
+        s.push_str(&format!(
+            "\nparameter fit\n  {} from the given start {:>9.4} s   ({} iterations, {} residual + {} Jacobian simulations, max |error| {:.1e}, {}); scipy+CVODES {:.2} s: {:.1}x faster\n",
+            f.problem,
+            f.solve_seconds,
+            f.iterations,
+            f.residual_evaluations,
+            f.jacobian_evaluations,
+            f.max_parameter_error,
+            f.status,
+            f.peer_seconds,
+            f.speedup
+        ));
+    }
     if !r.solves.is_empty() {
         s.push_str("\ncollocation solves\n");
         s.push_str("  problem  scheme           N     iter   solve s    s/iter      J              status\n");

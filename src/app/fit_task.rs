@@ -489,3 +489,107 @@ pub fn run_cli(
         Ok(ExitCode::from(1))
     }
 }
+
+/// `optimize bench`'s fit row: B3 from the benchmark's start.
+#[derive(Debug, Clone, Serialize)]
+pub struct FitBenchRow {
+    /// Benchmark name.
+    pub problem: String,
+    /// Wall time of the fit, best of three (s).
+    pub solve_seconds: f64,
+    /// Gauss-Newton iterations.
+    pub iterations: u64,
+    /// Residual-only simulations.
+    pub residual_evaluations: u64,
+    /// Sensitivity (Jacobian) simulations.
+    pub jacobian_evaluations: u64,
+    /// Largest error of A, omega, d against the truth.
+    pub max_parameter_error: f64,
+    /// Final cost.
+    pub cost: f64,
+    /// Fit status.
+    pub status: String,
+    /// The peer's time on this machine: scipy least_squares with exact
+    /// CVODES sensitivities (10 residual and 10 Jacobian evaluations).
+    pub peer_seconds: f64,
+    /// `peer_seconds / solve_seconds`.
+    pub speedup: f64,
+}
+
+/// Fit B3 (problems/bench_b3.json with its single given start) to the truth
+/// trajectory simulated at rtol = atol = 1e-12, best of three runs.
+pub fn bench_b3() -> Option<FitBenchRow> {
+    use crate::integrate::Dopri5Settings;
+    use crate::simulate::{output_times, simulate, Method};
+    use nalgebra::SVector;
+    let file = Path::new("problems/bench_b3.json");
+    let mut p =
+        crate::io::problem::parse(file, include_str!("../../problems/bench_b3.json")).ok()?;
+    p.fit.as_mut()?.solver.multistart.starts = 1;
+    let t = output_times(0.0, 10.0, 0.01);
+    let settings = Dopri5Settings {
+        rtol: 1e-12,
+        atol: 1e-12,
+        ..Default::default()
+    };
+    let tr = simulate::<NSEG, { 2 * NSEG }>(
+        &crate::model::presets::paper(),
+        &super::bench::b3_truth_law(),
+        crate::model::TorqueConvention::Absolute,
+        0.0,
+        SVector::repeat(-std::f64::consts::FRAC_PI_2),
+        SVector::zeros(),
+        &t,
+        Method::Adaptive(settings),
+    )
+    .ok()?;
+    let rec = crate::fit::data::Recording {
+        time: t,
+        columns: (0..NSEG)
+            .map(|j| tr.phi.iter().map(|x| x[j]).collect())
+            .collect(),
+    };
+    let setup = crate::fit::spec::setup_with_recording(&p, file, rec).ok()?;
+    let mut best: Option<FitReport> = None;
+    for _ in 0..3 {
+        let r = fit::run(&setup, None);
+        if best
+            .as_ref()
+            .is_none_or(|b| r.solve_seconds < b.solve_seconds)
+        {
+            best = Some(r);
+        }
+    }
+    let r = best?;
+    let truth = [
+        0.30,
+        0.20,
+        0.15,
+        0.10,
+        std::f64::consts::PI,
+        0.0,
+        0.1,
+        0.2,
+        0.3,
+    ];
+    let err = r
+        .best
+        .params
+        .iter()
+        .zip(truth)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let peer = 0.83;
+    Some(FitBenchRow {
+        problem: "B3".into(),
+        solve_seconds: r.solve_seconds,
+        iterations: r.best.iterations,
+        residual_evaluations: r.residual_evaluations,
+        jacobian_evaluations: r.jacobian_evaluations,
+        max_parameter_error: err,
+        cost: r.cost,
+        status: r.status.as_str().into(),
+        peer_seconds: peer,
+        speedup: peer / r.solve_seconds,
+    })
+}
