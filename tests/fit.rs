@@ -250,9 +250,9 @@ fn standard_errors_cover_the_truth_at_the_expected_rate() {
         let id = r.identifiability.as_ref().unwrap();
         // the residual variance estimates sigma^2
         assert!((id.residual_variance.sqrt() / sigma - 1.0).abs() < 0.1);
-        for k in 0..9 {
+        for ((p, t), se) in r.best.params.iter().zip(truth).zip(&id.standard_errors) {
             total += 1;
-            if (r.best.params[k] - truth[k]).abs() <= 1.959964 * id.standard_errors[k] {
+            if (p - t).abs() <= 1.959964 * se {
                 covered += 1;
             }
         }

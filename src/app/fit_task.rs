@@ -243,7 +243,7 @@ pub fn fit_json(setup: &FitSetup, report: &FitReport) -> FitJson {
 
 /// A progress display: hidden unless stderr is a terminal and the fit has
 /// run for more than a second.
-fn progress(starts: usize) -> (ProgressBar, Arc<dyn Fn(usize, u64, f64) + Send + Sync>) {
+fn progress(starts: usize) -> (ProgressBar, fit::RunProgress) {
     let bar = ProgressBar::hidden();
     bar.set_style(
         ProgressStyle::with_template("{spinner} fit {elapsed}: {msg}")

@@ -28,6 +28,9 @@ use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::Instant;
 
+/// A progress callback of a whole fit: `(start, iteration, cost)`.
+pub type RunProgress = Arc<dyn Fn(usize, u64, f64) + Send + Sync>;
+
 /// Overall outcome of a fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -108,10 +111,7 @@ pub fn model_columns(setup: &FitSetup, x: &[[f64; NX]]) -> Vec<Vec<f64>> {
 
 /// Run the fit: every start, then the analysis at the best.
 /// `progress(start, iteration, cost)` is called after each iteration.
-pub fn run(
-    setup: &FitSetup,
-    progress: Option<Arc<dyn Fn(usize, u64, f64) + Send + Sync>>,
-) -> FitReport {
+pub fn run(setup: &FitSetup, progress: Option<RunProgress>) -> FitReport {
     let counters = Arc::new(Counters::default());
     let clock = Instant::now();
     let mut starts = Vec::new();

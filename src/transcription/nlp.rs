@@ -474,10 +474,11 @@ pub fn convexify(m: &SMatrix<f64, 12, 12>) -> SMatrix<f64, 12, 12> {
     q * SMatrix::<f64, 12, 12>::from_diagonal(&d) * q.transpose()
 }
 
-/// Jacobian of the inverse-dynamics residual `M(phi) a + C(phi, w) + G(phi)
-/// - Q_passive(phi, w)` of `chain` with respect to `(phi, w, a)` (4 x 12:
-/// columns `PHI..PHI+4`, `W..W+4`, `ACC..ACC+4`). Shared by the collocation
-/// NLP and the forward sensitivities of the fit.
+/// Jacobian of the inverse-dynamics residual
+/// `M(phi) a + C(phi, w) + G(phi) - Q_passive(phi, w)` of `chain` with
+/// respect to `(phi, w, a)` (4 x 12: columns `PHI..PHI+4`, `W..W+4`,
+/// `ACC..ACC+4`). Shared by the collocation NLP and the forward
+/// sensitivities of the fit.
 pub fn dynamics_jacobian(
     chain: &PlanarChain<N>,
     phi: &SVector<f64, N>,
