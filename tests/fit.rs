@@ -433,7 +433,8 @@ fn bad_recordings_are_rejected_with_file_and_column() {
 #[test]
 fn fit_on_another_recording_writes_the_contract_and_mot_files_read() {
     let sb = Sandbox::new("other");
-    // the left leg of the same recording (half a cycle later), as .mot
+    // the left leg of the same recording (half a cycle later), as .mot with
+    // OpenSim's `time` column in seconds (the problem's is `pct_gait`)
     let lines = patient_lines();
     let header: Vec<&str> = lines[0].split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
@@ -445,10 +446,11 @@ fn fit_on_another_recording_writes_the_contract_and_mot_files_read() {
     );
     let mut mot =
         String::from("left_leg\nversion=1\nnRows=51\nnColumns=4\ninDegrees=yes\nendheader\n");
-    mot.push_str("pct_gait\thip_flex_r_deg\tknee_flex_r_deg\tankle_dorsi_r_deg\n");
+    mot.push_str("time\thip_flex_r_deg\tknee_flex_r_deg\tankle_dorsi_r_deg\n");
     for l in &lines[1..] {
         let c: Vec<&str> = l.split(',').collect();
-        mot.push_str(&format!("{}\t{}\t{}\t{}\n", c[t], c[h], c[k], c[a]));
+        let secs = c[t].parse::<f64>().unwrap() / 100.0; // a 1 s cycle
+        mot.push_str(&format!("{secs}\t{}\t{}\t{}\n", c[h], c[k], c[a]));
     }
     let d = sb.path("left.mot");
     fs::write(&d, mot).unwrap();
@@ -517,4 +519,78 @@ fn a_fit_stopped_by_its_iteration_limit_says_so_and_exits_1() {
     let j: Value =
         serde_json::from_str(&fs::read_to_string(out.join("fit.json")).unwrap()).unwrap();
     assert_eq!(j["status"], "max_iterations");
+}
+
+#[test]
+fn bad_fit_sections_name_the_field() {
+    let sb = Sandbox::new("section");
+    let text = fs::read_to_string(root().join("problems/bench_b3.json")).unwrap();
+    let good: Value = serde_json::from_str(&text).unwrap();
+    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &[&str])> = vec![
+        (
+            "nofit",
+            Box::new(|v: &mut Value| {
+                v.as_object_mut().unwrap().remove("fit");
+            }),
+            &["field `fit`", "missing"],
+        ),
+        (
+            "joint",
+            Box::new(|v: &mut Value| v["fit"]["columns"][1]["joint"] = json!("elbow")),
+            &["field `fit.columns[1].joint`", "elbow"],
+        ),
+        (
+            "bounds",
+            Box::new(|v: &mut Value| v["fit"]["torque"]["amplitude"]["start"] = json!(5.0)),
+            &["field `fit.torque.amplitude.start`", "outside"],
+        ),
+        (
+            "period",
+            Box::new(|v: &mut Value| {
+                v["fit"]["initial"]["periodic"] = json!(true);
+                v["fit"]["initial"]["fit"] = json!(true);
+            }),
+            &["field `fit.period`", "periodic"],
+        ),
+        (
+            "unknown",
+            Box::new(|v: &mut Value| v["fit"]["solver"]["metod"] = json!("x")),
+            &["fit.solver", "metod"],
+        ),
+    ];
+    for (name, edit, needles) in cases {
+        let mut v = good.clone();
+        v["fit"]["data"] = json!(root().join("tests/data/b3_truth.csv").to_str().unwrap());
+        edit(&mut v);
+        let p = sb.path(&format!("{name}.json"));
+        fs::write(&p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        let o = sb.run(&["check", "--problem", p.to_str().unwrap()]);
+        assert_bad_data(&o, &p, needles);
+    }
+}
+
+#[test]
+fn a_long_fit_stays_quiet_when_stderr_is_not_a_terminal() {
+    // bench_b3.json's eight starts take over a second: no progress lines
+    // may reach a pipe (only the identifiability warnings)
+    let sb = Sandbox::new("quiet");
+    let text = fs::read_to_string(root().join("problems/bench_b3.json")).unwrap();
+    let mut v: Value = serde_json::from_str(&text).unwrap();
+    v["fit"]["data"] = json!(root().join("tests/data/b3_truth.csv").to_str().unwrap());
+    let p = sb.path("b3.json");
+    fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+    let out = sb.path("out");
+    let o = sb.run(&[
+        "--problem",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.lines().all(|l| l.starts_with("warning: ")), "{err}");
+    let j: Value =
+        serde_json::from_str(&fs::read_to_string(out.join("fit.json")).unwrap()).unwrap();
+    assert_eq!(j["starts"].as_array().unwrap().len(), 8);
+    assert!(j["solve_seconds"].as_f64().unwrap() > 0.0);
 }

@@ -286,13 +286,15 @@ pub struct StartResult {
 /// Records the cost per iteration and reports progress.
 struct HistoryObserver {
     history: Arc<Mutex<Vec<f64>>>,
+    /// The state's cost is `|r|` (Gauss-Newton's line search), not `1/2 |r|^2`.
+    norm: bool,
     progress: Option<Arc<dyn Fn(u64, f64) + Send + Sync>>,
 }
 
 impl<I: State<Float = f64>> Observe<I> for HistoryObserver {
     fn observe_iter(&mut self, state: &I, _kv: &KV) -> Result<(), Error> {
-        // Gauss-Newton's line search reports |r|; convert to 1/2 |r|^2
         let c = state.get_cost();
+        let c = if self.norm { 0.5 * c * c } else { c };
         if let Ok(mut h) = self.history.lock() {
             h.push(c);
         }
@@ -316,14 +318,15 @@ pub fn run_start(
     let problem = FitProblem::new(setup, counters.clone());
     let s = setup.solver;
     let history = Arc::new(Mutex::new(Vec::new()));
+    let gn = s.method == FitMethod::GaussNewton;
     let observer = HistoryObserver {
         history: history.clone(),
+        norm: gn,
         progress,
     };
     let p0 = DVector::from_vec(start.clone());
     let r0 = problem.residuals_or_inf(&start);
     let norm0 = r0.norm();
-    let gn = s.method == FitMethod::GaussNewton;
     type Outcome = (Vec<f64>, u64, TerminationStatus);
     let outcome: Result<Outcome, Error> = if gn {
         let ls = BacktrackingLineSearch::new(ArmijoCondition::new(1e-4).expect("valid c"))
@@ -385,11 +388,7 @@ pub fn run_start(
                 }),
         }
     };
-    let mut hist: Vec<f64> = history.lock().map(|h| h.clone()).unwrap_or_default();
-    if gn {
-        // the Gauss-Newton state carries |r|
-        hist.iter_mut().for_each(|c| *c = 0.5 * *c * *c);
-    }
+    let hist: Vec<f64> = history.lock().map(|h| h.clone()).unwrap_or_default();
     let prob = FitProblem::new(setup, counters.clone());
     match outcome {
         Ok((params, iterations, status)) if params.len() == start.len() => {

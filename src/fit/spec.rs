@@ -296,7 +296,9 @@ impl Default for FitSolverSpec {
 pub struct FitSpec {
     /// The recording (CSV or OpenSim .mot/.sto), relative to the problem file.
     pub data: PathBuf,
-    /// Name of the time column (default `time`).
+    /// Name of the time column (default `time`). A recording given with
+    /// `--data` that lacks it but has a `time` column (seconds, as
+    /// contracts.md and OpenSim files have) is read by that one.
     #[serde(default = "default_time_column")]
     pub time_column: String,
     /// Unit of the time column (default s).
@@ -842,6 +844,7 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
     }
     // data: enough residuals for the free parameters (and their errors)
     let names: Vec<&str> = spec.columns.iter().map(|c| c.column.as_str()).collect();
+    let mut time_unit = spec.time_unit;
     let need = (free.len() / names.len() + 2).max(3);
     let (data_file, rec) = match source {
         DataSource::File(over) => {
@@ -849,7 +852,27 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
                 Some(d) => d.to_path_buf(),
                 None => resolve(file, &spec.data),
             };
-            let rec = read_recording(&data_file, &spec.time_column, &names, need)?;
+            let rec = match read_recording(&data_file, &spec.time_column, &names, need) {
+                // another recording (--data) may carry the contract's `time`
+                // column in seconds instead of the problem's time column
+                Err(e)
+                    if over.is_some()
+                        && spec.time_column != "time"
+                        && e.field == format!("column `{}`", spec.time_column)
+                        && e.message.starts_with("is missing") =>
+                {
+                    let rec = read_recording(&data_file, "time", &names, need).map_err(|e2| {
+                        if e2.field == "column `time`" && e2.message.starts_with("is missing") {
+                            e
+                        } else {
+                            e2
+                        }
+                    })?;
+                    time_unit = TimeUnit::S;
+                    rec
+                }
+                other => other?,
+            };
             (data_file, rec)
         }
         DataSource::Memory(rec) => {
@@ -868,7 +891,7 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
             (PathBuf::from("(in memory)"), rec)
         }
     };
-    let times: Vec<f64> = match spec.time_unit {
+    let times: Vec<f64> = match time_unit {
         TimeUnit::S => rec.time.clone(),
         TimeUnit::Percent => {
             let p = period.unwrap_or(1.0);
