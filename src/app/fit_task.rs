@@ -68,6 +68,8 @@ pub struct FitJson {
     pub jacobian_condition: f64,
     /// Residual variance `|r|^2 / (m - p)`.
     pub residual_variance: f64,
+    /// Bates-Watts relative offset at the solution (< 1e-3: converged).
+    pub relative_offset: f64,
     /// Identifiability warnings.
     pub warnings: Vec<String>,
     /// Residual-only simulations.
@@ -208,6 +210,7 @@ pub fn fit_json(setup: &FitSetup, report: &FitReport) -> FitJson {
         correlation: id.map(|i| i.correlation.clone()).unwrap_or_default(),
         jacobian_condition: id.map_or(f64::NAN, |i| i.jacobian_condition),
         residual_variance: id.map_or(f64::NAN, |i| i.residual_variance),
+        relative_offset: id.map_or(f64::NAN, |i| i.relative_offset),
         warnings: id.map(|i| i.warnings.clone()).unwrap_or_default(),
         residual_evaluations: report.residual_evaluations,
         jacobian_evaluations: report.jacobian_evaluations,

@@ -18,6 +18,13 @@ pub struct Identifiability {
     pub correlation: Vec<Vec<f64>>,
     /// Condition number of `J` (ratio of extreme singular values).
     pub jacobian_condition: f64,
+    /// Bates and Watts' relative offset convergence measure
+    /// `sqrt(|Q1^T r|^2 / p) / sqrt(|Q2^T r|^2 / (m - p))` (`J = Q1 R`): how far
+    /// the residual still leans into the model's tangent plane; below 1e-3
+    /// the least-squares solution is reached to well within its uncertainty.
+    /// Reported, not used for the status: for a zero-residual fit (B3) the
+    /// residual is integration error and the measure says nothing.
+    pub relative_offset: f64,
     /// Human-readable warnings: non-identifiable parameters, strong correlations.
     pub warnings: Vec<String>,
 }
@@ -113,7 +120,16 @@ pub fn analyse(j: &DMatrix<f64>, r: &DVector<f64>, p: &[f64], names: &[String]) 
             }
         }
     }
+    let q1 = j.clone().qr().q();
+    let along = (q1.transpose() * r).norm_squared();
+    let across = (r.norm_squared() - along).max(0.0);
+    let relative_offset = if along == 0.0 {
+        0.0
+    } else {
+        (along / np as f64).sqrt() / (across / dof as f64).sqrt()
+    };
     Identifiability {
+        relative_offset,
         residual_variance: s2,
         standard_errors: se,
         correlation: corr,
