@@ -163,10 +163,27 @@ fn sensitivity_jacobian_matches_central_differences_for_every_parameter_kind() {
             vec![5.0; n],
         ],
     };
-    let s = fit::spec::setup_with_recording(&p, Path::new("all_free.json"), rec).unwrap();
+    // single shooting, and three shooting intervals (continuity rows)
+    for intervals in [1, 3] {
+        p.fit.as_mut().unwrap().solver.shooting_intervals = intervals;
+        let s =
+            fit::spec::setup_with_recording(&p, Path::new("all_free.json"), rec.clone()).unwrap();
+        check_jacobian(&s);
+    }
+}
+
+/// Compare the sensitivity Jacobian at the start with central differences.
+fn check_jacobian(s: &fit::FitSetup) {
     assert_eq!(s.free.len(), 4 * 4 + 8 + 2 + 8);
-    let prob = FitProblem::new(&s, Default::default());
-    let p0: Vec<f64> = s.free.iter().map(|f| f.start).collect();
+    let prob = FitProblem::new(s, Default::default());
+    let mut p0: Vec<f64> = s.free.iter().map(|f| f.start).collect();
+    // shooting states near the start trajectory, not on it
+    for (k, &(a, _)) in s.shooting.iter().enumerate().skip(1) {
+        for i in 0..8 {
+            p0.push(s.theta0[16 + i] + 0.01 * (i + k) as f64 + 0.1 * s.times[a]);
+        }
+    }
+    assert_eq!(p0.len(), s.num_values());
     let e = prob.evaluate(&p0, true).unwrap();
     let j = e.j.unwrap();
     // the residual-only run takes the same steps
@@ -185,9 +202,29 @@ fn sensitivity_jacobian_matches_central_differences_for_every_parameter_kind() {
         assert!(
             err <= 1e-5 * scale,
             "{}: |J - FD| = {err:e}, |J| = {scale:e}",
-            s.free[k].name
+            s.value_names()[k]
         );
     }
+}
+
+#[test]
+fn b3_by_multiple_shooting_recovers_the_truth_from_the_given_start() {
+    let (mut p, f) = shipped("bench_b3.json");
+    let spec = p.fit.as_mut().unwrap();
+    spec.solver.multistart.starts = 1;
+    spec.solver.shooting_intervals = 10;
+    let s = fit::setup(&p, &f, Some(&root().join("tests/data/b3_truth.csv"))).unwrap();
+    assert_eq!(s.shooting.len(), 10);
+    assert_eq!(s.num_values(), 9 + 9 * 8);
+    let r = fit::run(&s, None);
+    assert_eq!(r.status, FitStatus::Converged, "{}", r.best.reason);
+    let (ea, eo, ed) = folded_errors(&r.best.params);
+    assert!(
+        ea < 1e-6 && eo < 1e-6 && ed < 1e-6,
+        "A {ea:e}, omega {eo:e}, d {ed:e}"
+    );
+    // the intervals join up: the states continue the truth
+    assert!(r.rmse_deg.iter().all(|e| *e < 1e-6), "{:?}", r.rmse_deg);
 }
 
 /// Standard normal draws (Box-Muller).

@@ -43,9 +43,9 @@ pub struct Evaluation {
 /// Counters of model evaluations.
 #[derive(Debug, Default)]
 pub struct Counters {
-    /// Residual-only evaluations (one simulation each).
+    /// Residual-only simulations (one per shooting interval and evaluation).
     pub residuals: AtomicU64,
-    /// Jacobian evaluations (one sensitivity simulation each).
+    /// Sensitivity simulations (one per shooting interval and evaluation).
     pub jacobians: AtomicU64,
 }
 
@@ -72,7 +72,7 @@ impl<'a> FitProblem<'a> {
 
     /// Number of free parameters.
     pub fn num_params(&self) -> usize {
-        self.setup.free.len()
+        self.setup.num_values()
     }
 
     /// The full `theta` with the free parameters set to `p`.
@@ -104,17 +104,24 @@ impl<'a> FitProblem<'a> {
         }
     }
 
-    /// Simulate at `p` and form the residuals (and the Jacobian with `jac`).
+    /// Simulate at `p` and form the residuals (and the Jacobian with `jac`):
+    /// data residuals in sample order, then the periodicity residuals, then
+    /// the continuity residuals of multiple shooting.
     pub fn evaluate(&self, p: &[f64], jac: bool) -> Result<Evaluation, IntegrationError> {
         let s = self.setup;
         let th = self.theta(p);
-        let model = ParamModel::new(&s.chain, s.convention, th, &self.free_idx);
+        let ng = s.free.len();
         let np = self.num_params();
+        let model = ParamModel::new(&s.chain, s.convention, th, &self.free_idx);
+        // later intervals also carry their own 8 start-state columns
+        let mut idx_ms = self.free_idx.clone();
+        idx_ms.extend(std::iter::repeat_n(Vec::new(), NX));
+        let model_ms = ParamModel::new(&s.chain, s.convention, th, &idx_ms);
         let mut x0 = [0.0; NX];
         x0[..NSEG].copy_from_slice(&th[theta::PHI0..theta::PHI0 + NSEG]);
         x0[NSEG..].copy_from_slice(&th[theta::DPHI0..theta::DPHI0 + NSEG]);
-        // S(t0): identity on initial-state parameters
-        let s0: Vec<f64> = (0..np)
+        // S(t0) of the first interval: identity on initial-state parameters
+        let s0: Vec<f64> = (0..ng)
             .flat_map(|k| {
                 let idx = &s.free[k].indices;
                 (0..NX).map(move |r| {
@@ -126,29 +133,14 @@ impl<'a> FitProblem<'a> {
                 })
             })
             .collect();
-        let t0 = s.times[0];
-        let mut t_out = s.times.clone();
-        let per_end = s.periodic.map(|(p, _)| t0 + p);
-        if let Some(te) = per_end {
-            if te > t_out[t_out.len() - 1] {
-                t_out.push(te);
-            }
-        }
-        let traj = integrate(
-            &model,
-            t0,
-            x0,
-            jac.then_some(&s0[..]),
-            &t_out,
-            &self.settings(),
-        )?;
-        if jac {
-            self.counters.jacobians.fetch_add(1, Ordering::Relaxed);
-        } else {
-            self.counters.residuals.fetch_add(1, Ordering::Relaxed);
+        let mut s0_ms = vec![0.0; NX * (ng + NX)];
+        for c in 0..NX {
+            s0_ms[NX * (ng + c) + c] = 1.0;
         }
         let m = s.num_residuals();
         let ns = s.times.len();
+        let ncol = s.columns.len();
+        let nint = s.shooting.len();
         let mut r = DVector::zeros(m);
         let mut jm = if jac {
             Some(DMatrix::zeros(m, np))
@@ -156,52 +148,108 @@ impl<'a> FitProblem<'a> {
             None
         };
         let pelvis = s.chain.pelvis_angle;
-        let mut row = 0;
-        for n in 0..ns {
-            let x = &traj.x[n];
-            for c in &s.columns {
-                let j = c.joint;
-                let ang = match c.angle {
-                    AngleKind::Absolute => x[j],
-                    AngleKind::Relative if j == 0 => x[0] - pelvis,
-                    AngleKind::Relative => x[j] - x[j - 1],
-                };
-                r[row] = c.weight * (c.sign * ang + c.offset - c.target[n]);
-                if let Some(jm) = jm.as_mut() {
-                    let sn = &traj.s[n];
-                    for k in 0..np {
-                        let d = match c.angle {
-                            AngleKind::Relative if j > 0 => sn[NX * k + j] - sn[NX * k + j - 1],
-                            _ => sn[NX * k + j],
-                        };
-                        jm[(row, k)] = c.weight * c.sign * d;
-                    }
-                }
-                row += 1;
-            }
-        }
-        if let Some((period, w)) = s.periodic {
-            let ke = traj.x.len() - 1;
-            let xe = &traj.x[ke];
-            for i in 0..NX {
-                let wi = if i < NSEG {
-                    w
+        let mut states = Vec::with_capacity(ns);
+        let per_row = ns * ncol;
+        let cont_row = per_row + if s.periodic.is_some() { NX } else { 0 };
+        let wc = s.solver.continuity_weight;
+        for (k, &(a, b)) in s.shooting.iter().enumerate() {
+            let last = k + 1 == nint;
+            // column of the interval's sensitivity matrix -> column of J
+            let col_of = |c: usize| -> usize {
+                if c < ng {
+                    c
                 } else {
-                    w * period / (2.0 * std::f64::consts::PI)
-                };
-                r[row + i] = wi * (xe[i] - x0[i]);
-                if let Some(jm) = jm.as_mut() {
-                    let se = &traj.s[ke];
-                    for k in 0..np {
-                        jm[(row + i, k)] = wi * (se[NX * k + i] - s0[NX * k + i]);
+                    ng + NX * (k - 1) + (c - ng)
+                }
+            };
+            let (xs, mdl, sk0): ([f64; NX], &ParamModel, &[f64]) = if k == 0 {
+                (x0, &model, &s0)
+            } else {
+                let mut x = [0.0; NX];
+                x.copy_from_slice(&p[ng + NX * (k - 1)..ng + NX * k]);
+                (x, &model_ms, &s0_ms)
+            };
+            let pk = sk0.len() / NX;
+            let t0 = s.times[a];
+            let mut t_out = s.times[a..b].to_vec();
+            if !last {
+                t_out.push(s.times[b]);
+            } else if let Some((period, _)) = s.periodic {
+                let te = s.times[0] + period;
+                if te > t_out[t_out.len() - 1] {
+                    t_out.push(te);
+                }
+            }
+            let traj = integrate(mdl, t0, xs, jac.then_some(sk0), &t_out, &self.settings())?;
+            for (ln, n) in (a..b).enumerate() {
+                let x = &traj.x[ln];
+                states.push(*x);
+                for (ci, c) in s.columns.iter().enumerate() {
+                    let row = n * ncol + ci;
+                    let j = c.joint;
+                    let ang = match c.angle {
+                        AngleKind::Absolute => x[j],
+                        AngleKind::Relative if j == 0 => x[0] - pelvis,
+                        AngleKind::Relative => x[j] - x[j - 1],
+                    };
+                    r[row] = c.weight * (c.sign * ang + c.offset - c.target[n]);
+                    if let Some(jm) = jm.as_mut() {
+                        let sn = &traj.s[ln];
+                        for q in 0..pk {
+                            let d = match c.angle {
+                                AngleKind::Relative if j > 0 => sn[NX * q + j] - sn[NX * q + j - 1],
+                                _ => sn[NX * q + j],
+                            };
+                            jm[(row, col_of(q))] = c.weight * c.sign * d;
+                        }
                     }
                 }
+            }
+            let ke = traj.x.len() - 1;
+            let xe = traj.x[ke];
+            if !last {
+                // continuity: end of this interval = start of the next
+                let row = cont_row + NX * k;
+                let next = ng + NX * k;
+                for i in 0..NX {
+                    r[row + i] = wc * (xe[i] - p[next + i]);
+                    if let Some(jm) = jm.as_mut() {
+                        let se = &traj.s[ke];
+                        for q in 0..pk {
+                            jm[(row + i, col_of(q))] = wc * se[NX * q + i];
+                        }
+                        jm[(row + i, next + i)] -= wc;
+                    }
+                }
+            } else if let Some((period, w)) = s.periodic {
+                for i in 0..NX {
+                    let wi = if i < NSEG {
+                        w
+                    } else {
+                        w * period / (2.0 * std::f64::consts::PI)
+                    };
+                    r[per_row + i] = wi * (xe[i] - x0[i]);
+                    if let Some(jm) = jm.as_mut() {
+                        let se = &traj.s[ke];
+                        for q in 0..pk {
+                            jm[(per_row + i, col_of(q))] += wi * se[NX * q + i];
+                        }
+                        for q in 0..ng {
+                            jm[(per_row + i, q)] -= wi * s0[NX * q + i];
+                        }
+                    }
+                }
+            }
+            if jac {
+                self.counters.jacobians.fetch_add(1, Ordering::Relaxed);
+            } else {
+                self.counters.residuals.fetch_add(1, Ordering::Relaxed);
             }
         }
         Ok(Evaluation {
             r,
             j: jm,
-            x: traj.x[..ns].to_vec(),
+            x: states,
         })
     }
 
@@ -358,9 +406,8 @@ pub fn run_start(
         let mut simplex = vec![p0.clone()];
         for k in 0..np {
             let mut v = p0.clone();
-            let f = &setup.free[k];
             let mut step = 0.1 * v[k].abs().max(0.05);
-            if v[k] + step > f.upper {
+            if setup.free.get(k).is_some_and(|f| v[k] + step > f.upper) {
                 step = -step;
             }
             v[k] += step;
@@ -443,15 +490,17 @@ pub fn run_start(
 }
 
 /// Seeded start points: the setup's start, then draws of omega and the
-/// delays uniformly within their bounds (ChaCha8).
+/// delays uniformly within their bounds (ChaCha8); each followed by the
+/// multiple-shooting states' first guesses from the recording.
 pub fn start_points(setup: &FitSetup) -> Vec<Vec<f64>> {
     let ms = setup.solver.multistart;
     let base: Vec<f64> = match setup.initial_guess {
         super::spec::InitialGuess::Given => setup.free.iter().map(|f| f.start).collect(),
         super::spec::InitialGuess::InverseDynamics => super::start::inverse_dynamics_start(setup),
     };
+    let shoot = super::start::shooting_states(setup);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(ms.seed);
-    let mut out = vec![base.clone()];
+    let mut out = vec![[base.clone(), shoot.clone()].concat()];
     for _ in 1..ms.starts {
         let mut p = base.clone();
         for (k, f) in setup.free.iter().enumerate() {
@@ -474,6 +523,7 @@ pub fn start_points(setup: &FitSetup) -> Vec<Vec<f64>> {
             };
             p[k] = lo + (hi - lo) * rng.random::<f64>();
         }
+        p.extend_from_slice(&shoot);
         out.push(p);
     }
     out

@@ -129,7 +129,7 @@ pub fn run(setup: &FitSetup, progress: Option<RunProgress>) -> FitReport {
         .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost))
         .map(|(i, _)| i);
     let solve_seconds = clock.elapsed().as_secs_f64();
-    let names: Vec<String> = setup.free.iter().map(|f| f.name.clone()).collect();
+    let names = setup.value_names();
     let Some(bi) = best_i else {
         let best = starts[0].clone();
         return FitReport {

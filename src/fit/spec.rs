@@ -265,6 +265,19 @@ pub struct FitSolverSpec {
     /// Integrator absolute tolerance (default 1e-10).
     #[serde(default = "default_int_tol")]
     pub atol: f64,
+    /// Multiple shooting: split the record into this many intervals
+    /// (default 1, single shooting); each later interval starts from its own
+    /// fitted state (first guess from the recording), tied to the previous
+    /// interval's end by continuity residuals.
+    #[serde(default = "one_usize")]
+    pub shooting_intervals: usize,
+    /// Weight of the continuity residuals (default 1000, on angles and rates).
+    #[serde(default = "default_continuity_weight")]
+    pub continuity_weight: f64,
+}
+
+fn default_continuity_weight() -> f64 {
+    1000.0
 }
 
 fn default_iters() -> u64 {
@@ -286,6 +299,8 @@ impl Default for FitSolverSpec {
             multistart: MultiStart::default(),
             rtol: default_int_tol(),
             atol: default_int_tol(),
+            shooting_intervals: 1,
+            continuity_weight: default_continuity_weight(),
         }
     }
 }
@@ -394,6 +409,9 @@ pub struct FitSetup {
     pub periodic: Option<(f64, f64)>,
     /// Whether omega is one shared value.
     pub shared_omega: bool,
+    /// Multiple-shooting intervals as sample ranges `[a, b)`, contiguous
+    /// from 0 to the sample count (one range: single shooting).
+    pub shooting: Vec<(usize, usize)>,
     /// Solver settings.
     pub solver: FitSolverSpec,
     /// Where start 0 comes from.
@@ -405,7 +423,28 @@ pub struct FitSetup {
 impl FitSetup {
     /// Number of residuals.
     pub fn num_residuals(&self) -> usize {
-        self.times.len() * self.columns.len() + if self.periodic.is_some() { 8 } else { 0 }
+        self.times.len() * self.columns.len()
+            + if self.periodic.is_some() { 8 } else { 0 }
+            + 8 * (self.shooting.len() - 1)
+    }
+
+    /// Number of fitted values: the free parameters, then 8 shooting-state
+    /// entries per interval after the first.
+    pub fn num_values(&self) -> usize {
+        self.free.len() + 8 * (self.shooting.len() - 1)
+    }
+
+    /// Names of all fitted values, in order.
+    pub fn value_names(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.free.iter().map(|f| f.name.clone()).collect();
+        for k in 1..self.shooting.len() {
+            for kind in ["phi", "dphi"] {
+                for j in JOINTS {
+                    v.push(format!("shooting[{k}].{kind}[{j}]"));
+                }
+            }
+        }
+        v
     }
 }
 
@@ -797,6 +836,15 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
             "give at least 1",
         ));
     }
+    crate::io::error::positive(file, "fit.solver.continuity_weight", s.continuity_weight)?;
+    if s.shooting_intervals == 0 {
+        return Err(InputError::new(
+            file,
+            "fit.solver.shooting_intervals",
+            "is 0",
+            "give at least 1 (1 = single shooting)",
+        ));
+    }
     if s.multistart.starts == 0 {
         return Err(InputError::new(
             file,
@@ -916,7 +964,21 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
             ));
         }
     }
+    let n = times.len();
+    let kint = s.shooting_intervals;
+    if 2 * kint > n {
+        return Err(InputError::new(
+            file,
+            "fit.solver.shooting_intervals",
+            format!("{kint} intervals for {n} samples"),
+            "use at most half as many intervals as samples",
+        ));
+    }
+    let shooting = (0..kint)
+        .map(|k| (k * n / kint, (k + 1) * n / kint))
+        .collect();
     Ok(FitSetup {
+        shooting,
         chain,
         convention: t.convention,
         theta0,

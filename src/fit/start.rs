@@ -152,3 +152,27 @@ pub fn inverse_dynamics_start(setup: &FitSetup) -> Vec<f64> {
     }
     p
 }
+
+/// First guesses of the multiple-shooting start states (8 per interval
+/// after the first): the recorded angles at each interval's first sample
+/// and their numerical rates.
+pub fn shooting_states(setup: &FitSetup) -> Vec<f64> {
+    if setup.shooting.len() < 2 {
+        return Vec::new();
+    }
+    let phi = recorded_angles(setup);
+    let t = &setup.times;
+    let mut w = vec![V4::zeros(); t.len()];
+    for j in 0..NSEG {
+        let col: Vec<f64> = phi.iter().map(|x| x[j]).collect();
+        for (k, v) in gradient(t, &col).into_iter().enumerate() {
+            w[k][j] = v;
+        }
+    }
+    let mut out = Vec::new();
+    for &(a, _) in &setup.shooting[1..] {
+        out.extend(phi[a].iter());
+        out.extend(w[a].iter());
+    }
+    out
+}
