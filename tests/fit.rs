@@ -563,7 +563,8 @@ fn bad_fit_sections_name_the_field() {
     let sb = Sandbox::new("section");
     let text = fs::read_to_string(root().join("problems/bench_b3.json")).unwrap();
     let good: Value = serde_json::from_str(&text).unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &[&str])> = vec![
+    type Edit = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(&str, Edit, &[&str])> = vec![
         (
             "nofit",
             Box::new(|v: &mut Value| {
