@@ -443,7 +443,7 @@ fn bad_recordings_are_rejected_with_file_and_column() {
         .map(|l| l.replace("knee_flex_r_deg", "knee_r"))
         .collect();
     let d = write("missing.csv", &ls);
-    assert_bad_data(&fit_with(&d), &d, &["column `knee_flex_r_deg`", "missing"]);
+    assert_bad_data(&fit_with(&d), &d, &["field `knee_flex_r_deg`", "missing"]);
     // non-monotonic time
     let mut ls = lines.clone();
     ls.swap(5, 6);
@@ -451,7 +451,7 @@ fn bad_recordings_are_rejected_with_file_and_column() {
     assert_bad_data(
         &fit_with(&d),
         &d,
-        &["column `pct_gait`", "does not increase"],
+        &["field `pct_gait (line", "does not increase"],
     );
     // NaN in a mapped column
     let mut ls = lines.clone();
@@ -459,10 +459,10 @@ fn bad_recordings_are_rejected_with_file_and_column() {
     cells[2] = "NaN".into();
     ls[10] = cells.join(",");
     let d = write("nan.csv", &ls);
-    assert_bad_data(&fit_with(&d), &d, &["column `knee_flex_r_deg`", "NaN"]);
+    assert_bad_data(&fit_with(&d), &d, &["field `knee_flex_r_deg (line", "NaN"]);
     // too few samples for the parameters
     let d = write("short.csv", &lines[..4]);
-    assert_bad_data(&fit_with(&d), &d, &["column `pct_gait`", "samples"]);
+    assert_bad_data(&fit_with(&d), &d, &["field `pct_gait`", "samples"]);
     // nothing was written
     assert!(!sb.path("out").join("fit.json").exists());
 }
@@ -521,6 +521,21 @@ fn fit_on_another_recording_writes_the_contract_and_mot_files_read() {
         assert!(v["rmse_deg"][j].as_f64().unwrap() >= 0.0, "{j}");
     }
     assert!(v["data"].as_str().unwrap().ends_with("left.mot"));
+    // the problem written back names that recording and re-validates
+    let pj: Value =
+        serde_json::from_str(&fs::read_to_string(out.join("problem.json")).unwrap()).unwrap();
+    assert!(pj["fit"]["data"].as_str().unwrap().ends_with("left.mot"));
+    let again = sb.run(&[
+        "check",
+        "--problem",
+        out.join("problem.json").to_str().unwrap(),
+    ]);
+    assert_eq!(
+        again.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
     for f in [
         "fit_trajectory.csv",
         "fit_overlay.svg",

@@ -288,7 +288,13 @@ pub fn run(
     let (bar, cb) = progress(setup.solver.multistart.starts);
     let report = fit::run(&setup, Some(cb));
     bar.finish_and_clear();
-    write_outputs(problem, &setup, &report, out)?;
+    // the problem written back names the recording actually fitted
+    let mut ran = problem.clone();
+    if let (Some(d), Some(f)) = (data, ran.fit.as_mut()) {
+        f.data = std::path::absolute(d).unwrap_or_else(|_| d.to_path_buf());
+        (f.time_column, f.time_unit) = setup.time_column.clone();
+    }
+    write_outputs(&ran, &setup, &report, out)?;
     Ok((setup, report))
 }
 

@@ -89,8 +89,8 @@ pub fn parse_recording(
                 cells.iter().position(|c| c == name).ok_or_else(|| {
                     InputError::new(
                         path,
-                        format!("column `{name}`"),
-                        format!("is missing (the columns are: {})", cells.join(", ")),
+                        name,
+                        format!("is missing: no such column (the columns are: {})", cells.join(", ")),
                         "add the column to the data, or name an existing one in the problem's `fit` section",
                     )
                 })
@@ -117,7 +117,7 @@ pub fn parse_recording(
             let v: f64 = cell.parse().map_err(|_| {
                 InputError::new(
                     path,
-                    format!("column `{}` (line {})", h[c], i + 1),
+                    format!("{} (line {})", h[c], i + 1),
                     format!("`{cell}` is not a number"),
                     "write a decimal number",
                 )
@@ -125,7 +125,7 @@ pub fn parse_recording(
             if !v.is_finite() {
                 return Err(InputError::new(
                     path,
-                    format!("column `{}` (line {})", h[c], i + 1),
+                    format!("{} (line {})", h[c], i + 1),
                     format!("is {v}"),
                     "replace missing or non-finite samples (gap-fill them) or drop the row",
                 ));
@@ -135,7 +135,7 @@ pub fn parse_recording(
                     if v <= prev {
                         return Err(InputError::new(
                             path,
-                            format!("column `{}` (line {})", h[c], i + 1),
+                            format!("{} (line {})", h[c], i + 1),
                             format!("{v} does not increase after {prev}"),
                             "sort the rows by time, without repeated times",
                         ));
@@ -158,7 +158,7 @@ pub fn parse_recording(
     if time.len() < min_samples {
         return Err(InputError::new(
             path,
-            format!("column `{time_column}`"),
+            time_column,
             format!(
                 "has {} samples; this fit needs at least {min_samples}",
                 time.len()

@@ -416,6 +416,8 @@ pub struct FitSetup {
     pub solver: FitSolverSpec,
     /// Where start 0 comes from.
     pub initial_guess: InitialGuess,
+    /// The time column read and its unit (a `--data` recording may use `time` in s).
+    pub time_column: (String, TimeUnit),
     /// The recording read.
     pub data_file: PathBuf,
 }
@@ -893,6 +895,7 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
     // data: enough residuals for the free parameters (and their errors)
     let names: Vec<&str> = spec.columns.iter().map(|c| c.column.as_str()).collect();
     let mut time_unit = spec.time_unit;
+    let mut time_col = spec.time_column.clone();
     let need = (free.len() / names.len() + 2).max(3);
     let (data_file, rec) = match source {
         DataSource::File(over) => {
@@ -906,17 +909,18 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
                 Err(e)
                     if over.is_some()
                         && spec.time_column != "time"
-                        && e.field == format!("column `{}`", spec.time_column)
+                        && e.field == spec.time_column
                         && e.message.starts_with("is missing") =>
                 {
                     let rec = read_recording(&data_file, "time", &names, need).map_err(|e2| {
-                        if e2.field == "column `time`" && e2.message.starts_with("is missing") {
+                        if e2.field == "time" && e2.message.starts_with("is missing") {
                             e
                         } else {
                             e2
                         }
                     })?;
                     time_unit = TimeUnit::S;
+                    time_col = "time".into();
                     rec
                 }
                 other => other?,
@@ -958,7 +962,7 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
         if span > p * (1.0 + 1e-9) {
             return Err(InputError::new(
                 &data_file,
-                format!("column `{}`", spec.time_column),
+                spec.time_column.clone(),
                 format!("spans {span} s, longer than the period {p} s"),
                 "give one cycle, or a longer `fit.period`",
             ));
@@ -989,6 +993,7 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
         shared_omega,
         solver: *s,
         initial_guess: spec.initial_guess,
+        time_column: (time_col, time_unit),
         data_file,
     })
 }
