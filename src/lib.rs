@@ -8,6 +8,7 @@ pub mod io;
 pub mod model;
 pub mod ocp;
 pub mod plot;
+pub mod rehab;
 pub mod safety;
 pub mod simulate;
 pub mod sqp;

@@ -13,13 +13,17 @@ pub struct CosineTorque<const N: usize> {
     pub omega: SVector<f64, N>,
     /// Time delays `d_i` (s).
     pub delay: SVector<f64, N>,
+    /// Constant offsets `b_i` added to the cosines (zero in equation (7)).
+    pub offset: SVector<f64, N>,
 }
 
 impl<const N: usize> CosineTorque<N> {
     /// The torques at time `t`.
     #[inline]
     pub fn at(&self, t: f64) -> SVector<f64, N> {
-        SVector::from_fn(|i, _| self.amplitude[i] * (self.omega[i] * (t - self.delay[i])).cos())
+        SVector::from_fn(|i, _| {
+            self.offset[i] + self.amplitude[i] * (self.omega[i] * (t - self.delay[i])).cos()
+        })
     }
 }
 

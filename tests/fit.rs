@@ -242,6 +242,7 @@ fn standard_errors_cover_the_truth_at_the_expected_rate() {
         amplitude: SVector::from(A_TRUE),
         omega: SVector::repeat(PI),
         delay: SVector::from(D_TRUE),
+        offset: SVector::zeros(),
     });
     let t = output_times(0.0, 3.0, 0.02);
     let settings = Dopri5Settings {

@@ -137,6 +137,7 @@ fn w2_law() -> TorqueLaw<4> {
         amplitude: V4::from([30.0, 10.0, 0.0, 0.0]),
         omega: V4::repeat(w),
         delay: V4::from([0.0, 1.0 / w, 0.0, 0.0]),
+        offset: V4::zeros(),
     })
 }
 

@@ -18,6 +18,7 @@ pub fn b3_truth_law() -> TorqueLaw<NSEG> {
         amplitude: SVector::from([0.30, 0.20, 0.15, 0.10]),
         omega: SVector::repeat(PI),
         delay: SVector::from([0.0, 0.1, 0.2, 0.3]),
+        offset: SVector::zeros(),
     })
 }
 
@@ -72,6 +73,7 @@ pub fn w2_law() -> TorqueLaw<NSEG> {
         amplitude: SVector::from([30.0, 10.0, 0.0, 0.0]),
         omega: SVector::repeat(w),
         delay: SVector::from([0.0, 1.0 / w, 0.0, 0.0]),
+        offset: SVector::zeros(),
     })
 }
 

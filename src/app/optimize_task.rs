@@ -122,6 +122,9 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<Solution, AppEr
 
 /// The command-line entry: run, print a one-screen summary, exit code.
 pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
+    if problem.rehab.is_some() {
+        return super::rehab_task::run_cli(problem, file, out);
+    }
     let sol = run(problem, file, out)?;
     let v = &sol.verification;
     println!("problem        {}", problem.name);
@@ -172,7 +175,7 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
     })
 }
 
-fn write_outputs(
+pub(crate) fn write_outputs(
     problem: &Problem,
     t: &Transcribed,
     sol: &Solution,

@@ -64,6 +64,9 @@ pub struct Problem {
     /// The optimal-control problem (optimize).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimize: Option<crate::ocp::spec::OcpSpec>,
+    /// A rehabilitation kick (optimize): protocol, kick, goal, margin, uncertainty.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rehab: Option<crate::rehab::spec::RehabSpec>,
     /// The parameter identification (fit).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fit: Option<crate::fit::FitSpec>,
@@ -176,6 +179,9 @@ pub enum LawSpec {
         omega: PerJoint,
         /// Delays (s), shared or per joint.
         delay: PerJoint,
+        /// Constant offsets added to the cosines (N m), default 0.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        offset: Option<PerJoint>,
     },
     /// A CSV table: a `time` column (s), then one torque column per joint.
     Table {
@@ -435,10 +441,15 @@ impl Problem {
                 amplitude,
                 omega,
                 delay,
+                offset,
             } => TorqueLaw::Cosine(CosineTorque {
                 amplitude: amplitudes(file, amplitude)?,
                 omega: per_joint(file, "torque.law.omega", omega)?,
                 delay: per_joint(file, "torque.law.delay", delay)?,
+                offset: match offset {
+                    Some(o) => per_joint(file, "torque.law.offset", o)?,
+                    None => SVector::zeros(),
+                },
             }),
             LawSpec::Table {
                 file: tf,
@@ -542,7 +553,7 @@ impl Problem {
                 file,
                 "optimize",
                 "is missing for task `optimize`",
-                "add the optimal-control problem",
+                "add the optimal-control problem (or a `rehab` section)",
             )
         })
     }
@@ -560,6 +571,9 @@ impl Problem {
                     s.initial_state(file, first)?;
                 }
                 self.simulation(file)?;
+            }
+            Task::Optimize if self.rehab.is_some() => {
+                crate::app::rehab_task::setup(self, file)?;
             }
             Task::Optimize => {
                 // transcribing reads every data file the run needs

@@ -53,7 +53,8 @@ pub fn schedule(nlp: &CollocationNlp, scheme: &dyn Scheme, x: &[f64]) -> TableTo
     }
 }
 
-fn state_at(x: &[f64], p: usize) -> (SVector<f64, NSEG>, SVector<f64, NSEG>) {
+/// The state `(phi, phi')` of collocation point `p`.
+pub fn state_at(x: &[f64], p: usize) -> (SVector<f64, NSEG>, SVector<f64, NSEG>) {
     (
         SVector::from_fn(|i, _| x[var(p, PHI, i)]),
         SVector::from_fn(|i, _| x[var(p, W, i)]),

@@ -245,7 +245,9 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         let (v1, _) = violation(&e.c, &l, &u);
         let mut used_elastic = false;
         let mut outcome = qp.solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
-        if outcome == QpOutcome::Infeasible {
+        // an infeasible QP, or one Clarabel could not finish (it may stall
+        // on an infeasible one), is retried in elastic mode
+        if matches!(outcome, QpOutcome::Infeasible | QpOutcome::Failed(_)) {
             used_elastic = true;
             let rho = (10.0 * mu).max(1e3);
             if elastic_qp.is_none() {

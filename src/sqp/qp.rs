@@ -4,8 +4,10 @@
 //! For `l <= c(x) + J d <= u` the QP rows are, in order:
 //! equalities `J d = l - c` (zero cone), then `J d <= u - c` and
 //! `-J d <= c - l` for the finite one-sided bounds (nonnegative cone).
-//! An elastic variant relaxes every nonlinear row with slacks `p, n >= 0`
-//! penalised by `rho sum (p + n)`: it is always feasible.
+//! An elastic variant relaxes every nonlinear row with slacks `>= 0`
+//! penalised by `rho sum s` (`p - n` on an equality, one slack on each
+//! finite side of an inequality): with bounds that admit a point, it is
+//! always feasible.
 
 use super::nlp::Nlp;
 use clarabel::algebra::CscMatrix;
@@ -142,8 +144,10 @@ impl QpSubproblem {
                 }
             }
         }
-        let n_slack = 2 * elastic_rows.len();
-        let nv = n + n_slack;
+        // elastic slack columns: (QP row, coefficient); an equality row gets
+        // p - n, a one-sided row of a nonlinear inequality one slack that
+        // relaxes it (J d - s <= rhs)
+        let mut slack_cols: Vec<(usize, f64)> = Vec::new();
         // rows of the NLP -> QP rows
         let mut qp_rows_of: Vec<Vec<(usize, f64)>> = vec![Vec::new(); l.len()];
         for (qr, kind) in rows.iter().enumerate() {
@@ -152,6 +156,22 @@ impl QpSubproblem {
                 RowKind::Lower(i) => qp_rows_of[i].push((qr, -1.0)),
             }
         }
+        for &i in &elastic_rows {
+            let qr = qp_rows_of[i][0].0;
+            slack_cols.push((qr, 1.0));
+            slack_cols.push((qr, -1.0));
+        }
+        if elastic {
+            for (qr, kind) in rows.iter().enumerate() {
+                if let RowKind::Upper(i) | RowKind::Lower(i) = *kind {
+                    if !nlp.is_linear_row(i) {
+                        slack_cols.push((qr, -1.0));
+                    }
+                }
+            }
+        }
+        let n_slack = slack_cols.len();
+        let nv = n + n_slack;
         let m = rows.len() + n_slack;
         let mut trip: Vec<(usize, usize, (usize, f64))> = Vec::new();
         for (k, &(r, c)) in nlp.jacobian_pattern().iter().enumerate() {
@@ -159,13 +179,10 @@ impl QpSubproblem {
                 trip.push((qr, c, (k, s)));
             }
         }
-        // elastic slacks: J d + p - n = rhs ; p, n >= 0 as extra cone rows -p <= 0
-        for (e, &i) in elastic_rows.iter().enumerate() {
-            let qr = qp_rows_of[i][0].0;
-            trip.push((qr, n + 2 * e, (usize::MAX, 1.0)));
-            trip.push((qr, n + 2 * e + 1, (usize::MAX, -1.0)));
-            trip.push((rows.len() + 2 * e, n + 2 * e, (usize::MAX, -1.0)));
-            trip.push((rows.len() + 2 * e + 1, n + 2 * e + 1, (usize::MAX, -1.0)));
+        // elastic slacks s >= 0 as extra cone rows -s <= 0
+        for (e, &(qr, coef)) in slack_cols.iter().enumerate() {
+            trip.push((qr, n + e, (usize::MAX, coef)));
+            trip.push((rows.len() + e, n + e, (usize::MAX, -1.0)));
         }
         let (a, a_src) = csc_from(m, nv, trip);
         let mut ptrip: Vec<(usize, usize, usize)> = Vec::new();

@@ -1,0 +1,361 @@
+//! `optimize` with a `rehab` section: a safe kick for the operated and the
+//! healthy leg, verified, checked under uncertainty, with an equation-(7)
+//! schedule, a clinician-readable summary.md and plots with limit bands.
+
+use super::optimize_task::{solution_record, solve, write_outputs, Solution};
+use super::{write_err, AppError};
+use crate::io::problem::{Problem, NSEG};
+use crate::io::results::write_json;
+use crate::io::InputError;
+use crate::model::PlanarChain;
+use crate::ocp::build::transcribe;
+use crate::ocp::spec::OcpSpec;
+use crate::rehab::cosine::fit_mean_and_first_harmonic;
+use crate::rehab::protocol::ClinicalLimits;
+use crate::rehab::robust::{monte_carlo, repeat_table, replay, MonteCarlo, Replay};
+use crate::rehab::spec::{clinical_bounds, RehabPlan, RehabSpec, Role};
+use crate::safety::{schedule, state_at};
+use crate::sqp::SqpStatus;
+use crate::torque::TorqueLaw;
+use serde::Serialize;
+use std::path::Path;
+use std::process::ExitCode;
+
+/// A checked rehab problem, ready to solve.
+pub struct RehabSetup {
+    /// The section.
+    pub spec: RehabSpec,
+    /// What it resolves to.
+    pub plan: RehabPlan,
+    /// The leg in the kick's posture, in water.
+    pub chain: PlanarChain<NSEG>,
+}
+
+/// Check a rehab problem (and transcribe both legs' problems once).
+pub fn setup(problem: &Problem, file: &Path) -> Result<RehabSetup, InputError> {
+    problem.check_name(file)?;
+    let spec = problem.rehab.clone().expect("called for rehab problems");
+    if problem.optimize.is_some() {
+        return Err(InputError::new(file, "optimize", "is given together with `rehab`", "remove one: `rehab` builds the optimal-control problem itself"));
+    }
+    let plan = spec.plan(file)?;
+    if let Some(p) = problem.posture {
+        if p != plan.posture {
+            return Err(InputError::new(file, "posture", format!("{p:?} contradicts the {:?} kick", spec.kick.style), "remove `posture`: the kick style sets it"));
+        }
+    }
+    let mut p2 = problem.clone();
+    p2.posture = Some(plan.posture);
+    let chain = p2.chain(file)?;
+    if !chain.water.as_ref().is_some_and(|w| w.has_drag()) {
+        return Err(InputError::new(file, "model", "a rehab kick needs the leg in water with drag", "use the model_w preset or add a `water` section"));
+    }
+    for role in [Role::Operated, Role::Healthy] {
+        transcribe(&spec.leg_ocp(&plan, role, 0.0), file, chain.clone())?;
+    }
+    Ok(RehabSetup { spec, plan, chain })
+}
+
+/// One leg's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct LegReport {
+    /// Operated or healthy.
+    pub role: Role,
+    /// Allowed ranges (clinical degrees).
+    pub allowed: ClinicalLimits,
+    /// Margin used, including any robust back-off (deg).
+    pub margin_deg: f64,
+    /// Robust rounds run (back off the limits by the worst Monte Carlo
+    /// crossing plus 0.5 deg, re-solve).
+    pub robust_rounds: usize,
+    /// Solver status.
+    pub status: String,
+    /// Effort J.
+    pub objective: f64,
+    /// SQP iterations over all rounds.
+    pub iterations: usize,
+    /// Solve time over all rounds (s).
+    pub solve_seconds: f64,
+    /// Peak |torque| per joint (N m).
+    pub peak_torque: [f64; NSEG],
+    /// Mean mechanical power of the torques (W).
+    pub mean_power: f64,
+    /// Mean thrust on the mesh (N).
+    pub mean_thrust: f64,
+    /// The optimiser's own verification (limits with margin, one cycle).
+    pub verification_safe: bool,
+    /// Why not, if not.
+    pub verification_reason: String,
+    /// The schedule repeated for several cycles on the nominal leg, against
+    /// the clinical limits.
+    pub nominal: Replay,
+    /// The same under parameter uncertainty.
+    pub monte_carlo: MonteCarlo,
+    /// The equation-(7) schedule fitted to the optimal one.
+    pub cosine: CosineReport,
+    /// Converged, verified, and inside the clinical limits nominally and in
+    /// every Monte Carlo sample.
+    pub safe: bool,
+    /// Why not safe (empty if safe).
+    pub reason: String,
+}
+
+/// The equation-(7) schedule and its check.
+#[derive(Debug, Clone, Serialize)]
+pub struct CosineReport {
+    /// Amplitudes per joint (N m).
+    pub amplitude: [f64; NSEG],
+    /// Delays per joint (s), `T = b + A cos(omega (t - d))`.
+    pub delay: [f64; NSEG],
+    /// Constant offsets `b` per joint (N m).
+    pub offset: [f64; NSEG],
+    /// Angular frequency (rad/s).
+    pub omega: f64,
+    /// Its replay on the nominal leg against the clinical limits.
+    pub nominal: Replay,
+    /// Inside the clinical limits.
+    pub safe: bool,
+}
+
+/// Solve one leg (with robust back-off rounds), verify it, replay it and
+/// its equation-(7) schedule, and run the Monte Carlo.
+pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<(LegReport, OcpSpec, Solution), AppError> {
+    let (spec, plan, chain) = (&setup.spec, &setup.plan, &setup.chain);
+    let range = match role {
+        Role::Operated => plan.ranges[0],
+        Role::Healthy => plan.ranges[1],
+    };
+    let clinical = clinical_bounds(&range);
+    let u = &spec.uncertainty;
+    let (mut backoff, mut rounds, mut iterations, mut seconds) = (0.0f64, 0usize, 0usize, 0.0f64);
+    loop {
+        let ocp = spec.leg_ocp(plan, role, backoff);
+        let t = transcribe(&ocp, file, chain.clone())?;
+        let r = solve(&t);
+        iterations += r.iterations;
+        seconds += r.seconds;
+        let sol = solution_record(&t, &r, ocp.verification.tolerance);
+        let x0 = state_at(&r.x, 0);
+        let table = schedule(&t.nlp, t.scheme.as_ref(), &r.x);
+        let law = TorqueLaw::Table(repeat_table(&table, plan.period, u.cycles));
+        let mc = monte_carlo(chain, &law, x0, plan.period, u, &clinical);
+        let converged = r.status == SqpStatus::Converged;
+        let room = backoff + spec.margin_deg + mc.worst_crossing.to_degrees() + 0.5;
+        let can_back_off = range.to_bounds(room).is_ok();
+        if spec.robust && converged && !mc.safe && rounds < 4 && mc.worst_crossing.is_finite() && can_back_off {
+            backoff += mc.worst_crossing.to_degrees() + 0.5;
+            rounds += 1;
+            continue;
+        }
+        let nominal = replay(chain, &law, x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
+        let times = &t.nlp.times;
+        let tau: Vec<_> = (0..t.nlp.num_points()).map(|p| table.values[p]).collect();
+        let omega = 2.0 * std::f64::consts::PI / plan.period;
+        let cos = fit_mean_and_first_harmonic(times, &t.nlp.weights, &tau, omega);
+        let cos_replay = replay(chain, &TorqueLaw::Cosine(cos.clone()), x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
+        let peak: [f64; NSEG] = std::array::from_fn(|i| sol.torque.iter().map(|row| row[i].abs()).fold(0.0, f64::max));
+        let v = &sol.verification;
+        let mut reasons = Vec::new();
+        if !converged {
+            reasons.push(match r.status {
+                SqpStatus::Infeasible => format!(
+                    "infeasible: no kick meets the limits at {:.2} N thrust per leg; the closest the solver got gives {:.2} N with {} reached ({})",
+                    spec.target_thrust / 2.0,
+                    sol.mean_thrust.unwrap_or(0.0),
+                    binding_limits(chain, &t.limits.relative, &sol.phi),
+                    r.message
+                ),
+                _ => format!("the solver did not converge ({}: {})", r.status.as_str(), r.message),
+            });
+        } else if !v.safe {
+            reasons.push(format!("verification: {}", v.reason));
+        }
+        if nominal.max_crossing > 0.0 {
+            reasons.push(format!("the repeated schedule crosses a clinical limit by {:.2} deg", nominal.max_crossing.to_degrees()));
+        }
+        if !mc.safe {
+            reasons.push(format!("{} of {} perturbed legs (+/-{:.0}%) cross a clinical limit, worst by {:.2} deg", mc.unsafe_samples, mc.samples, 100.0 * mc.relative, mc.worst_crossing.to_degrees()));
+        }
+        let report = LegReport {
+            role,
+            allowed: range,
+            margin_deg: spec.margin_deg + backoff,
+            robust_rounds: rounds,
+            status: r.status.as_str().to_string(),
+            objective: r.objective,
+            iterations,
+            solve_seconds: seconds,
+            peak_torque: peak,
+            mean_power: sol.mean_power,
+            mean_thrust: sol.mean_thrust.unwrap_or(0.0),
+            verification_safe: v.safe,
+            verification_reason: v.reason.clone(),
+            safe: reasons.is_empty(),
+            reason: reasons.join("; "),
+            nominal,
+            monte_carlo: mc,
+            cosine: CosineReport {
+                amplitude: cos.amplitude.into(),
+                delay: cos.delay.into(),
+                offset: cos.offset.into(),
+                omega,
+                safe: cos_replay.max_crossing <= 0.0,
+                nominal: cos_replay,
+            },
+        };
+        return Ok((report, ocp, sol));
+    }
+}
+
+/// The joint limits a mesh solution touches (within 1e-4 rad), in words.
+fn binding_limits(
+    chain: &PlanarChain<NSEG>,
+    b: &crate::ocp::spec::Bounds,
+    phi: &[[f64; NSEG]],
+) -> String {
+    let names = ["hip flexion", "knee flexion", "ankle", "toes"];
+    let mut hit = Vec::new();
+    for i in 0..NSEG {
+        let q: Vec<f64> = phi.iter().map(|p| chain.relative_angles(&(*p).into())[i]).collect();
+        let lo = q.iter().any(|&v| b.lower[i].is_finite() && v <= b.lower[i] + 1e-4);
+        let hi = q.iter().any(|&v| b.upper[i].is_finite() && v >= b.upper[i] - 1e-4);
+        // knee flexion is -q_2: its lower q bound is the flexion ceiling
+        let (lo_name, hi_name) = if i == 1 { ("ceiling", "floor") } else { ("floor", "ceiling") };
+        if lo {
+            hit.push(format!("the {} {lo_name}", names[i]));
+        }
+        if hi {
+            hit.push(format!("the {} {hi_name}", names[i]));
+        }
+    }
+    if hit.is_empty() {
+        "no joint".to_string()
+    } else {
+        hit.join(" and ")
+    }
+}
+
+/// The rehab section of solution.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct RehabReport {
+    /// Protocol id, condition and the stage's source.
+    pub protocol: String,
+    /// The operation.
+    pub condition: String,
+    /// Weeks since surgery.
+    pub week: f64,
+    /// Source of the stage's limits.
+    pub source: String,
+    /// Precautions the sagittal model cannot enforce.
+    pub precautions: Vec<String>,
+    /// Kick frequency (Hz).
+    pub frequency: f64,
+    /// Both legs' mean thrust (N).
+    pub total_mean_thrust: f64,
+    /// Both legs safe, nominally and under uncertainty.
+    pub safe: bool,
+    /// Operated leg first.
+    pub legs: Vec<LegReport>,
+}
+
+/// solution.json of a rehab run: the operated leg's contract fields, then the rehab report.
+#[derive(Serialize)]
+struct RehabSolution<'a> {
+    #[serde(flatten)]
+    operated: &'a Solution,
+    rehab: &'a RehabReport,
+}
+
+/// Run, write `operated/` and `healthy/` (each a full optimize output),
+/// solution.json and summary.md; print the summary; exit 0 only if safe.
+pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
+    let setup = setup(problem, file)?;
+    let mut legs = Vec::new();
+    let mut sols = Vec::new();
+    for (role, dir) in [(Role::Operated, "operated"), (Role::Healthy, "healthy")] {
+        let (rep, ocp, sol) = solve_leg(&setup, file, role)?;
+        let mut leg_problem = problem.clone();
+        leg_problem.rehab = None;
+        leg_problem.posture = Some(setup.plan.posture);
+        leg_problem.optimize = Some(ocp.clone());
+        let t = transcribe(&ocp, file, setup.chain.clone())?;
+        write_outputs(&leg_problem, &t, &sol, &out.join(dir))?;
+        legs.push(rep);
+        sols.push(sol);
+    }
+    let p = &setup.plan;
+    let report = RehabReport {
+        protocol: p.protocol.id.clone(),
+        condition: p.protocol.condition.clone(),
+        week: setup.spec.week,
+        source: p.stage.source.clone(),
+        precautions: p.protocol.precautions.clone(),
+        frequency: setup.spec.kick.frequency,
+        total_mean_thrust: legs.iter().map(|l| l.mean_thrust).sum(),
+        safe: legs.iter().all(|l| l.safe),
+        legs,
+    };
+    let sol_path = out.join("solution.json");
+    write_json(&sol_path, &RehabSolution { operated: &sols[0], rehab: &report }).map_err(write_err(&sol_path))?;
+    let md = summary_md(problem, &setup, &report);
+    let md_path = out.join("summary.md");
+    crate::io::write_atomic(&md_path, md.as_bytes()).map_err(write_err(&md_path))?;
+    print!("{md}");
+    println!("results        {}", out.display());
+    Ok(if report.safe { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn range_text(r: Option<[f64; 2]>) -> String {
+    match r {
+        Some([a, b]) => format!("{a:.0} to {b:.0}"),
+        None => "not limited".to_string(),
+    }
+}
+
+/// The clinician-readable summary.
+pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> String {
+    let s = &setup.spec;
+    let mut m = String::new();
+    m.push_str(&format!("# {}: {} kick after {}, week {}\n\n", problem.name, format!("{:?}", s.kick.style).to_lowercase(), r.condition, r.week));
+    m.push_str(&format!("**Verdict: {}**\n\n", if r.safe { "SAFE (nominal and under uncertainty)" } else { "NOT SAFE" }));
+    m.push_str(&format!("Protocol `{}`: {}\n\n", r.protocol, r.source));
+    if !r.precautions.is_empty() {
+        m.push_str(&format!("Precautions not modelled in the sagittal plane: {}.\n\n", r.precautions.join("; ")));
+    }
+    m.push_str(&format!("Kick {:.2} Hz per leg, legs in antiphase, target thrust {:.2} N (both legs), achieved {:.2} N. Operated leg: {:?}.\n\n", s.kick.frequency, s.target_thrust, r.total_mean_thrust, s.operated_side));
+    m.push_str("| leg | joint | allowed (deg) | margin (deg) | achieved, nominal (deg) | worst case under uncertainty (deg) |\n|---|---|---|---|---|---|\n");
+    for l in &r.legs {
+        let role = format!("{:?}", l.role).to_lowercase();
+        m.push_str(&format!("| {role} | hip flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n", range_text(l.allowed.hip_flexion), l.margin_deg, l.nominal.hip_flexion_deg[0], l.nominal.hip_flexion_deg[1], l.monte_carlo.hip_flexion_deg[0], l.monte_carlo.hip_flexion_deg[1]));
+        m.push_str(&format!("| {role} | knee flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n", range_text(l.allowed.knee_flexion), l.margin_deg, l.nominal.knee_flexion_deg[0], l.nominal.knee_flexion_deg[1], l.monte_carlo.knee_flexion_deg[0], l.monte_carlo.knee_flexion_deg[1]));
+    }
+    m.push_str("\n| leg | status | peak torque hip / knee (N m) | mean power (W) | thrust (N) | Monte Carlo | eq. (7) schedule |\n|---|---|---|---|---|---|---|\n");
+    for l in &r.legs {
+        let mc = &l.monte_carlo;
+        m.push_str(&format!(
+            "| {} | {} ({} it, {:.1} s) | {:.1} / {:.1} | {:.1} | {:.2} | {} of {} inside, thrust {:.2}-{:.2} N | hip {:.1} + {:.1} cos, knee {:.1} + {:.1} cos (N m): {}, thrust {:.2} N |\n",
+            format!("{:?}", l.role).to_lowercase(), l.status, l.iterations, l.solve_seconds, l.peak_torque[0], l.peak_torque[1], l.mean_power, l.mean_thrust,
+            mc.samples - mc.unsafe_samples, mc.samples, mc.thrust_range[0], mc.thrust_range[1],
+            l.cosine.offset[0], l.cosine.amplitude[0], l.cosine.offset[1], l.cosine.amplitude[1],
+            if l.cosine.safe {
+                "inside the limits".to_string()
+            } else {
+                format!("crosses a limit by {:.1} deg", l.cosine.nominal.max_crossing.to_degrees())
+            },
+            l.cosine.nominal.mean_thrust_last_cycle
+        ));
+    }
+    m.push_str("\nThe eq. (7) schedule (mean plus first harmonic of the optimal torques, the form a person or a device can follow) is re-simulated the same way; it keeps only the first harmonic, so its thrust and range differ from the optimal schedule's.\n");
+    m.push_str(&format!("\nUncertainty: every segment's mass and length and the water's density, C_d and C_a drawn independently within +/-{:.0}% ({} samples, seed {}, {} cycles each).\n\n", 100.0 * s.uncertainty.relative, s.uncertainty.samples, s.uncertainty.seed, s.uncertainty.cycles));
+    m.push_str("What would make it unsafe:\n\n");
+    for l in &r.legs {
+        let role = format!("{:?}", l.role).to_lowercase();
+        if !l.safe {
+            m.push_str(&format!("- {role} leg: {}\n", l.reason));
+        }
+        let spare = (-l.monte_carlo.worst_crossing).to_degrees();
+        m.push_str(&format!("- {role} leg: the closest approach to a clinical limit under uncertainty leaves {spare:.1} deg; larger parameter deviations, a higher thrust target or a stiffer joint than modelled eat into it.\n"));
+    }
+    m.push('\n');
+    m
+}

@@ -1,0 +1,8 @@
+//! Safe rehabilitation kicks: post-operative protocols as limits with a
+//! margin, one collocation problem per leg, verification by re-simulation,
+//! robustness under parameter uncertainty, and an equation-(7) schedule.
+
+pub mod cosine;
+pub mod protocol;
+pub mod robust;
+pub mod spec;

@@ -1,0 +1,212 @@
+//! Safety under uncertainty: replay a schedule for several kick cycles, on
+//! the nominal leg and on a seeded Monte Carlo of perturbed legs and water.
+
+use super::spec::UncertaintySpec;
+use crate::integrate::Dopri5Settings;
+use crate::io::problem::NSEG;
+use crate::model::water::Water;
+use crate::model::{PlanarChain, Segment, TorqueConvention};
+use crate::ocp::spec::Bounds;
+use crate::simulate::{output_times, simulate, Method};
+use crate::torque::{TableTorque, TorqueLaw};
+use nalgebra::SVector;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+/// Output samples per kick cycle of a replay.
+pub const SAMPLES_PER_CYCLE: usize = 400;
+
+/// A one-period table repeated `cycles` times (each later cycle starts at
+/// its own first interval, its first row being the previous cycle's last time).
+pub fn repeat_table(t: &TableTorque<NSEG>, period: f64, cycles: usize) -> TableTorque<NSEG> {
+    let mut out = t.clone();
+    for k in 1..cycles {
+        for (time, v) in t.times.iter().zip(&t.values).skip(1) {
+            out.times.push(time + k as f64 * period);
+            out.values.push(*v);
+        }
+    }
+    out
+}
+
+/// What a replay shows.
+#[derive(Debug, Clone, Serialize)]
+pub struct Replay {
+    /// Largest crossing of the given bounds by a relative joint angle (rad;
+    /// <= 0: inside with that much to spare).
+    pub max_crossing: f64,
+    /// Achieved hip flexion range (clinical deg).
+    pub hip_flexion_deg: [f64; 2],
+    /// Achieved knee flexion range (clinical deg).
+    pub knee_flexion_deg: [f64; 2],
+    /// Mean thrust over the last cycle (N).
+    pub mean_thrust_last_cycle: f64,
+    /// Mean active power over the last cycle (W).
+    pub mean_power_last_cycle: f64,
+}
+
+/// Replay `law` (joint torques) for `cycles` periods from `(phi0, dphi0)`
+/// with the adaptive integrator, against the relative-angle `bounds`.
+pub fn replay(
+    chain: &PlanarChain<NSEG>,
+    law: &TorqueLaw<NSEG>,
+    x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+    period: f64,
+    cycles: usize,
+    bounds: &Bounds,
+) -> Result<Replay, String> {
+    let t_end = period * cycles as f64;
+    let t = output_times(0.0, t_end, period / SAMPLES_PER_CYCLE as f64);
+    let settings = Dopri5Settings {
+        rtol: 1e-9,
+        atol: 1e-9,
+        ..Default::default()
+    };
+    let tr = simulate::<NSEG, { 2 * NSEG + 3 }>(
+        chain,
+        law,
+        TorqueConvention::Joint,
+        0.0,
+        x0.0,
+        x0.1,
+        &t,
+        Method::Adaptive(settings),
+    )
+    .map_err(|e| e.to_string())?;
+    let mut crossing = f64::NEG_INFINITY;
+    let (mut hip, mut knee) = ([f64::INFINITY, f64::NEG_INFINITY], [f64::INFINITY, f64::NEG_INFINITY]);
+    for phi in &tr.phi {
+        let q = chain.relative_angles(&SVector::from(*phi));
+        for i in 0..NSEG {
+            if bounds.lower[i].is_finite() {
+                crossing = crossing.max(bounds.lower[i] - q[i]);
+            }
+            if bounds.upper[i].is_finite() {
+                crossing = crossing.max(q[i] - bounds.upper[i]);
+            }
+        }
+        let (h, k) = (q[0].to_degrees(), -q[1].to_degrees());
+        hip = [hip[0].min(h), hip[1].max(h)];
+        knee = [knee[0].min(k), knee[1].max(k)];
+    }
+    let last = tr.window_means(t_end - period, t_end).unwrap_or([f64::NAN; 3]);
+    Ok(Replay {
+        max_crossing: crossing,
+        hip_flexion_deg: hip,
+        knee_flexion_deg: knee,
+        mean_thrust_last_cycle: last[0],
+        mean_power_last_cycle: last[2],
+    })
+}
+
+/// `chain` with every segment's mass and length and the water's density,
+/// `C_d` and `C_a` scaled by independent uniform factors in `1 +/- rel`
+/// (CoM and radius of gyration stay the same fractions of the length;
+/// tissue densities stay, so volumes follow the masses).
+pub fn perturbed(chain: &PlanarChain<NSEG>, rel: f64, rng: &mut ChaCha8Rng) -> PlanarChain<NSEG> {
+    let mut f = || 1.0 + rng.random_range(-rel..=rel);
+    let mut segs = chain.segments;
+    for s in segs.iter_mut() {
+        let (fm, fl) = (f(), f());
+        *s = Segment {
+            length: s.length * fl,
+            mass: s.mass * fm,
+            com: s.com * fl,
+            inertia: s.inertia * fm * fl * fl,
+        };
+    }
+    let mut out = PlanarChain::new(segs, chain.gravity, chain.pelvis_angle).with_joints(chain.joints);
+    if let Some(w) = &chain.water {
+        let mut settings = w.settings;
+        settings.density *= f();
+        settings.drag_coefficient *= f();
+        settings.added_mass_coefficient *= f();
+        let tissue = SVector::from_fn(|i, _| chain.segments[i].mass / w.volume[i]);
+        out = out.with_water(Water::cylinders(&segs, &tissue, settings));
+    }
+    out
+}
+
+/// The Monte Carlo result.
+#[derive(Debug, Clone, Serialize)]
+pub struct MonteCarlo {
+    /// Samples drawn.
+    pub samples: usize,
+    /// Seed of the generator (ChaCha8).
+    pub seed: u64,
+    /// Relative half-width of the perturbations.
+    pub relative: f64,
+    /// Kick cycles replayed per sample.
+    pub cycles: usize,
+    /// Worst crossing of the clinical limits over all samples (rad).
+    pub worst_crossing: f64,
+    /// Which sample was worst.
+    pub worst_sample: usize,
+    /// Samples that crossed a clinical limit (or failed to integrate).
+    pub unsafe_samples: usize,
+    /// Smallest and largest last-cycle mean thrust (N).
+    pub thrust_range: [f64; 2],
+    /// Widest achieved hip and knee flexion ranges over the samples (deg).
+    pub hip_flexion_deg: [f64; 2],
+    /// See `hip_flexion_deg`.
+    pub knee_flexion_deg: [f64; 2],
+    /// No sample crossed a clinical limit.
+    pub safe: bool,
+}
+
+/// Replay the schedule on `spec.samples` perturbed legs.
+pub fn monte_carlo(
+    chain: &PlanarChain<NSEG>,
+    law: &TorqueLaw<NSEG>,
+    x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+    period: f64,
+    spec: &UncertaintySpec,
+    clinical: &Bounds,
+) -> MonteCarlo {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let mut mc = MonteCarlo {
+        samples: spec.samples,
+        seed: spec.seed,
+        relative: spec.relative,
+        cycles: spec.cycles,
+        worst_crossing: f64::NEG_INFINITY,
+        worst_sample: 0,
+        unsafe_samples: 0,
+        thrust_range: [f64::INFINITY, f64::NEG_INFINITY],
+        hip_flexion_deg: [f64::INFINITY, f64::NEG_INFINITY],
+        knee_flexion_deg: [f64::INFINITY, f64::NEG_INFINITY],
+        safe: true,
+    };
+    for s in 0..spec.samples {
+        let c = perturbed(chain, spec.relative, &mut rng);
+        match replay(&c, law, x0, period, spec.cycles, clinical) {
+            Ok(r) => {
+                if r.max_crossing > mc.worst_crossing {
+                    mc.worst_crossing = r.max_crossing;
+                    mc.worst_sample = s;
+                }
+                if r.max_crossing > 0.0 {
+                    mc.unsafe_samples += 1;
+                }
+                let t = r.mean_thrust_last_cycle;
+                mc.thrust_range = [mc.thrust_range[0].min(t), mc.thrust_range[1].max(t)];
+                mc.hip_flexion_deg = [
+                    mc.hip_flexion_deg[0].min(r.hip_flexion_deg[0]),
+                    mc.hip_flexion_deg[1].max(r.hip_flexion_deg[1]),
+                ];
+                mc.knee_flexion_deg = [
+                    mc.knee_flexion_deg[0].min(r.knee_flexion_deg[0]),
+                    mc.knee_flexion_deg[1].max(r.knee_flexion_deg[1]),
+                ];
+            }
+            Err(_) => {
+                mc.unsafe_samples += 1;
+                mc.worst_crossing = f64::INFINITY;
+                mc.worst_sample = s;
+            }
+        }
+    }
+    mc.safe = mc.unsafe_samples == 0;
+    mc
+}

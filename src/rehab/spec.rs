@@ -1,0 +1,314 @@
+//! The `rehab` section of an optimize problem: a protocol and week, the
+//! kick, an intensity cap, a goal, the safety margin and the uncertainty;
+//! and its translation into one collocation problem per leg.
+
+use super::protocol::{self, ClinicalLimits, Protocol, Stage};
+use crate::io::error::{finite, non_negative, positive, InputError};
+use crate::io::problem::{vector, NSEG};
+use crate::io::water_spec::Posture;
+use crate::ocp::spec::{Bounds, OcpSpec};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::path::Path;
+
+/// Which leg was operated on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// Left leg.
+    Left,
+    /// Right leg.
+    Right,
+}
+
+/// Kick style: freestyle (prone) or backstroke (supine).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Style {
+    /// Front crawl flutter kick, prone.
+    Freestyle,
+    /// Backstroke flutter kick, supine.
+    Backstroke,
+}
+
+/// The kick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KickSpec {
+    /// Style.
+    pub style: Style,
+    /// Kick frequency per leg (Hz); one period is optimised, periodic.
+    pub frequency: f64,
+}
+
+/// Intensity caps, per leg.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntensitySpec {
+    /// Peak joint torque per joint (hip, knee, ankle, toes; N m); 0 keeps a
+    /// joint passive (default 60, 40, 0, 0).
+    #[serde(default = "d_peak")]
+    pub peak_torque: Vec<f64>,
+    /// Most mean mechanical power of one leg's torques (W), optional.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_mean_power: Option<f64>,
+}
+
+fn d_peak() -> Vec<f64> {
+    vec![60.0, 40.0, 0.0, 0.0]
+}
+
+impl Default for IntensitySpec {
+    fn default() -> Self {
+        Self {
+            peak_torque: d_peak(),
+            max_mean_power: None,
+        }
+    }
+}
+
+/// Parameter uncertainty for the robustness check.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintySpec {
+    /// Relative half-width of the uniform perturbation of every segment's
+    /// mass and length and of the water's density, C_d and C_a (default 0.1).
+    #[serde(default = "d_rel")]
+    pub relative: f64,
+    /// Monte Carlo samples (default 40).
+    #[serde(default = "d_samples")]
+    pub samples: usize,
+    /// Seed (ChaCha8), default 1.
+    #[serde(default = "d_seed")]
+    pub seed: u64,
+    /// Kick cycles re-simulated per sample (default 3).
+    #[serde(default = "d_cycles")]
+    pub cycles: usize,
+}
+
+fn d_rel() -> f64 {
+    0.1
+}
+fn d_samples() -> usize {
+    40
+}
+fn d_seed() -> u64 {
+    1
+}
+fn d_cycles() -> usize {
+    3
+}
+
+impl Default for UncertaintySpec {
+    fn default() -> Self {
+        Self {
+            relative: d_rel(),
+            samples: d_samples(),
+            seed: d_seed(),
+            cycles: d_cycles(),
+        }
+    }
+}
+
+/// The `rehab` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RehabSpec {
+    /// Protocol id in data/protocols.json.
+    pub protocol: String,
+    /// Weeks since surgery.
+    pub week: f64,
+    /// The operated side (the other leg follows the healthy ranges).
+    pub operated_side: Side,
+    /// The kick.
+    pub kick: KickSpec,
+    /// Target mean thrust of both legs together (N); each leg gives half,
+    /// at minimum effort (integral of sum tau^2).
+    pub target_thrust: f64,
+    /// Intensity caps.
+    #[serde(default)]
+    pub intensity: IntensitySpec,
+    /// Safety margin inside every limit (deg), default 2.
+    #[serde(default = "d_margin")]
+    pub margin_deg: f64,
+    /// Further limits (clinical degrees), e.g. the surgeon's, intersected
+    /// with the protocol's for the operated leg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extra_limits: Option<ClinicalLimits>,
+    /// Uncertainty for the robustness check.
+    #[serde(default)]
+    pub uncertainty: UncertaintySpec,
+    /// Make the schedule robust: back the limits off by the worst Monte
+    /// Carlo crossing and re-solve, until every sample is inside (default true).
+    #[serde(default = "yes")]
+    pub robust: bool,
+    /// Mesh intervals per kick cycle (default 50).
+    #[serde(default = "d_intervals")]
+    pub intervals: usize,
+    /// Transcription (default Hermite-Simpson).
+    #[serde(default)]
+    pub transcription: crate::ocp::spec::Scheme,
+    /// SQP iteration limit per solve (default 800).
+    #[serde(default = "d_maxit")]
+    pub max_iterations: usize,
+    /// SQP Hessian model (default Gauss-Newton).
+    #[serde(default)]
+    pub hessian: crate::ocp::spec::HessianKind,
+}
+
+fn d_margin() -> f64 {
+    2.0
+}
+fn yes() -> bool {
+    true
+}
+fn d_intervals() -> usize {
+    50
+}
+fn d_maxit() -> usize {
+    800
+}
+
+/// One leg's role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// The operated leg, under the protocol.
+    Operated,
+    /// The other leg, under the healthy ranges.
+    Healthy,
+}
+
+/// What the rehab section resolves to, checked.
+#[derive(Debug, Clone)]
+pub struct RehabPlan {
+    /// The protocol.
+    pub protocol: Protocol,
+    /// Its stage at the week.
+    pub stage: Stage,
+    /// Clinical ranges per leg (operated, healthy).
+    pub ranges: [ClinicalLimits; 2],
+    /// Posture of the kick.
+    pub posture: Posture,
+    /// Kick period (s).
+    pub period: f64,
+}
+
+impl RehabSpec {
+    /// Check the section against the protocol table.
+    pub fn plan(&self, file: &Path) -> Result<RehabPlan, InputError> {
+        let table = protocol::shipped();
+        let (p, s) = table.stage(file, &self.protocol, self.week)?;
+        positive(file, "rehab.kick.frequency", self.kick.frequency)?;
+        if self.kick.frequency > 5.0 {
+            return Err(InputError::new(file, "rehab.kick.frequency", format!("{} Hz is not a flutter kick", self.kick.frequency), "use 0.5-3 Hz (1.6 Hz is typical, ../shared/data/flutter_kick_parameters.csv)"));
+        }
+        non_negative(file, "rehab.target_thrust", self.target_thrust)?;
+        non_negative(file, "rehab.margin_deg", self.margin_deg)?;
+        let peak = vector(file, "rehab.intensity.peak_torque", &self.intensity.peak_torque)?;
+        for i in 0..NSEG {
+            non_negative(file, &format!("rehab.intensity.peak_torque[{i}]"), peak[i])?;
+        }
+        if let Some(pw) = self.intensity.max_mean_power {
+            positive(file, "rehab.intensity.max_mean_power", pw)?;
+        }
+        let u = &self.uncertainty;
+        non_negative(file, "rehab.uncertainty.relative", u.relative)?;
+        if u.relative >= 0.5 {
+            return Err(InputError::new(file, "rehab.uncertainty.relative", format!("{} is too wide for a perturbation of body and water parameters", u.relative), "use a fraction below 0.5 (default 0.1)"));
+        }
+        if u.cycles == 0 {
+            return Err(InputError::new(file, "rehab.uncertainty.cycles", "is 0", "re-simulate at least one cycle (default 3)"));
+        }
+        if !(2..=2000).contains(&self.intervals) {
+            return Err(InputError::new(file, "rehab.intervals", format!("{} intervals", self.intervals), "use 2-2000 (default 50)"));
+        }
+        finite(file, "rehab.week", self.week)?;
+        let posture = match self.kick.style {
+            Style::Freestyle => Posture::Prone,
+            Style::Backstroke => Posture::Supine,
+        };
+        if p.forbids_prone && posture == Posture::Prone {
+            return Err(InputError::new(
+                file,
+                "rehab.kick.style",
+                format!("a prone freestyle kick is against the `{}` protocol ({})", p.id, p.precautions.join("; ")),
+                "use \"backstroke\" (supine), or a protocol that allows prone lying",
+            ));
+        }
+        let mut operated = s.limits.intersect(&table.healthy.limits);
+        if let Some(extra) = &self.extra_limits {
+            operated = operated.intersect(extra);
+        }
+        let ranges = [operated, table.healthy.limits];
+        for (r, who) in ranges.iter().zip(["operated", "healthy"]) {
+            r.to_bounds(self.margin_deg).map_err(|e| {
+                InputError::new(file, "rehab.margin_deg", format!("{who} leg: {e}"), "use a smaller margin or check rehab.extra_limits")
+            })?;
+        }
+        Ok(RehabPlan {
+            protocol: p.clone(),
+            stage: s.clone(),
+            ranges,
+            posture,
+            period: 1.0 / self.kick.frequency,
+        })
+    }
+
+    /// The collocation problem of one leg, with its limits backed off by
+    /// `backoff_deg` beyond the margin (robust rounds).
+    pub fn leg_ocp(&self, plan: &RehabPlan, role: Role, backoff_deg: f64) -> OcpSpec {
+        let range = match role {
+            Role::Operated => plan.ranges[0],
+            Role::Healthy => plan.ranges[1],
+        };
+        let b = range
+            .to_bounds(self.margin_deg + backoff_deg)
+            .unwrap_or_else(|_| range.to_bounds(self.margin_deg).expect("checked by plan"));
+        let opt = |v: f64| if v.is_finite() { json!(v) } else { json!(null) };
+        let peak = &self.intensity.peak_torque;
+        let w = 2.0 * std::f64::consts::PI * self.kick.frequency;
+        let mut cycle = json!({ "min_mean_thrust": self.target_thrust / 2.0 });
+        if let Some(pw) = self.intensity.max_mean_power {
+            cycle["max_mean_power"] = json!(pw);
+        }
+        let spec = json!({
+            "torque_convention": "joint",
+            "duration": plan.period,
+            "intervals": self.intervals,
+            "transcription": self.transcription.name(),
+            "periodic": true,
+            // the phase: a hip turning point at t = 0
+            "initial_state": { "dphi": [0.0, null, null, null] },
+            "objective": {
+                "effort": 1.0,
+                // weight 0: the travelling wave only seeds the solver
+                "tracking": { "weight": 0.0, "reference": { "sinusoid": {
+                    "offset": std::f64::consts::PI,
+                    "amplitude": [0.1, 0.3, 0.35, 0.4],
+                    "omega": w,
+                    "phase": [1.5707963267948966, 0.6, 0.0, -0.6]
+                } } }
+            },
+            "cycle": cycle,
+            "limits": {
+                "relative": {
+                    "lower": (0..NSEG).map(|i| opt(b.lower[i])).collect::<Vec<_>>(),
+                    "upper": (0..NSEG).map(|i| opt(b.upper[i])).collect::<Vec<_>>()
+                },
+                "torque": {
+                    "lower": peak.iter().map(|p| -p).collect::<Vec<_>>(),
+                    "upper": peak.clone()
+                }
+            },
+            "initial_guess": "reference",
+            "solver": { "max_iterations": self.max_iterations, "hessian": self.hessian }
+        });
+        serde_json::from_value(spec).expect("the rehab OCP template is a valid optimize section")
+    }
+}
+
+/// The clinical limits of a leg as relative-angle bounds without margin.
+pub fn clinical_bounds(range: &ClinicalLimits) -> Bounds {
+    range.to_bounds(0.0).expect("a non-empty range stays non-empty without margin")
+}

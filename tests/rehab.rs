@@ -1,0 +1,191 @@
+//! Rehabilitation kicks: protocols and their mapping onto the model's
+//! angles, tightened and impossible limits, the Monte Carlo's seed, the
+//! equation-(7) schedule fit, and bad rehab input.
+
+use nalgebra::SVector;
+use std::path::Path;
+use swimleg::app::rehab_task::{setup, solve_leg, RehabSetup};
+use swimleg::io::problem::{load, Problem};
+use swimleg::model::presets;
+use swimleg::rehab::cosine::fit_mean_and_first_harmonic;
+use swimleg::rehab::protocol::{shipped, ClinicalLimits};
+use swimleg::rehab::robust::monte_carlo;
+use swimleg::rehab::spec::{Role, UncertaintySpec};
+use swimleg::torque::{CosineTorque, TorqueLaw};
+
+type V4 = SVector<f64, 4>;
+
+fn knee_problem() -> (Problem, &'static Path) {
+    let path: &'static Path = Box::leak(
+        Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/problems/rehab_knee.json"))
+            .to_path_buf()
+            .into_boxed_path(),
+    );
+    (load(path).unwrap(), path)
+}
+
+fn with(p: &Problem, edit: impl FnOnce(&mut swimleg::rehab::spec::RehabSpec)) -> Problem {
+    let mut p = p.clone();
+    edit(p.rehab.as_mut().unwrap());
+    p
+}
+
+#[test]
+fn protocols_carry_sources_and_map_onto_the_relative_angles() {
+    let t = shipped();
+    for p in &t.protocols {
+        assert!(!p.pool_entry_source.is_empty());
+        for s in &p.stages {
+            assert!(!s.source.is_empty(), "{} stage without source", p.id);
+            assert!(!s.quality.to_uppercase().contains("LOW"), "{}: a LOW row became a limit", p.id);
+            assert!(s.weeks[0] < s.weeks[1]);
+        }
+    }
+    // TKA, week 1: knee flexion 0-90 deg; with a 2 deg margin, knee
+    // flexion = -q_2 in [2, 88] deg, i.e. q_2 in [-88, -2] deg
+    let (_, stage) = t.stage(Path::new("x.json"), "tka", 1.0).unwrap();
+    let b = stage.limits.to_bounds(2.0).unwrap();
+    assert!((b.lower[1] - (-88f64).to_radians()).abs() < 1e-15);
+    assert!((b.upper[1] - (-2f64).to_radians()).abs() < 1e-15);
+    let h = t.healthy.limits.to_bounds(2.0).unwrap();
+    assert!((h.lower[0] - (-18f64).to_radians()).abs() < 1e-15);
+    assert!((h.upper[0] - 118f64.to_radians()).abs() < 1e-15);
+    // intersecting keeps the tighter side of each joint
+    let x = ClinicalLimits { hip_flexion: Some([-5.0, 200.0]), knee_flexion: None };
+    let i = t.healthy.limits.intersect(&x);
+    assert_eq!(i.hip_flexion, Some([-5.0, 120.0]));
+    assert_eq!(i.knee_flexion, t.healthy.limits.knee_flexion);
+}
+
+#[test]
+fn first_harmonic_fit_recovers_an_exact_cosine_schedule() {
+    let omega = 2.0 * std::f64::consts::PI * 1.6;
+    let truth = CosineTorque {
+        amplitude: V4::from([12.0, 5.0, 0.0, 1.5]),
+        omega: V4::repeat(omega),
+        delay: V4::from([0.01, -0.1, 0.0, 0.2]),
+        offset: V4::from([-3.0, 8.0, 0.0, 0.5]),
+    };
+    // Simpson's rule on one period integrates the products exactly enough
+    let n = 200;
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let t: Vec<f64> = (0..=n).map(|k| period * k as f64 / n as f64).collect();
+    let h = period / n as f64;
+    let w: Vec<f64> = (0..=n)
+        .map(|k| h / 3.0 * if k == 0 || k == n { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 })
+        .collect();
+    let tau: Vec<V4> = t.iter().map(|&s| truth.at(s)).collect();
+    let fit = fit_mean_and_first_harmonic(&t, &w, &tau, omega);
+    for s in [0.0, 0.1, 0.33, 0.6] {
+        assert!((fit.at(s) - truth.at(s)).amax() < 1e-9, "at {s}: {} vs {}", fit.at(s), truth.at(s));
+    }
+}
+
+#[test]
+fn monte_carlo_is_reproducible_with_its_seed() {
+    let chain = presets::model_w();
+    let w = 2.0 * std::f64::consts::PI * 1.6;
+    let law = TorqueLaw::Cosine(CosineTorque {
+        amplitude: V4::from([30.0, 10.0, 0.0, 0.0]),
+        omega: V4::repeat(w),
+        delay: V4::from([0.0, 1.0 / w, 0.0, 0.0]),
+        offset: V4::zeros(),
+    });
+    let b = shipped().healthy.limits.to_bounds(0.0).unwrap();
+    let x0 = (V4::repeat(std::f64::consts::PI), V4::zeros());
+    let spec = |seed| UncertaintySpec { relative: 0.1, samples: 6, seed, cycles: 2 };
+    let a = monte_carlo(&chain, &law, x0, 1.0 / 1.6, &spec(3), &b);
+    let a2 = monte_carlo(&chain, &law, x0, 1.0 / 1.6, &spec(3), &b);
+    let c = monte_carlo(&chain, &law, x0, 1.0 / 1.6, &spec(4), &b);
+    let js = |m| serde_json::to_string(m).unwrap();
+    assert_eq!(js(&a), js(&a2), "same seed, different result");
+    assert_ne!(js(&a), js(&c), "different seeds, same result");
+    assert!(a.thrust_range[0] < a.thrust_range[1]);
+}
+
+fn operated(p: &Problem, file: &Path) -> swimleg::app::rehab_task::LegReport {
+    let s: RehabSetup = setup(p, file).unwrap();
+    solve_leg(&s, file, Role::Operated).unwrap().0
+}
+
+/// Tightening the operated knee to 40 deg of flexion changes the schedule
+/// (the default kick flexes the knee beyond 45 deg), and the re-simulated
+/// kick then stays inside 40 deg less the margin. (Without the robust
+/// back-off: the tighter back-off rounds take the Gauss-Newton SQP beyond
+/// its iteration limit; see the note on issue 7.)
+#[test]
+fn a_tightened_limit_changes_the_schedule_and_is_respected() {
+    let (p, file) = knee_problem();
+    let base = operated(&p, file);
+    assert!(base.safe, "{}", base.reason);
+    assert!(base.nominal.knee_flexion_deg[1] > 45.0, "{:?}", base.nominal.knee_flexion_deg);
+    let tight = with(&p, |r| {
+        r.extra_limits = Some(ClinicalLimits { hip_flexion: None, knee_flexion: Some([0.0, 40.0]) });
+        r.robust = false;
+    });
+    let t = operated(&tight, file);
+    assert_eq!(t.status, "converged", "{}", t.reason);
+    assert!(t.verification_safe, "{}", t.verification_reason);
+    assert!(t.nominal.knee_flexion_deg[1] <= 40.0 - 2.0 + 0.06, "{:?}", t.nominal.knee_flexion_deg);
+    assert!(t.nominal.knee_flexion_deg[1] >= 40.0 - 2.0 - 0.5, "the tightened ceiling binds: {:?}", t.nominal.knee_flexion_deg);
+    assert!((t.mean_thrust - 2.0).abs() < 1e-6, "each leg still gives half of 4 N");
+}
+
+/// Limits that no kick can meet at the asked thrust: reported infeasible,
+/// with the thrust reached and the limits that bind, never safe.
+#[test]
+fn an_impossible_protocol_is_reported_infeasible() {
+    let (p, file) = knee_problem();
+    let bad = with(&p, |r| {
+        r.target_thrust = 40.0;
+        r.extra_limits = Some(ClinicalLimits { hip_flexion: Some([-5.0, 5.0]), knee_flexion: Some([0.0, 20.0]) });
+        r.uncertainty.samples = 4;
+    });
+    let l = operated(&bad, file);
+    assert_eq!(l.status, "infeasible", "{}", l.reason);
+    assert!(!l.safe);
+    assert!(l.reason.starts_with("infeasible"), "{}", l.reason);
+    assert!(l.reason.contains("hip flexion"), "{}", l.reason);
+}
+
+fn cli(problem: &serde_json::Value, tag: &str) -> (i32, String) {
+    let dir = std::env::temp_dir().join(format!("swimleg_rehab_{tag}_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("p.json");
+    std::fs::write(&file, serde_json::to_string_pretty(problem).unwrap()).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args(["check", "--problem"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).to_string())
+}
+
+#[test]
+fn bad_rehab_input_names_the_field() {
+    let base: serde_json::Value =
+        serde_json::from_str(include_str!("../problems/rehab_hip.json")).unwrap();
+    let mut v = base.clone();
+    v["rehab"]["protocol"] = "tha_anterior".into();
+    let (code, err) = cli(&v, "prone");
+    assert_eq!(code, 2);
+    assert!(err.contains("rehab.kick.style") && err.contains("prone"), "{err}");
+    let mut v = base.clone();
+    v["rehab"]["week"] = 0.5.into();
+    let (code, err) = cli(&v, "week");
+    assert_eq!(code, 2);
+    assert!(err.contains("rehab.week") && err.contains("pool entry"), "{err}");
+    let mut v = base.clone();
+    v["rehab"]["protocol"] = "tkaa".into();
+    let (code, err) = cli(&v, "unknown");
+    assert_eq!(code, 2);
+    assert!(err.contains("rehab.protocol") && err.contains("tka"), "{err}");
+    let mut v = base.clone();
+    v["rehab"]["extra_limits"] = serde_json::json!({"knee_flexion": [0, 3]});
+    let (code, err) = cli(&v, "margin");
+    assert_eq!(code, 2);
+    assert!(err.contains("rehab.margin_deg") && err.contains("knee flexion"), "{err}");
+    let (code, err) = cli(&base, "good");
+    assert_eq!(code, 0, "{err}");
+}
