@@ -2,6 +2,7 @@
 //! optimisation and checking.
 
 pub mod app;
+pub mod full3d;
 pub mod integrate;
 pub mod io;
 pub mod model;

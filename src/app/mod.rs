@@ -3,6 +3,7 @@
 //! maps it to text and an exit code.
 
 pub mod bench;
+pub mod full3d_task;
 pub mod optimize_task;
 pub mod simulate_task;
 

@@ -87,6 +87,9 @@ pub enum ModelSpec {
         /// Gravity (m/s^2).
         gravity: f64,
     },
+    /// The 3D model of equations (1)-(9): SE(3) segments, flexible joints
+    /// (see `crate::full3d::spec`); simulate only.
+    Full3d(Box<crate::full3d::spec::Full3dSpec>),
 }
 
 fn default_sex() -> Sex {
@@ -370,6 +373,14 @@ impl Problem {
                 non_negative(file, "model.gravity", *gravity)?;
                 PlanarChain::new(segs, *gravity, -std::f64::consts::FRAC_PI_2)
             }
+            ModelSpec::Full3d(_) => {
+                return Err(InputError::new(
+                    file,
+                    "model.preset",
+                    "`full3d` is the 3D model, not a planar chain",
+                    "use it with task `simulate`, or a planar preset here",
+                ))
+            }
         };
         let mut joints = PassiveJoints::default();
         if let Some(j) = &self.joints {
@@ -518,6 +529,9 @@ impl Problem {
     /// Check everything a run of this problem needs, without running it.
     pub fn validate(&self, file: &Path) -> Result<(), InputError> {
         self.check_name(file)?;
+        if let ModelSpec::Full3d(spec) = &self.model {
+            return crate::full3d::spec::validate(self, spec, file);
+        }
         let chain = self.chain(file)?;
         match self.task {
             Task::Simulate => {

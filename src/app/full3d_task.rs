@@ -1,0 +1,352 @@
+//! `task: simulate` with `"model": {"preset": "full3d", ...}`: integrate the
+//! 3D model and write `trajectory.csv` (the contract's columns for the first
+//! leg, then per segment the off-plane angles and per joint the translations),
+//! `angles.svg`, `translations.svg`, `off_plane.svg`, `run.json`, `problem.json`.
+
+use super::{plot_err, write_err, AppError};
+use crate::full3d::joint::off_plane_angles;
+use crate::full3d::spec::{build_model, check_step, Full3dSpec};
+use crate::full3d::{simulate, Model3d, Trajectory3d, SEGMENTS};
+use crate::io::problem::Problem;
+use crate::io::results::{write_csv, write_json};
+use crate::model::TorqueConvention;
+use crate::plot::{self, Panel, Series};
+use crate::simulate::output_times;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// Couplings of one joint as used (for the record in `run.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CouplingRecord {
+    /// Translational stiffness (N/m).
+    pub translation_stiffness: f64,
+    /// Translational damping (N s/m).
+    pub translation_damping: f64,
+    /// Off-axis stiffness (N m/rad).
+    pub off_axis_stiffness: f64,
+    /// Off-axis damping (N m s/rad).
+    pub off_axis_damping: f64,
+}
+
+/// What a full3d run produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct Full3dSummary {
+    /// Samples written.
+    pub samples: usize,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// Integrator description.
+    pub integrator: String,
+    /// Degrees of freedom (6 per segment).
+    pub dof: usize,
+    /// RK4 steps taken.
+    pub steps: u64,
+    /// Wall time of the integration (s).
+    pub seconds: f64,
+    /// Steps per second of wall time.
+    pub steps_per_second: f64,
+    /// Largest joint translation over the run (m, model units for Model P).
+    pub max_translation: f64,
+    /// Largest off-plane angle (tilt or roll) of any segment (rad).
+    pub max_off_plane_angle: f64,
+    /// RK4 stability limit of the couplings (s).
+    pub stable_step: f64,
+    /// The couplings of the first leg's joints, hip first.
+    pub couplings: Vec<CouplingRecord>,
+}
+
+/// Hinge torques (joint convention) of both legs at time `t`.
+pub fn hinge_torques(
+    law: &crate::torque::TorqueLaw<SEGMENTS>,
+    conv: TorqueConvention,
+    delay: f64,
+    legs: usize,
+    t: f64,
+    tau: &mut [f64],
+) {
+    for leg in 0..legs {
+        let tl = law.at(if leg == 0 { t } else { t - delay });
+        for j in 0..SEGMENTS {
+            tau[SEGMENTS * leg + j] = match conv {
+                TorqueConvention::Joint => tl[j],
+                // absolute T_i: tau_j = sum_{k >= j} T_k, so that Q_i = tau_i - tau_{i+1} = T_i
+                TorqueConvention::Absolute => (j..SEGMENTS).map(|k| tl[k]).sum(),
+            };
+        }
+    }
+}
+
+/// Absolute sagittal angles `phi = pelvis + cumulative hinge angles` and
+/// their rates for every leg and sample, unwrapped in time.
+pub fn sagittal_angles(model: &Model3d, tr: &Trajectory3d) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let nj = model.joints.len();
+    let mut phi: Vec<Vec<f64>> = Vec::with_capacity(tr.t.len());
+    let mut dphi = Vec::with_capacity(tr.t.len());
+    for s in &tr.states {
+        let jc = model.joint_coordinates(s);
+        let mut p = vec![0.0; nj];
+        let mut d = vec![0.0; nj];
+        for j in 0..nj {
+            let (base, dbase) = if j % SEGMENTS == 0 {
+                (model.pelvis_angle, 0.0)
+            } else {
+                (p[j - 1], d[j - 1])
+            };
+            p[j] = base + jc[j].0;
+            d[j] = dbase + jc[j].1;
+        }
+        if let Some(prev) = phi.last() {
+            for j in 0..nj {
+                let turns = ((prev[j] - p[j]) / std::f64::consts::TAU).round();
+                p[j] += turns * std::f64::consts::TAU;
+            }
+        }
+        phi.push(p);
+        dphi.push(d);
+    }
+    (phi, dphi)
+}
+
+/// Run a full3d simulate problem and write its results under `out`.
+pub fn run(
+    problem: &Problem,
+    spec: &Full3dSpec,
+    file: &Path,
+    out: &Path,
+) -> Result<(Full3dSummary, Trajectory3d), AppError> {
+    problem.check_name(file)?;
+    let model = build_model(problem, spec, file)?;
+    let (law, conv) = problem.torque_law(file)?;
+    let (phi0, dphi0) = problem.initial_state(file)?;
+    let step = check_step(problem, &model, file)?;
+    let sim = problem.simulation(file)?;
+    let t_out = output_times(0.0, sim.duration, sim.output_interval);
+    let legs = model.legs();
+    let x0 = model.planar_state(&vec![phi0.into(); legs], &vec![dphi0.into(); legs]);
+    let delay = spec.second_leg_delay;
+    let start = Instant::now();
+    let tr = simulate(
+        &model,
+        |t, tau: &mut [f64]| hinge_torques(&law, conv, delay, legs, t, tau),
+        x0,
+        &t_out,
+        step,
+    );
+    let seconds = start.elapsed().as_secs_f64();
+    if tr.t.len() < t_out.len() {
+        let t = t_out.get(tr.t.len()).copied().unwrap_or(sim.duration);
+        return Err(AppError::Failed(format!(
+            "{}: simulation failed: state not finite before t = {t} s (lower simulation.step or the coupling stiffness)",
+            file.display()
+        )));
+    }
+    let (phi, dphi) = sagittal_angles(&model, &tr);
+    let mut max_d: f64 = 0.0;
+    let mut max_off: f64 = 0.0;
+    // columns
+    let mut header: Vec<String> = [
+        "t", "phi1", "phi2", "phi3", "phi4", "dphi1", "dphi2", "dphi3", "dphi4", "tau1", "tau2",
+        "tau3", "tau4",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for leg in 1..legs {
+        for i in 1..=SEGMENTS {
+            header.push(format!("leg{}_phi{i}", leg + 1));
+        }
+    }
+    for leg in 0..legs {
+        for i in 1..=SEGMENTS {
+            header.push(format!("leg{}_tilt{i}", leg + 1));
+            header.push(format!("leg{}_roll{i}", leg + 1));
+        }
+        for j in 1..=SEGMENTS {
+            for c in ["x", "y", "z"] {
+                header.push(format!("leg{}_d{j}_{c}", leg + 1));
+            }
+        }
+    }
+    let mut rows: Vec<Vec<f64>> = Vec::with_capacity(tr.t.len());
+    for (k, s) in tr.states.iter().enumerate() {
+        let t = tr.t[k];
+        let mut r = vec![t];
+        r.extend_from_slice(&phi[k][..SEGMENTS]);
+        r.extend_from_slice(&dphi[k][..SEGMENTS]);
+        r.extend(law.at(t).iter());
+        for leg in 1..legs {
+            r.extend_from_slice(&phi[k][SEGMENTS * leg..SEGMENTS * (leg + 1)]);
+        }
+        let jc = model.joint_coordinates(s);
+        for leg in 0..legs {
+            for i in 0..SEGMENTS {
+                let (tilt, roll) = off_plane_angles(&s[SEGMENTS * leg + i].rotation());
+                max_off = max_off.max(tilt.abs()).max(roll.abs());
+                r.push(tilt);
+                r.push(roll);
+            }
+            for j in 0..SEGMENTS {
+                let d = jc[SEGMENTS * leg + j].2;
+                max_d = max_d.max(d.norm());
+                r.extend(d.iter());
+            }
+        }
+        rows.push(r);
+    }
+    let csv = out.join("trajectory.csv");
+    let hdr: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(&csv, &hdr, rows.iter().cloned()).map_err(write_err(&csv))?;
+    write_plots(&problem.name, &header, &rows, legs, out)?;
+    write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
+    let summary = Full3dSummary {
+        samples: tr.t.len(),
+        duration: sim.duration,
+        integrator: format!("rk4 on SE(3), quaternions renormalised (dt <= {step} s)"),
+        dof: model.dof(),
+        steps: tr.steps,
+        seconds,
+        steps_per_second: tr.steps as f64 / seconds.max(1e-12),
+        max_translation: max_d,
+        max_off_plane_angle: max_off,
+        stable_step: crate::full3d::stable_step(&model),
+        couplings: model.joints[..SEGMENTS]
+            .iter()
+            .map(|j| CouplingRecord {
+                translation_stiffness: j.coupling.translation_stiffness,
+                translation_damping: j.coupling.translation_damping,
+                off_axis_stiffness: j.coupling.off_axis_stiffness,
+                off_axis_damping: j.coupling.off_axis_damping,
+            })
+            .collect(),
+    };
+    write_json(&out.join("run.json"), &summary).map_err(write_err(&out.join("run.json")))?;
+    Ok((summary, tr))
+}
+
+fn column(rows: &[Vec<f64>], c: usize) -> Vec<f64> {
+    rows.iter().map(|r| r[c]).collect()
+}
+
+fn write_plots(
+    title: &str,
+    header: &[String],
+    rows: &[Vec<f64>],
+    legs: usize,
+    out: &Path,
+) -> Result<(), AppError> {
+    let idx = |name: &str| header.iter().position(|h| h == name).unwrap_or(0);
+    let t = column(rows, 0);
+    let seg = ["thigh", "shank", "foot", "toes"];
+    // hinge angles
+    let mut cols: Vec<(String, Vec<f64>)> = Vec::new();
+    for leg in 0..legs {
+        for i in 1..=SEGMENTS {
+            let name = if leg == 0 {
+                format!("phi{i}")
+            } else {
+                format!("leg{}_phi{i}", leg + 1)
+            };
+            cols.push((
+                format!("leg {} phi{i} {}", leg + 1, seg[i - 1]),
+                column(rows, idx(&name)),
+            ));
+        }
+    }
+    let series: Vec<Series> = cols
+        .iter()
+        .map(|(n, y)| Series { name: n, x: &t, y })
+        .collect();
+    let p = out.join("angles.svg");
+    plot::line_plot(
+        &p,
+        &format!("{title}: absolute sagittal angles (hinge angles summed from the pelvis)"),
+        "time t (s)",
+        "angle phi from horizontal (rad)",
+        &series,
+        &[],
+    )
+    .map_err(plot_err(&p))?;
+    // translations, one panel per joint
+    let joints = ["hip", "knee", "ankle", "toes"];
+    let mut data: Vec<Vec<(String, Vec<f64>)>> = Vec::new();
+    for j in 1..=SEGMENTS {
+        let mut v = Vec::new();
+        for leg in 0..legs {
+            for c in ["x", "y", "z"] {
+                v.push((
+                    format!("leg {} d_{c}", leg + 1),
+                    column(rows, idx(&format!("leg{}_d{j}_{c}", leg + 1))),
+                ));
+            }
+        }
+        data.push(v);
+    }
+    let titles: Vec<String> = joints
+        .iter()
+        .map(|n| {
+            format!("{n}: joint translation in the parent's axes (x along the parent segment)")
+        })
+        .collect();
+    let panels: Vec<Panel> = data
+        .iter()
+        .zip(&titles)
+        .map(|(v, ti)| Panel {
+            title: ti,
+            y_label: "translation (m; model units for Model P)",
+            series: v
+                .iter()
+                .map(|(n, y)| Series { name: n, x: &t, y })
+                .collect(),
+            bands: vec![],
+        })
+        .collect();
+    let p = out.join("translations.svg");
+    plot::panel_plot(
+        &p,
+        &format!("{title}: microscopic joint translations"),
+        "time t (s)",
+        &panels,
+    )
+    .map_err(plot_err(&p))?;
+    // off-plane angles, one panel per segment
+    let mut data: Vec<Vec<(String, Vec<f64>)>> = Vec::new();
+    for i in 1..=SEGMENTS {
+        let mut v = Vec::new();
+        for leg in 0..legs {
+            for a in ["tilt", "roll"] {
+                v.push((
+                    format!("leg {} {a}", leg + 1),
+                    column(rows, idx(&format!("leg{}_{a}{i}", leg + 1))),
+                ));
+            }
+        }
+        data.push(v);
+    }
+    let titles: Vec<String> = seg
+        .iter()
+        .map(|n| format!("{n}: long-axis tilt out of the sagittal plane and roll"))
+        .collect();
+    let panels: Vec<Panel> = data
+        .iter()
+        .zip(&titles)
+        .map(|(v, ti)| Panel {
+            title: ti,
+            y_label: "angle (rad)",
+            series: v
+                .iter()
+                .map(|(n, y)| Series { name: n, x: &t, y })
+                .collect(),
+            bands: vec![],
+        })
+        .collect();
+    let p = out.join("off_plane.svg");
+    plot::panel_plot(
+        &p,
+        &format!("{title}: off-plane segment angles"),
+        "time t (s)",
+        &panels,
+    )
+    .map_err(plot_err(&p))?;
+    Ok(())
+}

@@ -1,0 +1,290 @@
+//! The whole model: eight (or four) SE(3) segments, flexible joints to a
+//! tethered pelvis, gravity, water; the right-hand side of the equations of
+//! motion, energies and impulses.
+
+use super::body::{quaternion_rate, BodyProps, BodyRate, BodyState};
+use super::joint::{hinge, Joint, Parent};
+use super::water::{drag_wrench, SegmentWater};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+/// Segments per leg (thigh, shank, foot, toes).
+pub const SEGMENTS: usize = 4;
+
+/// The 3D model of one or two legs hanging from a tethered pelvis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model3d {
+    /// Segments, leg by leg, proximal first (body `4 leg + i`).
+    pub bodies: Vec<BodyProps>,
+    /// Water terms per body (`None` in air).
+    pub water: Vec<Option<SegmentWater>>,
+    /// Joints, leg by leg, hip first (joint `4 leg + j` has child body `4 leg + j`).
+    pub joints: Vec<Joint>,
+    /// Gravitational acceleration in -y (m/s^2).
+    pub gravity: f64,
+    /// Angle of the pelvis `x` axis from +x about +z (rad); hip angles are
+    /// measured from it (`q_1 = phi_1 - pelvis_angle`).
+    pub pelvis_angle: f64,
+}
+
+/// Per-evaluation scratch space, allocated once.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    rot: Vec<Matrix3<f64>>,
+    vel: Vec<Vector3<f64>>,
+    omega: Vec<Vector3<f64>>,
+    force: Vec<Vector3<f64>>,
+    torque: Vec<Vector3<f64>>,
+}
+
+impl Workspace {
+    /// Space for `n` bodies.
+    pub fn new(n: usize) -> Self {
+        Self {
+            rot: vec![Matrix3::identity(); n],
+            vel: vec![Vector3::zeros(); n],
+            omega: vec![Vector3::zeros(); n],
+            force: vec![Vector3::zeros(); n],
+            torque: vec![Vector3::zeros(); n],
+        }
+    }
+}
+
+/// World-frame kinematics of both sides of a joint.
+struct JointKin {
+    /// Parent attachment offset from the parent's CoM (world; zero for the pelvis).
+    rp: Vector3<f64>,
+    /// Child attachment offset from the child's CoM (world).
+    rc: Vector3<f64>,
+    /// Translation `d = p_C - p_P`.
+    d: Vector3<f64>,
+    /// Its rate.
+    dd: Vector3<f64>,
+    /// Parent axes.
+    axes_p: Matrix3<f64>,
+    /// Relative angular velocity `omega_C - omega_P` (world).
+    dw: Vector3<f64>,
+}
+
+impl Model3d {
+    /// Number of legs.
+    pub fn legs(&self) -> usize {
+        self.bodies.len() / SEGMENTS
+    }
+
+    /// Degrees of freedom (6 per segment).
+    pub fn dof(&self) -> usize {
+        6 * self.bodies.len()
+    }
+
+    fn joint_kin(
+        &self,
+        j: &Joint,
+        states: &[BodyState],
+        rot: &[Matrix3<f64>],
+        vel: &[Vector3<f64>],
+        omega: &[Vector3<f64>],
+    ) -> JointKin {
+        let c = j.child;
+        let rc = rot[c] * j.child_offset;
+        let pc = states[c].x + rc;
+        let uc = vel[c] + omega[c].cross(&rc);
+        let (rp, pp, up, axes_p, wp) = match j.parent {
+            Parent::Pelvis { hip, axes } => (
+                Vector3::zeros(),
+                hip,
+                Vector3::zeros(),
+                axes,
+                Vector3::zeros(),
+            ),
+            Parent::Segment(p) => {
+                let rp = rot[p] * j.parent_offset;
+                (
+                    rp,
+                    states[p].x + rp,
+                    vel[p] + omega[p].cross(&rp),
+                    rot[p],
+                    omega[p],
+                )
+            }
+        };
+        JointKin {
+            rp,
+            rc,
+            d: pc - pp,
+            dd: uc - up,
+            axes_p,
+            dw: omega[c] - wp,
+        }
+    }
+
+    /// Right-hand side: the rates of every body under hinge torques `tau`
+    /// (joint convention, one per joint, `tau.len() == joints.len()`).
+    pub fn rates(
+        &self,
+        states: &[BodyState],
+        tau: &[f64],
+        out: &mut [BodyRate],
+        ws: &mut Workspace,
+    ) {
+        let n = self.bodies.len();
+        for b in 0..n {
+            let r = states[b].rotation();
+            ws.rot[b] = r;
+            ws.vel[b] = r * states[b].v;
+            ws.omega[b] = r * states[b].w;
+            let mut fy = -self.bodies[b].mass * self.gravity;
+            if let Some(w) = &self.water[b] {
+                fy += w.buoyancy;
+            }
+            ws.force[b] = Vector3::new(0.0, fy, 0.0);
+            ws.torque[b] = Vector3::zeros();
+        }
+        for (ji, j) in self.joints.iter().enumerate() {
+            let k = self.joint_kin(j, states, &ws.rot, &ws.vel, &ws.omega);
+            let cp = &j.coupling;
+            let f = -(k.d * cp.translation_stiffness + k.dd * cp.translation_damping);
+            let rc = &ws.rot[j.child];
+            let zp: Vector3<f64> = k.axes_p.column(2).into();
+            let zc: Vector3<f64> = rc.column(2).into();
+            let mut t = zc.cross(&zp) * cp.off_axis_stiffness;
+            if cp.off_axis_damping != 0.0 {
+                let axis = (zp + zc).normalize();
+                let perp = k.dw - axis * k.dw.dot(&axis);
+                t -= perp * cp.off_axis_damping;
+            }
+            let (q, g) = hinge(&k.axes_p, rc);
+            let qdot = g.dot(&k.dw);
+            let tau_h =
+                tau[ji] - cp.hinge_stiffness * (q - cp.hinge_rest) - cp.hinge_damping * qdot;
+            t += g * tau_h;
+            ws.force[j.child] += f;
+            ws.torque[j.child] += k.rc.cross(&f) + t;
+            if let Parent::Segment(p) = j.parent {
+                ws.force[p] -= f;
+                ws.torque[p] -= k.rp.cross(&f) + t;
+            }
+        }
+        for b in 0..n {
+            let s = &states[b];
+            let rt = ws.rot[b].transpose();
+            let mut fb = rt * ws.force[b];
+            let mut tb = rt * ws.torque[b];
+            let body = &self.bodies[b];
+            if let Some(w) = &self.water[b] {
+                let (fd, td) = drag_wrench(w.drag, body.com, body.length, &s.v, &s.w);
+                fb += fd;
+                tb += td;
+            }
+            let (dv, dw) = body.accelerations(&s.v, &s.w, &fb, &tb);
+            out[b] = BodyRate {
+                dx: ws.vel[b],
+                dq: quaternion_rate(&s.q, &s.w),
+                dv,
+                dw,
+            };
+        }
+    }
+
+    /// Per joint: hinge angle `q`, its rate `q'`, and the translation `d`
+    /// expressed in the parent's axes.
+    pub fn joint_coordinates(&self, states: &[BodyState]) -> Vec<(f64, f64, Vector3<f64>)> {
+        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
+        let vel: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
+        let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+        self.joints
+            .iter()
+            .map(|j| {
+                let k = self.joint_kin(j, states, &rot, &vel, &omega);
+                let (q, g) = hinge(&k.axes_p, &rot[j.child]);
+                (q, g.dot(&k.dw), k.axes_p.transpose() * k.d)
+            })
+            .collect()
+    }
+
+    /// Total energy: kinetic (body and entrained water), gravity, buoyancy and
+    /// every joint spring.
+    pub fn energy(&self, states: &[BodyState]) -> f64 {
+        let mut e = 0.0;
+        for (b, s) in states.iter().enumerate() {
+            let body = &self.bodies[b];
+            e += body.kinetic_energy(&s.v, &s.w);
+            let mut wy = body.mass * self.gravity;
+            if let Some(w) = &self.water[b] {
+                wy -= w.buoyancy;
+            }
+            e += wy * s.x.y;
+        }
+        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
+        let zeros = vec![Vector3::zeros(); states.len()];
+        for j in &self.joints {
+            let k = self.joint_kin(j, states, &rot, &zeros, &zeros);
+            let cp = &j.coupling;
+            let zp: Vector3<f64> = k.axes_p.column(2).into();
+            let zc: Vector3<f64> = rot[j.child].column(2).into();
+            let (q, _) = hinge(&k.axes_p, &rot[j.child]);
+            e += 0.5 * cp.translation_stiffness * k.d.norm_squared()
+                + cp.off_axis_stiffness * (1.0 - zc.dot(&zp))
+                + 0.5 * cp.hinge_stiffness * (q - cp.hinge_rest).powi(2);
+        }
+        e
+    }
+
+    /// Total Kirchhoff impulses in the world frame: linear `sum R p` and
+    /// angular about `point`, `sum (x - point) x R p + R pi`.
+    pub fn impulses(
+        &self,
+        states: &[BodyState],
+        point: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let mut lin = Vector3::zeros();
+        let mut ang = Vector3::zeros();
+        for (b, s) in states.iter().enumerate() {
+            let r = s.rotation();
+            let (p, pi) = self.bodies[b].impulses(&s.v, &s.w);
+            let pw = r * p;
+            lin += pw;
+            ang += (s.x - point).cross(&pw) + r * pi;
+        }
+        (lin, ang)
+    }
+
+    /// Hip centre of leg `leg` (world).
+    pub fn hip(&self, leg: usize) -> Vector3<f64> {
+        match self.joints[SEGMENTS * leg].parent {
+            Parent::Pelvis { hip, .. } => hip,
+            Parent::Segment(_) => Vector3::zeros(),
+        }
+    }
+
+    /// A state with every leg in the sagittal pose of absolute angles `phi`
+    /// and rates `dphi` (one set per leg), all joints closed (`d = 0`).
+    pub fn planar_state(
+        &self,
+        phi: &[[f64; SEGMENTS]],
+        dphi: &[[f64; SEGMENTS]],
+    ) -> Vec<BodyState> {
+        let mut out = Vec::with_capacity(self.bodies.len());
+        for leg in 0..self.legs() {
+            let mut p = self.hip(leg);
+            let mut vp = Vector3::<f64>::zeros();
+            for i in 0..SEGMENTS {
+                let b = &self.bodies[SEGMENTS * leg + i];
+                let (ph, w) = (phi[leg][i], dphi[leg][i]);
+                let e = Vector3::new(ph.cos(), ph.sin(), 0.0);
+                let n = Vector3::new(-ph.sin(), ph.cos(), 0.0);
+                let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), ph);
+                let x = p + e * b.com;
+                let v = vp + n * (w * b.com);
+                out.push(BodyState {
+                    x,
+                    q: q.into_inner(),
+                    v: q.inverse() * v,
+                    w: Vector3::new(0.0, 0.0, w),
+                });
+                p += e * b.length;
+                vp += n * (w * b.length);
+            }
+        }
+        out
+    }
+}

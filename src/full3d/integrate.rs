@@ -1,0 +1,177 @@
+//! Time integration on the group: classical RK4 on (position, quaternion,
+//! body velocities) with the quaternion kinematics `q' = 1/2 q (0, omega)`
+//! and renormalisation of every quaternion after each step (Crouch-Grossman
+//! style projection back onto SO(3)).  Fixed steps; the step must resolve the
+//! stiff joint couplings (see [`stable_step`]).
+
+use super::body::{BodyRate, BodyState};
+use super::dynamics::{Model3d, Workspace};
+use super::joint::Parent;
+use nalgebra::Quaternion;
+
+/// Reusable RK4 stage storage for a model of `n` bodies.
+#[derive(Debug, Clone)]
+pub struct Rk4Group {
+    k: [Vec<BodyRate>; 4],
+    stage: Vec<BodyState>,
+    tau: Vec<f64>,
+    ws: Workspace,
+}
+
+fn axpy(out: &mut [BodyState], x: &[BodyState], k: &[BodyRate], h: f64) {
+    for ((o, s), r) in out.iter_mut().zip(x).zip(k) {
+        o.x = s.x + r.dx * h;
+        o.q = s.q + r.dq * h;
+        o.v = s.v + r.dv * h;
+        o.w = s.w + r.dw * h;
+    }
+}
+
+impl Rk4Group {
+    /// Workspace for `model`.
+    pub fn new(model: &Model3d) -> Self {
+        let n = model.bodies.len();
+        Self {
+            k: std::array::from_fn(|_| vec![BodyRate::default(); n]),
+            stage: vec![
+                BodyState {
+                    x: Default::default(),
+                    q: Quaternion::identity(),
+                    v: Default::default(),
+                    w: Default::default(),
+                };
+                n
+            ],
+            tau: vec![0.0; model.joints.len()],
+            ws: Workspace::new(n),
+        }
+    }
+
+    /// One RK4 step of size `h` from time `t`; `torque(t, tau)` fills the
+    /// hinge torques (joint convention) at time `t`.
+    pub fn step<F: FnMut(f64, &mut [f64])>(
+        &mut self,
+        model: &Model3d,
+        torque: &mut F,
+        t: f64,
+        x: &mut [BodyState],
+        h: f64,
+    ) {
+        let [k1, k2, k3, k4] = &mut self.k;
+        torque(t, &mut self.tau);
+        model.rates(x, &self.tau, k1, &mut self.ws);
+        axpy(&mut self.stage, x, k1, 0.5 * h);
+        torque(t + 0.5 * h, &mut self.tau);
+        model.rates(&self.stage, &self.tau, k2, &mut self.ws);
+        axpy(&mut self.stage, x, k2, 0.5 * h);
+        model.rates(&self.stage, &self.tau, k3, &mut self.ws);
+        axpy(&mut self.stage, x, k3, h);
+        torque(t + h, &mut self.tau);
+        model.rates(&self.stage, &self.tau, k4, &mut self.ws);
+        let c = h / 6.0;
+        for (i, s) in x.iter_mut().enumerate() {
+            let (a, b, d, e) = (&k1[i], &k2[i], &k3[i], &k4[i]);
+            s.x += (a.dx + (b.dx + d.dx) * 2.0 + e.dx) * c;
+            s.q += (a.dq + (b.dq + d.dq) * 2.0 + e.dq) * c;
+            s.v += (a.dv + (b.dv + d.dv) * 2.0 + e.dv) * c;
+            s.w += (a.dw + (b.dw + d.dw) * 2.0 + e.dw) * c;
+            s.q = s.q.normalize();
+        }
+    }
+}
+
+/// An upper estimate of the highest natural frequency (rad/s) of the joint
+/// couplings: for each body, the sum over its joints of stiffness times the
+/// point compliance `1/m + |a|^2 / I_min` of each side (translation) or
+/// `1/I_min` (rotation), maximised over bodies (a Gershgorin bound on the
+/// undamped, dry stiffness-to-mass ratio).
+pub fn highest_frequency(model: &Model3d) -> f64 {
+    let n = model.bodies.len();
+    let mut load = vec![0.0_f64; n];
+    let comp = |b: usize, a: &nalgebra::Vector3<f64>| {
+        let body = &model.bodies[b];
+        (
+            1.0 / body.mass + a.norm_squared() / body.min_inertia(),
+            1.0 / body.min_inertia(),
+        )
+    };
+    for j in &model.joints {
+        let cp = &j.coupling;
+        let (tc, rc) = comp(j.child, &j.child_offset);
+        let (tp, rp) = match j.parent {
+            Parent::Pelvis { .. } => (0.0, 0.0),
+            Parent::Segment(p) => comp(p, &j.parent_offset),
+        };
+        let kh = cp.hinge_stiffness;
+        let w2 = cp.translation_stiffness * (tc + tp) + (cp.off_axis_stiffness + kh) * (rc + rp);
+        load[j.child] += w2;
+        if let Parent::Segment(p) = j.parent {
+            load[p] += w2;
+        }
+    }
+    load.iter().fold(0.0_f64, |m, v| m.max(*v)).sqrt()
+}
+
+/// Largest RK4 step that keeps the stiffest coupling mode inside RK4's
+/// stability region with a margin: `2.5 / omega_max` (the boundary on the
+/// imaginary axis is `2.83 / omega`).
+pub fn stable_step(model: &Model3d) -> f64 {
+    2.5 / highest_frequency(model)
+}
+
+/// A sampled 3D trajectory.
+#[derive(Debug, Clone)]
+pub struct Trajectory3d {
+    /// Sample times.
+    pub t: Vec<f64>,
+    /// Body states at each sample.
+    pub states: Vec<Vec<BodyState>>,
+    /// RK4 steps taken.
+    pub steps: u64,
+}
+
+/// Integrate from `x0` at `t_out[0]` through the sorted output times with
+/// RK4 steps of at most `h` (each output interval is cut into equal steps).
+/// Stops with the samples so far if the state becomes non-finite.
+pub fn simulate<F: FnMut(f64, &mut [f64])>(
+    model: &Model3d,
+    mut torque: F,
+    x0: Vec<BodyState>,
+    t_out: &[f64],
+    h: f64,
+) -> Trajectory3d {
+    let mut rk = Rk4Group::new(model);
+    let mut x = x0;
+    let mut tr = Trajectory3d {
+        t: Vec::with_capacity(t_out.len()),
+        states: Vec::with_capacity(t_out.len()),
+        steps: 0,
+    };
+    let Some(&t0) = t_out.first() else {
+        return tr;
+    };
+    let mut t = t0;
+    for &to in t_out {
+        let span = to - t;
+        if span > 0.0 {
+            let n = (span / h - 1e-9).ceil().max(1.0) as u64;
+            let hs = span / n as f64;
+            for k in 0..n {
+                rk.step(model, &mut torque, t + k as f64 * hs, &mut x, hs);
+            }
+            tr.steps += n;
+            t = to;
+        }
+        if !x.iter().all(|s| {
+            s.x.iter()
+                .chain(s.v.iter())
+                .chain(s.w.iter())
+                .all(|v| v.is_finite())
+        }) {
+            break;
+        }
+        tr.t.push(to);
+        tr.states.push(x.clone());
+    }
+    tr
+}

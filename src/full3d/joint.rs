@@ -1,0 +1,99 @@
+//! Flexible joints: viscoelastic couplings between adjacent segments (or the
+//! pelvis and the thigh) that allow the small translations and off-axis
+//! rotations of real joints, with the hinge rotation driven by muscle torques.
+//!
+//! Joint `j` joins a parent frame `P` (pelvis or the proximal segment) at its
+//! attachment point `p_P` (the parent's distal end; the hip centre for the
+//! pelvis) to the child segment `C` at its proximal end `p_C`:
+//!
+//! - translation: `d = p_C - p_P` (world), spring and damper
+//!   `F_C = -k_t d - c_t d'` on the child at `p_C`, `-F_C` on the parent at
+//!   `p_P` (potential `1/2 k_t |d|^2`);
+//! - off-axis rotation: the hinge axes `z_P`, `z_C` are held parallel by the
+//!   couple `T_C = k_r z_C x z_P` (potential `k_r (1 - z_C . z_P)`, i.e.
+//!   `1/2 k_r theta^2` for a small tilt `theta`) and the damper
+//!   `-c_r (omega_C - omega_P)_perp` on the relative angular velocity normal
+//!   to the axis;
+//! - hinge: the angle `q = atan2(x_C . y_P, x_C . x_P)` of the child's axis in
+//!   the parent's sagittal plane (in the planar case `q = phi_C - phi_P`); a
+//!   torque `tau` about the hinge acts as the couple `tau g` on the child and
+//!   `-tau g` on the parent with `g = dq/dtheta_C = x_C x (c y_P - s x_P) / (s^2 + c^2)`,
+//!   so that its power is exactly `tau q'` (in the planar case `g = z`).
+//!   `tau` is the muscle torque plus the passive `-k_h (q - rest) - c_h q'`.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Stiffness and damping of one flexible joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coupling {
+    /// Translational stiffness `k_t`, all three directions (N/m).
+    pub translation_stiffness: f64,
+    /// Translational damping `c_t` (N s/m).
+    pub translation_damping: f64,
+    /// Rotational stiffness off the hinge axis `k_r` (N m/rad).
+    pub off_axis_stiffness: f64,
+    /// Rotational damping off the hinge axis `c_r` (N m s/rad).
+    pub off_axis_damping: f64,
+    /// Passive hinge stiffness `k_h` (N m/rad).
+    pub hinge_stiffness: f64,
+    /// Passive hinge damping `c_h` (N m s/rad).
+    pub hinge_damping: f64,
+    /// Hinge angle at which the passive hinge spring is relaxed (rad).
+    pub hinge_rest: f64,
+}
+
+/// The parent side of a joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Parent {
+    /// The fixed (tethered) pelvis: the hip centre in the world and the
+    /// pelvis axes (columns `x_P, y_P, z_P`).
+    Pelvis {
+        /// Hip centre (world).
+        hip: Vector3<f64>,
+        /// Pelvis orientation (world).
+        axes: Matrix3<f64>,
+    },
+    /// Another segment, by body index, attached at its distal end.
+    Segment(usize),
+}
+
+/// One joint of the model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Joint {
+    /// The parent.
+    pub parent: Parent,
+    /// Child body index.
+    pub child: usize,
+    /// Parent attachment offset from the parent's CoM, parent body frame
+    /// (unused for the pelvis).
+    pub parent_offset: Vector3<f64>,
+    /// Child attachment offset from the child's CoM, child body frame.
+    pub child_offset: Vector3<f64>,
+    /// Stiffness and damping.
+    pub coupling: Coupling,
+}
+
+/// Hinge angle `q` and hinge couple axis `g` of a child frame relative to a
+/// parent frame (columns are the body axes in world coordinates).
+#[inline]
+pub fn hinge(parent: &Matrix3<f64>, child: &Matrix3<f64>) -> (f64, Vector3<f64>) {
+    let xp = parent.column(0);
+    let yp = parent.column(1);
+    let xc: Vector3<f64> = child.column(0).into();
+    let s = xc.dot(&yp);
+    let c = xc.dot(&xp);
+    let q = s.atan2(c);
+    let rho2 = s * s + c * c;
+    let g = xc.cross(&(yp * c - xp * s)) / rho2;
+    (q, g)
+}
+
+/// Off-plane angles of a segment frame relative to the world sagittal plane
+/// (`x`-`y`): the tilt of the long axis out of the plane, `asin(x_b . z)`,
+/// and the roll of the hinge axis about the long axis, `atan2(y_b . z, z_b . z)`.
+#[inline]
+pub fn off_plane_angles(r: &Matrix3<f64>) -> (f64, f64) {
+    let tilt = r[(2, 0)].clamp(-1.0, 1.0).asin();
+    let roll = r[(2, 1)].atan2(r[(2, 2)]);
+    (tilt, roll)
+}

@@ -1,0 +1,25 @@
+//! The paper's general model, equations (1)-(9): two legs of four segments,
+//! each segment a rigid body in SE(3) (48 degrees of freedom), coupled by
+//! flexible joints, with Newton-Euler-Kirchhoff dynamics in water.
+//!
+//! - [`body`]: one segment, its added-mass tensor and Kirchhoff equations;
+//! - [`joint`]: viscoelastic joint couplings and the hinge;
+//! - [`water`]: buoyancy and strip-theory drag per body axis;
+//! - [`dynamics`]: the assembled model;
+//! - [`integrate`]: RK4 on the group with quaternion renormalisation.
+//!
+//! The sagittal restriction (planar initial state, planar torques, stiff
+//! joints) converges to the planar chain of [`crate::model`].
+
+pub mod body;
+pub mod build;
+pub mod dynamics;
+pub mod integrate;
+pub mod joint;
+pub mod spec;
+pub mod water;
+
+pub use body::{BodyProps, BodyRate, BodyState};
+pub use dynamics::{Model3d, Workspace, SEGMENTS};
+pub use integrate::{simulate, stable_step, Rk4Group, Trajectory3d};
+pub use joint::{Coupling, Joint, Parent};

@@ -1,0 +1,468 @@
+//! The `full3d` model in a problem file: `"model": {"preset": "full3d", ...}`.
+//! Every field has a documented default; [`build_model`] validates it and
+//! builds the [`Model3d`].
+
+use super::build::{build, couplings_from_frequency, Segment3d, WaterParams};
+use super::dynamics::{Model3d, SEGMENTS};
+use super::integrate::stable_step;
+use crate::io::error::{finite, non_negative, positive, InputError};
+use crate::io::problem::{per_joint, resolve, IntegratorKind, ModelSpec, PerJoint, Problem};
+use crate::model::presets::{self, Sex};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::FRAC_PI_2;
+use std::path::{Path, PathBuf};
+
+/// The 3D model of equations (1)-(9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Full3dSpec {
+    /// Where the segment masses, lengths, CoMs and inertias come from: a
+    /// planar model preset (`paper`, `adult` or `custom`), the same tables as
+    /// the planar model.  For `adult` the two off-sagittal moments of inertia
+    /// come from the same de Leva table (transverse and longitudinal radii;
+    /// the toes take the foot's ratios to its sagittal radius).
+    pub segments: ModelSpec,
+    /// Number of legs, 1 or 2 (default 2: the 48-DOF model).
+    #[serde(default = "default_legs")]
+    pub legs: usize,
+    /// Distance between the two hip centres (default: 0.2 x the leg length,
+    /// 0.18 m for a 1.75 m adult, close to the inter-hip-centre distance of
+    /// adults; 0.8 for Model P).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hip_width: Option<f64>,
+    /// Angle of the tethered pelvis's `x` axis from +x (rad); the hip angle is
+    /// `q_1 = phi_1 - pelvis_angle` (default -pi/2, as the planar presets:
+    /// Model W's prone leg uses pi).
+    #[serde(default = "default_pelvis")]
+    pub pelvis_angle: f64,
+    /// Smallest principal moment of inertia as a fraction of `m l^2`
+    /// (default 1e-5).  Model P's point masses have no inertia; a rigid body
+    /// needs some.  In B3 the planar chain with `I = eps m l^2` differs from
+    /// `I = 0` by 2.4 eps rad at most, i.e. 2.4e-5 rad at the default.
+    #[serde(default = "default_eps")]
+    pub min_inertia_fraction: f64,
+    /// Joint couplings.
+    #[serde(default)]
+    pub couplings: CouplingSpec,
+    /// Water (default: none, the leg in air).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub water: Option<WaterSpec>,
+    /// The second leg follows the torque law delayed by this time (s)
+    /// (default 0; half a kick period for a flutter kick).
+    #[serde(default)]
+    pub second_leg_delay: f64,
+}
+
+/// Stiffness and damping of the flexible joints, hip first.  Anything not
+/// given follows from `frequency` and `damping_ratio` (see
+/// [`couplings_from_frequency`]): translation `k_t = m_distal (2 pi f)^2`,
+/// off-axis rotation `k_r = J_distal (2 pi f_r)^2`.  The hinge's own passive
+/// stiffness and damping are the problem's `joints` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingSpec {
+    /// Natural frequency of the joint translation under the distal leg
+    /// (Hz, default 20): the static stretch under the distal weight is
+    /// `g / (2 pi f)^2`, 0.6 mm in an adult, the order of real joint laxity
+    /// and far above kick frequencies (~1.5 Hz) so the hinge motion is that
+    /// of a rigid hinge to (1.5/20)^2; B3 is matched to 3e-4 rad.
+    #[serde(default = "default_frequency")]
+    pub frequency: f64,
+    /// Natural frequency of the off-axis rotation (Hz, default: `frequency`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation_frequency: Option<f64>,
+    /// Damping ratio of each joint's local vibration (default 0.1: light,
+    /// like soft tissue; microscopic vibrations decay in a few periods).
+    #[serde(default = "default_zeta")]
+    pub damping_ratio: f64,
+    /// Translational stiffness per joint (N/m), overrides `frequency`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub translation_stiffness: Option<PerJoint>,
+    /// Translational damping per joint (N s/m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub translation_damping: Option<PerJoint>,
+    /// Off-axis rotational stiffness per joint (N m/rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub off_axis_stiffness: Option<PerJoint>,
+    /// Off-axis rotational damping per joint (N m s/rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub off_axis_damping: Option<PerJoint>,
+}
+
+impl Default for CouplingSpec {
+    fn default() -> Self {
+        Self {
+            frequency: default_frequency(),
+            rotation_frequency: None,
+            damping_ratio: default_zeta(),
+            translation_stiffness: None,
+            translation_damping: None,
+            off_axis_stiffness: None,
+            off_axis_damping: None,
+        }
+    }
+}
+
+/// Water of Model W (benchmarks.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaterSpec {
+    /// Water density (kg/m^3, default 1000).
+    #[serde(default = "default_rho")]
+    pub density: f64,
+    /// Transverse added-mass coefficient `C_a` (default 1, a circular cylinder).
+    #[serde(default = "default_one")]
+    pub added_mass_coefficient: f64,
+    /// Axial added mass as a fraction of the displaced mass (default 0:
+    /// slender strip theory, as Model W).
+    #[serde(default)]
+    pub axial_added_mass_fraction: f64,
+    /// Normal drag coefficient `C_d` (default 1).
+    #[serde(default = "default_one")]
+    pub drag_coefficient: f64,
+    /// Segment densities, thigh to toes (kg/m^3, default Model W's
+    /// 1050, 1090, 1100, 1100 from Dempster via Winter 2009).
+    #[serde(default = "default_densities")]
+    pub segment_density: Vec<f64>,
+}
+
+fn default_legs() -> usize {
+    2
+}
+fn default_pelvis() -> f64 {
+    -FRAC_PI_2
+}
+fn default_eps() -> f64 {
+    1e-5
+}
+fn default_frequency() -> f64 {
+    20.0
+}
+fn default_zeta() -> f64 {
+    0.1
+}
+fn default_rho() -> f64 {
+    1000.0
+}
+fn default_one() -> f64 {
+    1.0
+}
+fn default_densities() -> Vec<f64> {
+    vec![1050.0, 1090.0, 1100.0, 1100.0]
+}
+
+/// Off-sagittal radii of gyration (transverse, longitudinal) / length for
+/// thigh, shank and foot from a de Leva-format table.
+fn deleva_off_sagittal(
+    text: &str,
+    sex: Sex,
+    file: &Path,
+) -> Result<[(f64, f64, f64); 3], InputError> {
+    let sex_name = match sex {
+        Sex::Male => "male",
+        Sex::Female => "female",
+    };
+    let names = ["Thigh", "Shank", "Foot"];
+    let mut out = [None; 3];
+    let mut header: Option<Vec<String>> = None;
+    for line in text.lines().map(str::trim) {
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let cols: Vec<String> = line.split(',').map(|s| s.trim().to_string()).collect();
+        let Some(h) = &header else {
+            header = Some(cols);
+            continue;
+        };
+        let col = |n: &str| h.iter().position(|c| c == n);
+        let (Some(iseg), Some(isex), Some(isag), Some(itr), Some(ilo)) = (
+            col("segment"),
+            col("sex"),
+            col("rg_sagittal_frac"),
+            col("rg_transverse_frac"),
+            col("rg_longitudinal_frac"),
+        ) else {
+            return Err(InputError::new(
+                file,
+                "header",
+                "has no rg_sagittal_frac, rg_transverse_frac and rg_longitudinal_frac columns",
+                "the full3d model needs de Leva's three radii of gyration",
+            ));
+        };
+        let Some(k) = names
+            .iter()
+            .position(|n| cols.get(iseg).map(String::as_str) == Some(*n))
+        else {
+            continue;
+        };
+        if cols.get(isex).map(String::as_str) != Some(sex_name) {
+            continue;
+        }
+        let num = |i: usize| {
+            cols.get(i)
+                .and_then(|s| s.parse::<f64>().ok())
+                .filter(|v| v.is_finite() && *v > 0.0)
+        };
+        match (num(isag), num(itr), num(ilo)) {
+            (Some(a), Some(b), Some(c)) => out[k] = Some((a, b, c)),
+            _ => {
+                return Err(InputError::new(
+                    file,
+                    names[k],
+                    "has a radius of gyration that is not a positive number",
+                    "fix the table",
+                ))
+            }
+        }
+    }
+    let mut res = [(0.0, 0.0, 0.0); 3];
+    for k in 0..3 {
+        res[k] = out[k].ok_or_else(|| {
+            InputError::new(file, names[k], format!("no {sex_name} row"), "add the row")
+        })?;
+    }
+    Ok(res)
+}
+
+fn joint_values(
+    file: &Path,
+    field: &str,
+    v: &Option<PerJoint>,
+) -> Result<Option<[f64; SEGMENTS]>, InputError> {
+    let Some(v) = v else { return Ok(None) };
+    let x = per_joint(file, field, v)?;
+    for i in 0..SEGMENTS {
+        non_negative(file, &format!("{field}[{i}]"), x[i])?;
+    }
+    Ok(Some(x.into()))
+}
+
+/// Validate the spec and build the model (`file` is the problem file, for
+/// messages and relative paths).
+pub fn build_model(
+    problem: &Problem,
+    spec: &Full3dSpec,
+    file: &Path,
+) -> Result<Model3d, InputError> {
+    if matches!(spec.segments, ModelSpec::Full3d(_)) {
+        return Err(InputError::new(
+            file,
+            "model.segments.preset",
+            "cannot itself be `full3d`",
+            "use `paper`, `adult` or `custom`",
+        ));
+    }
+    if spec.legs != 1 && spec.legs != 2 {
+        return Err(InputError::new(
+            file,
+            "model.legs",
+            format!("is {}", spec.legs),
+            "give 1 or 2",
+        ));
+    }
+    let mut planar = problem.clone();
+    planar.model = spec.segments.clone();
+    let chain = planar.chain(file)?;
+    let eps = positive(
+        file,
+        "model.min_inertia_fraction",
+        spec.min_inertia_fraction,
+    )?;
+    let pelvis = finite(file, "model.pelvis_angle", spec.pelvis_angle)?;
+    finite(file, "model.second_leg_delay", spec.second_leg_delay)?;
+    let leg_length: f64 = chain.segments.iter().map(|s| s.length).sum();
+    let hip_width = match spec.hip_width {
+        Some(w) => non_negative(file, "model.hip_width", w)?,
+        None => 0.2 * leg_length,
+    };
+    // off-sagittal moments: (longitudinal, antero-posterior) per segment
+    let mut off = [(0.0, 0.0); SEGMENTS];
+    if let ModelSpec::Adult { sex, table, .. } = &spec.segments {
+        let (text, tfile) = match table {
+            None => (
+                presets::DELEVA_TABLE.to_string(),
+                PathBuf::from("data/anthropometry_deleva1996.csv"),
+            ),
+            Some(t) => {
+                let full = resolve(file, t);
+                let text = std::fs::read_to_string(&full).map_err(|e| {
+                    InputError::new(
+                        file,
+                        "model.segments.table",
+                        format!("cannot read {} ({e})", full.display()),
+                        "fix the path",
+                    )
+                })?;
+                (text, full)
+            }
+        };
+        let r = deleva_off_sagittal(&text, *sex, &tfile)?;
+        for (i, s) in chain.segments.iter().enumerate() {
+            let (sag, tr, lo) = if i < 3 {
+                r[i]
+            } else {
+                (r[2].0, r[2].0, r[2].2)
+            };
+            let i_sag = s.inertia;
+            off[i] = (i_sag * (lo / sag).powi(2), i_sag * (tr / sag).powi(2));
+        }
+    } else {
+        for (i, s) in chain.segments.iter().enumerate() {
+            off[i] = (0.0, s.inertia);
+        }
+    }
+    let segs: [Segment3d; SEGMENTS] = std::array::from_fn(|i| {
+        let s = chain.segments[i];
+        let floor = eps * s.mass * s.length * s.length;
+        Segment3d {
+            length: s.length,
+            mass: s.mass,
+            com: s.com,
+            inertia: Vector3::new(
+                off[i].0.max(floor),
+                off[i].1.max(floor),
+                s.inertia.max(floor),
+            ),
+        }
+    });
+    let c = &spec.couplings;
+    let f = positive(file, "model.couplings.frequency", c.frequency)?;
+    let fr = match c.rotation_frequency {
+        Some(v) => positive(file, "model.couplings.rotation_frequency", v)?,
+        None => f,
+    };
+    let zeta = non_negative(file, "model.couplings.damping_ratio", c.damping_ratio)?;
+    let hk: [f64; SEGMENTS] = chain.joints.stiffness.into();
+    let hc: [f64; SEGMENTS] = chain.joints.damping.into();
+    let mut cp = couplings_from_frequency(&segs, f, zeta, &hk, &hc);
+    let rot = couplings_from_frequency(&segs, fr, zeta, &hk, &hc);
+    for j in 0..SEGMENTS {
+        cp[j].off_axis_stiffness = rot[j].off_axis_stiffness;
+        cp[j].off_axis_damping = rot[j].off_axis_damping;
+        cp[j].hinge_rest = chain.joints.rest[j];
+    }
+    let fields: [(&str, &Option<PerJoint>); 4] = [
+        (
+            "model.couplings.translation_stiffness",
+            &c.translation_stiffness,
+        ),
+        (
+            "model.couplings.translation_damping",
+            &c.translation_damping,
+        ),
+        ("model.couplings.off_axis_stiffness", &c.off_axis_stiffness),
+        ("model.couplings.off_axis_damping", &c.off_axis_damping),
+    ];
+    for (k, (name, v)) in fields.iter().enumerate() {
+        if let Some(x) = joint_values(file, name, v)? {
+            for j in 0..SEGMENTS {
+                let slot = match k {
+                    0 => &mut cp[j].translation_stiffness,
+                    1 => &mut cp[j].translation_damping,
+                    2 => &mut cp[j].off_axis_stiffness,
+                    _ => &mut cp[j].off_axis_damping,
+                };
+                *slot = x[j];
+            }
+        }
+    }
+    let water = match &spec.water {
+        None => None,
+        Some(w) => {
+            if w.segment_density.len() != SEGMENTS {
+                return Err(InputError::new(
+                    file,
+                    "model.water.segment_density",
+                    format!("has {} values", w.segment_density.len()),
+                    "give four: thigh, shank, foot, toes",
+                ));
+            }
+            let mut dens = [0.0; SEGMENTS];
+            for (i, d) in w.segment_density.iter().enumerate() {
+                dens[i] = positive(file, &format!("model.water.segment_density[{i}]"), *d)?;
+            }
+            Some(WaterParams {
+                density: non_negative(file, "model.water.density", w.density)?,
+                added_mass_coefficient: non_negative(
+                    file,
+                    "model.water.added_mass_coefficient",
+                    w.added_mass_coefficient,
+                )?,
+                axial_added_mass_fraction: non_negative(
+                    file,
+                    "model.water.axial_added_mass_fraction",
+                    w.axial_added_mass_fraction,
+                )?,
+                drag_coefficient: non_negative(
+                    file,
+                    "model.water.drag_coefficient",
+                    w.drag_coefficient,
+                )?,
+                segment_density: dens,
+            })
+        }
+    };
+    build(
+        &segs,
+        spec.legs,
+        hip_width,
+        pelvis,
+        chain.gravity,
+        &cp,
+        water.as_ref(),
+    )
+    .ok_or_else(|| {
+        InputError::new(
+            file,
+            "model.segments",
+            "a segment's mass matrix is not positive definite",
+            "give positive masses and inertias",
+        )
+    })
+}
+
+/// Check the simulation settings against the model: group RK4 only, and a
+/// step inside RK4's stability region for the joint couplings.
+pub fn check_step(problem: &Problem, model: &Model3d, file: &Path) -> Result<f64, InputError> {
+    let sim = problem.simulation(file)?;
+    if sim.integrator != IntegratorKind::Rk4 {
+        return Err(InputError::new(
+            file,
+            "simulation.integrator",
+            "the full3d model is integrated by RK4 on the group",
+            "set \"integrator\": \"rk4\" and a `step`",
+        ));
+    }
+    let hmax = stable_step(model);
+    if sim.step > hmax {
+        return Err(InputError::new(
+            file,
+            "simulation.step",
+            format!(
+                "{} s exceeds the RK4 stability limit {hmax:.3e} s of the stiff joint couplings",
+                sim.step
+            ),
+            format!("use a step of at most {hmax:.3e} s, or lower model.couplings.frequency"),
+        ));
+    }
+    Ok(sim.step)
+}
+
+/// Validate a full3d problem without running it.
+pub fn validate(problem: &Problem, spec: &Full3dSpec, file: &Path) -> Result<(), InputError> {
+    problem.check_name(file)?;
+    if problem.task != crate::io::problem::Task::Simulate {
+        return Err(InputError::new(
+            file,
+            "task",
+            "the full3d model supports `simulate` only",
+            "set \"task\": \"simulate\"",
+        ));
+    }
+    let model = build_model(problem, spec, file)?;
+    problem.torque_law(file)?;
+    problem.initial_state(file)?;
+    check_step(problem, &model, file)?;
+    Ok(())
+}
