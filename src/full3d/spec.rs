@@ -42,6 +42,13 @@ pub struct Full3dSpec {
     /// `I = 0` by 2.4 eps rad at most, i.e. 2.4e-5 rad at the default.
     #[serde(default = "default_eps")]
     pub min_inertia_fraction: f64,
+    /// Principal moments of inertia about the CoM per segment, thigh to
+    /// toes, each `[longitudinal, antero-posterior, hinge]` (kg m^2),
+    /// replacing the table's (default: from `segments`; for `paper` and
+    /// `custom` the antero-posterior moment equals the sagittal one and the
+    /// longitudinal one is the floor `min_inertia_fraction m l^2`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub principal_inertia: Option<Vec<[f64; 3]>>,
     /// Joint couplings.
     #[serde(default)]
     pub couplings: CouplingSpec,
@@ -312,18 +319,38 @@ pub fn build_model(
             off[i] = (0.0, s.inertia);
         }
     }
-    let segs: [Segment3d; SEGMENTS] = std::array::from_fn(|i| {
+    let mut inertia: [Vector3<f64>; SEGMENTS] = std::array::from_fn(|i| {
         let s = chain.segments[i];
         let floor = eps * s.mass * s.length * s.length;
+        Vector3::new(
+            off[i].0.max(floor),
+            off[i].1.max(floor),
+            s.inertia.max(floor),
+        )
+    });
+    if let Some(pi) = &spec.principal_inertia {
+        if pi.len() != SEGMENTS {
+            return Err(InputError::new(
+                file,
+                "model.principal_inertia",
+                format!("has {} rows", pi.len()),
+                "give four [longitudinal, antero-posterior, hinge] rows: thigh, shank, foot, toes",
+            ));
+        }
+        for (i, row) in pi.iter().enumerate() {
+            for (a, v) in row.iter().enumerate() {
+                positive(file, &format!("model.principal_inertia[{i}][{a}]"), *v)?;
+            }
+            inertia[i] = Vector3::from(*row);
+        }
+    }
+    let segs: [Segment3d; SEGMENTS] = std::array::from_fn(|i| {
+        let s = chain.segments[i];
         Segment3d {
             length: s.length,
             mass: s.mass,
             com: s.com,
-            inertia: Vector3::new(
-                off[i].0.max(floor),
-                off[i].1.max(floor),
-                s.inertia.max(floor),
-            ),
+            inertia: inertia[i],
         }
     });
     let c = &spec.couplings;

@@ -1,0 +1,482 @@
+//! The full 3D model (issue 6) against independent truths: its sagittal
+//! restriction against B3's truth trajectory (Model P, independent DOP853
+//! run) and against Model W's free decay in water (independent scipy run),
+//! converging as the joints stiffen; the closed-form Munk moment of a
+//! cylinder; conservation of energy and angular momentum; exact drag
+//! integrals; the hinge couple axis against finite differences; bad input.
+
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use swimleg::app::full3d_task::{self, sagittal_angles};
+use swimleg::full3d::body::{cylinder_added_mass, BodyProps, BodyState};
+use swimleg::full3d::joint::hinge;
+use swimleg::full3d::spec::{build_model, Full3dSpec};
+use swimleg::full3d::water::{drag_wrench, signed_square_integrals};
+use swimleg::full3d::{simulate, stable_step, Model3d, SEGMENTS};
+use swimleg::io::problem::{self, ModelSpec, Problem};
+use swimleg::io::results::read_csv;
+
+const BIN: &str = env!("CARGO_BIN_EXE_optimize");
+
+fn manifest(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn load(p: &str) -> (Problem, PathBuf) {
+    let file = manifest(p);
+    (problem::load(&file).expect("problem loads"), file)
+}
+
+fn spec_mut(p: &mut Problem) -> &mut Full3dSpec {
+    match &mut p.model {
+        ModelSpec::Full3d(s) => s,
+        _ => panic!("not a full3d problem"),
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("swimleg-full3d-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Largest |phi_i - phi_ref_i| over every sample and leg of a run.
+fn run_error(p: &Problem, file: &Path, reference: &str, name: &str) -> f64 {
+    let ModelSpec::Full3d(spec) = &p.model else {
+        panic!("full3d")
+    };
+    let out = temp_dir(name);
+    let (_, tr) = full3d_task::run(p, spec, file, &out).expect("runs");
+    let model = build_model(p, spec, file).expect("builds");
+    let (phi, _) = sagittal_angles(&model, &tr);
+    let rp = manifest(reference);
+    let truth = read_csv(&rp, &std::fs::read_to_string(&rp).unwrap()).unwrap();
+    assert_eq!(truth.rows.len(), phi.len());
+    let mut err: f64 = 0.0;
+    for (k, row) in truth.rows.iter().enumerate() {
+        assert!((row[0] - tr.t[k]).abs() < 1e-9);
+        for leg in 0..model.legs() {
+            for i in 0..SEGMENTS {
+                err = err.max((phi[k][SEGMENTS * leg + i] - row[1 + i]).abs());
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    err
+}
+
+/// With `frequency` f and a step at the stability limit.
+fn at_frequency(p: &Problem, file: &Path, f: f64) -> Problem {
+    let mut q = p.clone();
+    spec_mut(&mut q).couplings.frequency = f;
+    let ModelSpec::Full3d(spec) = &q.model else {
+        unreachable!()
+    };
+    let h = stable_step(&build_model(&q, spec, file).unwrap());
+    q.simulation.as_mut().unwrap().step = h;
+    q
+}
+
+#[test]
+fn sagittal_restriction_converges_to_b3_truth() {
+    let (p, file) = load("problems/full3d_paper.json");
+    let e20 = run_error(&p, &file, "tests/data/b3_truth.csv", "b3-20");
+    let e10 = run_error(
+        &at_frequency(&p, &file, 10.0),
+        &file,
+        "tests/data/b3_truth.csv",
+        "b3-10",
+    );
+    let e5 = run_error(
+        &at_frequency(&p, &file, 5.0),
+        &file,
+        "tests/data/b3_truth.csv",
+        "b3-5",
+    );
+    println!("B3: max |phi - truth| at 5 / 10 / 20 Hz: {e5:.3e} {e10:.3e} {e20:.3e}");
+    assert!(e20 < 1e-3, "default stiffness: {e20}");
+    // the compliance error falls like 1/f^2 (stiffness ~ f^2)
+    assert!(e10 < e5 / 3.0 && e20 < e10 / 3.0, "{e5} {e10} {e20}");
+}
+
+/// Model W's W1 scenario (benchmarks.md): one leg in water, passive joints,
+/// free decay from a bent pose; segments of the table in benchmarks.md,
+/// cylinder roll inertia m r^2 / 2.
+fn w1_problem(f: f64) -> Problem {
+    let l = [0.42, 0.43, 0.15, 0.06];
+    let m = [10.6, 3.25, 1.03, 0.2];
+    let c = [0.41, 0.44, 0.44, 0.5];
+    let k = [0.33, 0.25, 0.26, 0.3];
+    let rho = [1050.0, 1090.0, 1100.0, 1100.0];
+    let segs: Vec<_> = (0..4)
+        .map(|i| serde_json::json!({"length": l[i], "mass": m[i], "com": c[i] * l[i], "inertia": m[i] * (k[i] * l[i]) * (k[i] * l[i])}))
+        .collect();
+    let pi: Vec<[f64; 3]> = (0..4)
+        .map(|i| {
+            let v = m[i] / rho[i];
+            let r2 = v / (PI * l[i]);
+            let isag = m[i] * (k[i] * l[i]) * (k[i] * l[i]);
+            [m[i] * r2 / 2.0, isag, isag]
+        })
+        .collect();
+    let json = serde_json::json!({
+        "name": "w1_3d", "task": "simulate",
+        "model": {"preset": "full3d", "legs": 1, "pelvis_angle": PI,
+                  "segments": {"preset": "custom", "gravity": 9.81, "segments": segs},
+                  "principal_inertia": pi, "water": {}, "couplings": {"frequency": f}},
+        "joints": {"stiffness": [30.0, 20.0, 10.0, 2.0], "damping": [1.0, 0.5, 0.2, 0.05]},
+        "torque": {"convention": "joint", "law": {"type": "zero"}},
+        "initial": {"phi": [PI - 0.3, PI - 0.1, PI + 0.2, PI + 0.2]},
+        "simulation": {"duration": 3.0, "integrator": "rk4", "step": 1.0, "output_interval": 0.01}
+    });
+    problem::parse(Path::new("w1_3d.json"), &json.to_string()).expect("parses")
+}
+
+#[test]
+fn sagittal_restriction_in_water_converges_to_model_w() {
+    let file = manifest("w1_3d.json");
+    let errs: Vec<f64> = [20.0, 40.0, 80.0, 160.0]
+        .iter()
+        .map(|&f| {
+            let p = at_frequency(&w1_problem(f), &file, f);
+            run_error(&p, &file, "tests/data/w1_ref.csv", &format!("w1-{f}"))
+        })
+        .collect();
+    println!("W1: max |phi - ref| at 20 / 40 / 80 / 160 Hz: {errs:?}");
+    for w in errs.windows(2) {
+        assert!(w[1] < w[0] / 2.0, "{errs:?}");
+    }
+    assert!(errs[3] < 1e-3, "{errs:?}");
+}
+
+#[test]
+fn munk_moment_of_a_cylinder_at_an_angle_of_attack() {
+    // a thigh-sized cylinder in water: l = 0.42, r = 0.0875, m = 10.6
+    let (l, r, rho, m) = (0.42, 0.0875, 1000.0, 10.6);
+    let m22 = rho * PI * r * r * l; // transverse added mass, C_a = 1
+    for &(com, axial) in &[(0.21, 0.0), (0.21, 0.1 * m22), (0.41 * 0.42, 0.05 * m22)] {
+        let inertia = Vector3::new(0.5 * m * r * r, m * 0.02, m * 0.02);
+        let added = cylinder_added_mass(l, com, r, rho, 1.0, axial);
+        let body = BodyProps::with_added_mass(l, m, com, inertia, added).unwrap();
+        for &alpha in &[0.1_f64, 0.5, 1.0, 2.0, -0.7] {
+            let u = 1.3;
+            let v = Vector3::new(u * alpha.cos(), u * alpha.sin(), 0.0);
+            let (_, dpi) =
+                body.impulse_rates(&v, &Vector3::zeros(), &Vector3::zeros(), &Vector3::zeros());
+            // Munk: M = (m22 - m11) U^2 sin(a) cos(a), turning the body broadside (-z for a > 0)
+            let munk = -(m22 - axial) * u * u * alpha.sin() * alpha.cos();
+            assert!(
+                (dpi.z - munk).abs() < 1e-12 * munk.abs().max(1.0),
+                "{} vs {munk}",
+                dpi.z
+            );
+            assert!(dpi.x.abs() < 1e-14 && dpi.y.abs() < 1e-14);
+        }
+    }
+    // free flight from rest in pitch: integrate and compare the pitch after a
+    // short time with theta''(0) = M / (I_zz + mu int xi^2) (CoM at mid-length)
+    let com = 0.21;
+    let inertia = Vector3::new(0.5 * m * r * r, m * 0.02, m * 0.02);
+    let body = BodyProps::with_added_mass(
+        l,
+        m,
+        com,
+        inertia,
+        cylinder_added_mass(l, com, r, rho, 1.0, 0.0),
+    )
+    .unwrap();
+    let model = Model3d {
+        bodies: vec![body.clone()],
+        water: vec![None],
+        joints: vec![],
+        gravity: 0.0,
+        pelvis_angle: 0.0,
+    };
+    let (u, alpha) = (1.0, 0.3_f64);
+    let x0 = vec![BodyState {
+        x: Vector3::zeros(),
+        q: Quaternion::identity(),
+        v: Vector3::new(u * alpha.cos(), u * alpha.sin(), 0.0),
+        w: Vector3::zeros(),
+    }];
+    let izz = body.m6[(5, 5)];
+    let acc = -m22 * u * u * alpha.sin() * alpha.cos() / izz;
+    let t_end = 0.01;
+    let tr = simulate(
+        &model,
+        |_, _: &mut [f64]| {},
+        x0.clone(),
+        &[0.0, t_end],
+        1e-4,
+    );
+    let s = tr.states[1][0];
+    let pitch = UnitQuaternion::new_normalize(s.q).euler_angles().2;
+    let expect = 0.5 * acc * t_end * t_end;
+    assert!(
+        (pitch - expect).abs() < 0.02 * expect.abs(),
+        "pitch {pitch} vs {expect}"
+    );
+    // and Kirchhoff's free motion conserves energy and both impulses
+    let tr = simulate(&model, |_, _: &mut [f64]| {}, x0.clone(), &[0.0, 5.0], 1e-3);
+    let (s0, s1) = (&tr.states[0], &tr.states[1]);
+    let (e0, e1) = (model.energy(s0), model.energy(s1));
+    let (p0, l0) = model.impulses(s0, &Vector3::zeros());
+    let (p1, l1) = model.impulses(s1, &Vector3::zeros());
+    println!(
+        "free cylinder 5 s: energy drift {:.2e}, impulse drift {:.2e}, angular {:.2e}",
+        (e1 - e0) / e0,
+        (p1 - p0).norm() / p0.norm(),
+        (l1 - l0).norm()
+    );
+    assert!(((e1 - e0) / e0).abs() < 1e-9);
+    assert!((p1 - p0).norm() < 1e-9 * p0.norm());
+    assert!((l1 - l0).norm() < 1e-9 * p0.norm() * l);
+    // it did turn: the Munk moment is destabilising
+    let a1 = UnitQuaternion::new_normalize(s1[0].q).euler_angles().2;
+    assert!(a1 < -0.3, "pitch after 5 s {a1}");
+}
+
+/// Adult-like leg, soft couplings without damping, a 3D initial state.
+fn conservative_model(gravity_on: bool) -> (Model3d, Vec<BodyState>) {
+    let json = serde_json::json!({
+        "name": "cons", "task": "simulate",
+        "model": {"preset": "full3d", "legs": 2,
+                  "segments": {"preset": "adult", "body_mass": 75.0, "height": 1.75,
+                               "gravity": if gravity_on { 9.81 } else { 0.0 }},
+                  "couplings": {"frequency": 10.0, "damping_ratio": 0.0}},
+        "joints": {"stiffness": [0.0, 20.0, 10.0, 2.0]},
+        "torque": {"convention": "joint", "law": {"type": "zero"}},
+        "initial": {"phi": [-1.2, -1.5, -1.3, -1.2]},
+        "simulation": {"duration": 1.0, "integrator": "rk4", "step": 1e-4}
+    });
+    let file = Path::new("cons.json");
+    let p = problem::parse(file, &json.to_string()).unwrap();
+    let ModelSpec::Full3d(spec) = &p.model else {
+        unreachable!()
+    };
+    let mut model = build_model(&p, spec, file).unwrap();
+    // ball-and-socket hips: no pelvis couples, so angular momentum about each
+    // hip changes only by gravity's torque
+    for leg in 0..2 {
+        model.joints[SEGMENTS * leg].coupling.off_axis_stiffness = 0.0;
+    }
+    let phi = [[-1.2, -1.5, -1.3, -1.2], [-1.9, -2.0, -1.8, -1.6]];
+    let mut x = model.planar_state(&phi, &[[0.5, -1.0, 1.0, 0.0], [0.0, 1.0, -1.0, 1.0]]);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for s in x.iter_mut() {
+        for i in 0..3 {
+            s.w[i] += 0.4 * (rng.random::<f64>() - 0.5);
+            s.v[i] += 0.02 * (rng.random::<f64>() - 0.5);
+        }
+    }
+    (model, x)
+}
+
+fn leg_angular_momentum(model: &Model3d, s: &[BodyState], leg: usize) -> Vector3<f64> {
+    let hip = model.hip(leg);
+    (0..SEGMENTS)
+        .map(|i| {
+            let b = SEGMENTS * leg + i;
+            let r = s[b].rotation();
+            let (p, pi) = model.bodies[b].impulses(&s[b].v, &s[b].w);
+            (s[b].x - hip).cross(&(r * p)) + r * pi
+        })
+        .sum()
+}
+
+/// Largest energy change (relative to the initial kinetic energy) and
+/// largest change of each leg's angular momentum about its hip (only the
+/// vertical component with gravity) over 2 s with steps `h`.
+fn drifts(model: &Model3d, x0: Vec<BodyState>, h: f64, gravity_on: bool) -> (f64, f64, f64) {
+    let t: Vec<f64> = (0..=20).map(|k| 0.1 * k as f64).collect();
+    let tr = simulate(model, |_, _: &mut [f64]| {}, x0, &t, h);
+    assert_eq!(tr.states.len(), t.len());
+    let s0 = &tr.states[0];
+    let e0 = model.energy(s0);
+    let kin0: f64 = s0
+        .iter()
+        .zip(&model.bodies)
+        .map(|(s, b)| b.kinetic_energy(&s.v, &s.w))
+        .sum();
+    let (mut de, mut dl) = (0.0_f64, 0.0_f64);
+    let mut max_off: f64 = 0.0;
+    for s in &tr.states {
+        de = de.max((model.energy(s) - e0).abs() / kin0);
+        for leg in 0..2 {
+            let l0 = leg_angular_momentum(model, s0, leg);
+            let l = leg_angular_momentum(model, s, leg);
+            let d = if gravity_on {
+                (l.y - l0.y).abs()
+            } else {
+                (l - l0).norm()
+            };
+            dl = dl.max(d / l0.norm());
+        }
+        for b in s {
+            max_off = max_off.max(
+                swimleg::full3d::joint::off_plane_angles(&b.rotation())
+                    .0
+                    .abs(),
+            );
+        }
+    }
+    (de, dl, max_off)
+}
+
+#[test]
+fn energy_and_angular_momentum_without_water_and_damping() {
+    for gravity_on in [true, false] {
+        let (model, x0) = conservative_model(gravity_on);
+        // well inside the stability region: RK4 damps a mode of frequency
+        // omega by about (omega h)^6 / 144 per step
+        let h = stable_step(&model) / 20.0;
+        let (de1, dl1, off) = drifts(&model, x0.clone(), h, gravity_on);
+        let (de2, dl2, _) = drifts(&model, x0, h / 2.0, gravity_on);
+        println!("gravity {gravity_on}: over 2 s |E - E0| / T0 = {de1:.2e} (h) {de2:.2e} (h/2); |L - L0| / |L0| = {dl1:.2e} {dl2:.2e}; off-plane tilt up to {off:.3} rad");
+        assert!(off > 0.01, "the motion is genuinely 3D ({off})");
+        assert!(de2 < 1e-8, "energy drift {de2}");
+        assert!(
+            de2 < de1 / 10.0,
+            "the drift is the integrator's: {de1} -> {de2}"
+        );
+        assert!(dl2 < 1e-10, "angular momentum {dl2}");
+        assert!(
+            dl2 < dl1 / 8.0,
+            "the drift is the integrator's (order 4): {dl1} -> {dl2}"
+        );
+    }
+}
+
+#[test]
+fn drag_integrals_are_exact() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for _ in 0..200 {
+        let a = 2.0 * rng.random::<f64>() - 1.0;
+        let b = 6.0 * rng.random::<f64>() - 3.0;
+        let (x0, x1) = (-0.3 * rng.random::<f64>(), 0.5 * rng.random::<f64>());
+        let n = 20000;
+        let (mut i0, mut i1) = (0.0, 0.0);
+        for k in 0..n {
+            let x = x0 + (k as f64 + 0.5) / n as f64 * (x1 - x0);
+            let u = a + b * x;
+            i0 += u.abs() * u;
+            i1 += x * u.abs() * u;
+        }
+        let dx = (x1 - x0) / n as f64;
+        let (e0, e1) = signed_square_integrals(a, b, x0, x1);
+        assert!((e0 - i0 * dx).abs() < 1e-7, "{e0} {}", i0 * dx);
+        assert!((e1 - i1 * dx).abs() < 1e-7);
+    }
+    // the wrench of a segment moving in its plane is Model W's normal drag
+    let (f, t) = drag_wrench(
+        2.0,
+        0.1,
+        0.4,
+        &Vector3::new(0.3, 0.5, 0.0),
+        &Vector3::new(0.0, 0.0, -4.0),
+    );
+    let (i0, i1) = signed_square_integrals(0.5, -4.0, -0.1, 0.3);
+    assert_eq!((f.x, f.z, t.x, t.y), (0.0, 0.0, 0.0, 0.0));
+    assert!((f.y + 2.0 * i0).abs() < 1e-15 && (t.z + 2.0 * i1).abs() < 1e-15);
+}
+
+#[test]
+fn hinge_couple_axis_is_the_gradient_of_the_hinge_angle() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut rand_rot = |s: f64| {
+        let v = Vector3::new(
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+        ) * s;
+        UnitQuaternion::from_scaled_axis(v)
+            .to_rotation_matrix()
+            .into_inner()
+    };
+    for _ in 0..50 {
+        let parent: Matrix3<f64> = rand_rot(6.0);
+        let child = parent * rand_rot(1.0);
+        let (q, g) = hinge(&parent, &child);
+        for k in 0..3 {
+            let mut d = Vector3::zeros();
+            d[k] = 1e-6;
+            let rc = UnitQuaternion::from_scaled_axis(d)
+                .to_rotation_matrix()
+                .into_inner();
+            let (qc, _) = hinge(&parent, &(rc * child));
+            let (qp, _) = hinge(&(rc * parent), &child);
+            assert!(((qc - q) / 1e-6 - g[k]).abs() < 1e-5);
+            assert!(((qp - q) / 1e-6 + g[k]).abs() < 1e-5);
+        }
+    }
+}
+
+fn run_cli(problem: &serde_json::Value, name: &str) -> (i32, String) {
+    let dir = temp_dir(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("p.json");
+    std::fs::write(&f, problem.to_string()).unwrap();
+    let out = Command::new(BIN)
+        .arg("--problem")
+        .arg(&f)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bad_full3d_input_is_one_line_naming_the_field() {
+    let base: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(manifest("problems/full3d_kick.json")).unwrap(),
+    )
+    .unwrap();
+    let cases: [(&str, &[&str], serde_json::Value, &str); 5] = [
+        (
+            "integrator",
+            &["simulation", "integrator"],
+            "adaptive".into(),
+            "simulation.integrator",
+        ),
+        (
+            "step",
+            &["simulation", "step"],
+            0.01.into(),
+            "simulation.step",
+        ),
+        ("legs", &["model", "legs"], 3.into(), "model.legs"),
+        (
+            "frequency",
+            &["model", "couplings"],
+            serde_json::json!({"frequency": -1.0}),
+            "model.couplings.frequency",
+        ),
+        (
+            "density",
+            &["model", "water"],
+            serde_json::json!({"segment_density": [1000.0]}),
+            "model.water.segment_density",
+        ),
+    ];
+    for (name, path, value, field) in cases {
+        let mut p = base.clone();
+        let mut node = &mut p;
+        for k in &path[..path.len() - 1] {
+            node = &mut node[*k];
+        }
+        node[path[path.len() - 1]] = value;
+        let (code, err) = run_cli(&p, name);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(field), "{name}: {err}");
+    }
+}
