@@ -195,6 +195,7 @@ fn munk_moment_of_a_cylinder_at_an_angle_of_attack() {
         joints: vec![],
         gravity: 0.0,
         pelvis_angle: 0.0,
+        pelvis_roll: None,
     };
     let (u, alpha) = (1.0, 0.3_f64);
     let x0 = vec![BodyState {
@@ -223,7 +224,7 @@ fn munk_moment_of_a_cylinder_at_an_angle_of_attack() {
     // and Kirchhoff's free motion conserves energy and both impulses
     let tr = simulate(&model, |_, _: &mut [f64]| {}, x0.clone(), &[0.0, 5.0], 1e-3);
     let (s0, s1) = (&tr.states[0], &tr.states[1]);
-    let (e0, e1) = (model.energy(s0), model.energy(s1));
+    let (e0, e1) = (model.energy(0.0, s0), model.energy(5.0, s1));
     let (p0, l0) = model.impulses(s0, &Vector3::zeros());
     let (p1, l1) = model.impulses(s1, &Vector3::zeros());
     println!(
@@ -296,7 +297,7 @@ fn drifts(model: &Model3d, x0: Vec<BodyState>, h: f64, gravity_on: bool) -> (f64
     let tr = simulate(model, |_, _: &mut [f64]| {}, x0, &t, h);
     assert_eq!(tr.states.len(), t.len());
     let s0 = &tr.states[0];
-    let e0 = model.energy(s0);
+    let e0 = model.energy(0.0, s0);
     let kin0: f64 = s0
         .iter()
         .zip(&model.bodies)
@@ -305,7 +306,7 @@ fn drifts(model: &Model3d, x0: Vec<BodyState>, h: f64, gravity_on: bool) -> (f64
     let (mut de, mut dl) = (0.0_f64, 0.0_f64);
     let mut max_off: f64 = 0.0;
     for s in &tr.states {
-        de = de.max((model.energy(s) - e0).abs() / kin0);
+        de = de.max((model.energy(0.0, s) - e0).abs() / kin0);
         for leg in 0..2 {
             let l0 = leg_angular_momentum(model, s0, leg);
             let l = leg_angular_momentum(model, s, leg);
@@ -478,5 +479,51 @@ fn bad_full3d_input_is_one_line_naming_the_field() {
         assert_eq!(code, 2, "{name}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(err.contains(field), "{name}: {err}");
+    }
+}
+
+#[test]
+fn kick_problems_write_the_contract_columns_and_plots() {
+    for (name, planar) in [("full3d_kick", true), ("full3d_kick_roll", false)] {
+        let dir = temp_dir(name);
+        let out = Command::new(BIN)
+            .arg("--problem")
+            .arg(manifest(&format!("problems/{name}.json")))
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+        let header = csv.lines().next().unwrap();
+        assert!(
+            header.starts_with("t,phi1,phi2,phi3,phi4,dphi1,dphi2,dphi3,dphi4,"),
+            "{header}"
+        );
+        for col in ["leg2_phi1", "leg1_tilt1", "leg1_roll4", "leg2_d4_z"] {
+            assert!(header.split(',').any(|c| c == col), "{col}");
+        }
+        assert_eq!(csv.lines().count(), 3002);
+        for svg in ["angles.svg", "translations.svg", "off_plane.svg"] {
+            assert!(std::fs::metadata(dir.join(svg)).unwrap().len() > 1000);
+        }
+        let run: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+        assert_eq!(run["dof"], 48);
+        let off = run["max_off_plane_angle"].as_f64().unwrap();
+        let d = run["max_translation"].as_f64().unwrap();
+        // joint translations stay microscopic (a few mm)
+        assert!(d > 0.0 && d < 0.01, "{d}");
+        if planar {
+            // a planar kick from a planar start stays exactly planar
+            assert_eq!(off, 0.0);
+        } else {
+            assert!(off > 0.1, "{off}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

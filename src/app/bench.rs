@@ -34,6 +34,13 @@ pub struct BenchReport {
     pub adaptive_b3_steps: u64,
     /// Right-hand-side evaluations of that run.
     pub adaptive_b3_evaluations: u64,
+    /// Group-RK4 steps per second of the 48-DOF full3d model (both adult
+    /// legs in water, `problems/full3d_kick.json`).
+    pub full3d_steps_per_second: f64,
+    /// Wall seconds of that problem's 30 s flutter kick (best of three).
+    pub full3d_kick_seconds: f64,
+    /// RK4 steps of that run.
+    pub full3d_kick_steps: u64,
     /// Collocation solves.
     pub solves: Vec<crate::app::bench::SolveRow>,
 }
@@ -106,7 +113,11 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         best = best.min(start.elapsed().as_secs_f64());
         stats = tr.stats;
     }
+    let (full3d_kick_seconds, full3d_kick_steps) = full3d_kick();
     BenchReport {
+        full3d_steps_per_second: full3d_kick_steps as f64 / full3d_kick_seconds,
+        full3d_kick_seconds,
+        full3d_kick_steps,
         rk4_steps_per_second: rate,
         rk4_ns_per_step: 1e9 / rate,
         adaptive_b3_seconds: best,
@@ -114,6 +125,49 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         adaptive_b3_evaluations: stats.evaluations,
         solves,
     }
+}
+
+/// The shipped 30 s flutter kick of the full3d model (embedded at build time).
+pub const FULL3D_KICK: &str = include_str!("../../problems/full3d_kick.json");
+
+/// Simulate [`FULL3D_KICK`] three times; the best wall time (s) and its steps.
+pub fn full3d_kick() -> (f64, u64) {
+    let file = std::path::Path::new("problems/full3d_kick.json");
+    let p = crate::io::problem::parse(file, FULL3D_KICK).expect("shipped problem parses");
+    let crate::io::problem::ModelSpec::Full3d(spec) = &p.model else {
+        return (f64::NAN, 0);
+    };
+    let model = crate::full3d::spec::build_model(&p, spec, file).expect("shipped problem builds");
+    let (law, conv) = p.torque_law(file).expect("shipped torque law");
+    let (phi0, dphi0) = p.initial_state(file).expect("shipped initial state");
+    let sim = p.simulation(file).expect("shipped simulation");
+    let t_out = output_times(0.0, sim.duration, sim.output_interval);
+    let legs = model.legs();
+    let mut best = f64::INFINITY;
+    let mut steps = 0;
+    for _ in 0..3 {
+        let x0 = model.planar_state(&vec![phi0.into(); legs], &vec![dphi0.into(); legs]);
+        let start = Instant::now();
+        let tr = crate::full3d::simulate(
+            &model,
+            |t, tau: &mut [f64]| {
+                crate::app::full3d_task::hinge_torques(
+                    &law,
+                    conv,
+                    spec.second_leg_delay,
+                    legs,
+                    t,
+                    tau,
+                )
+            },
+            x0,
+            &t_out,
+            sim.step,
+        );
+        best = best.min(start.elapsed().as_secs_f64());
+        steps = black_box(tr).steps;
+    }
+    (best, steps)
 }
 
 /// The report as a plain-text table.
@@ -127,6 +181,10 @@ pub fn table(r: &BenchReport) -> String {
     s.push_str(&format!(
         "  DOPRI5 B3 10 s 1e-12 {:>12.4} s         ({} steps, {} evaluations)\n",
         r.adaptive_b3_seconds, r.adaptive_b3_steps, r.adaptive_b3_evaluations
+    ));
+    s.push_str(&format!(
+        "  full3d 48 DOF RK4    {:>12.0} steps/s   (30 s kick in {:.4} s, {} steps)\n",
+        r.full3d_steps_per_second, r.full3d_kick_seconds, r.full3d_kick_steps
     ));
     if !r.solves.is_empty() {
         s.push_str("\ncollocation solves\n");

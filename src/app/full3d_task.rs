@@ -83,8 +83,8 @@ pub fn sagittal_angles(model: &Model3d, tr: &Trajectory3d) -> (Vec<Vec<f64>>, Ve
     let nj = model.joints.len();
     let mut phi: Vec<Vec<f64>> = Vec::with_capacity(tr.t.len());
     let mut dphi = Vec::with_capacity(tr.t.len());
-    for s in &tr.states {
-        let jc = model.joint_coordinates(s);
+    for (s, &t) in tr.states.iter().zip(&tr.t) {
+        let jc = model.joint_coordinates(t, s);
         let mut p = vec![0.0; nj];
         let mut d = vec![0.0; nj];
         for j in 0..nj {
@@ -178,7 +178,7 @@ pub fn run(
         for leg in 1..legs {
             r.extend_from_slice(&phi[k][SEGMENTS * leg..SEGMENTS * (leg + 1)]);
         }
-        let jc = model.joint_coordinates(s);
+        let jc = model.joint_coordinates(t, s);
         for leg in 0..legs {
             for i in 0..SEGMENTS {
                 let (tilt, roll) = off_plane_angles(&s[SEGMENTS * leg + i].rotation());

@@ -180,6 +180,7 @@ pub fn build(
         joints,
         gravity,
         pelvis_angle,
+        pelvis_roll: None,
     })
 }
 

@@ -24,6 +24,31 @@ pub struct Model3d {
     /// Angle of the pelvis `x` axis from +x about +z (rad); hip angles are
     /// measured from it (`q_1 = phi_1 - pelvis_angle`).
     pub pelvis_angle: f64,
+    /// Prescribed roll of the pelvis about the world `x` (swimming) axis
+    /// through the origin; `None` for a fixed (tethered) pelvis.
+    pub pelvis_roll: Option<PelvisRoll>,
+}
+
+/// A prescribed pelvis roll `theta(t) = amplitude sin(2 pi frequency t)`
+/// about the world `x` axis (front-crawl body roll).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PelvisRoll {
+    /// Amplitude (rad).
+    pub amplitude: f64,
+    /// Frequency (Hz).
+    pub frequency: f64,
+}
+
+impl PelvisRoll {
+    /// Roll rotation and the pelvis angular velocity (world) at time `t`.
+    pub fn pose(&self, t: f64) -> (Matrix3<f64>, Vector3<f64>) {
+        let w = 2.0 * std::f64::consts::PI * self.frequency;
+        let (s, c) = (w * t).sin_cos();
+        let theta = self.amplitude * s;
+        let rate = self.amplitude * w * c;
+        let r = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), theta).into_inner();
+        (r, Vector3::new(rate, 0.0, 0.0))
+    }
 }
 
 /// Per-evaluation scratch space, allocated once.
@@ -76,8 +101,19 @@ impl Model3d {
         6 * self.bodies.len()
     }
 
+    /// Pelvis roll rotation and angular velocity at `t` (identity and zero
+    /// when tethered).
+    pub fn pelvis_pose(&self, t: f64) -> (Matrix3<f64>, Vector3<f64>) {
+        match &self.pelvis_roll {
+            None => (Matrix3::identity(), Vector3::zeros()),
+            Some(r) => r.pose(t),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn joint_kin(
         &self,
+        pelvis: &(Matrix3<f64>, Vector3<f64>),
         j: &Joint,
         states: &[BodyState],
         rot: &[Matrix3<f64>],
@@ -89,13 +125,11 @@ impl Model3d {
         let pc = states[c].x + rc;
         let uc = vel[c] + omega[c].cross(&rc);
         let (rp, pp, up, axes_p, wp) = match j.parent {
-            Parent::Pelvis { hip, axes } => (
-                Vector3::zeros(),
-                hip,
-                Vector3::zeros(),
-                axes,
-                Vector3::zeros(),
-            ),
+            Parent::Pelvis { hip, axes } => {
+                let (r, w) = pelvis;
+                let hip = r * hip;
+                (Vector3::zeros(), hip, w.cross(&hip), r * axes, *w)
+            }
             Parent::Segment(p) => {
                 let rp = rot[p] * j.parent_offset;
                 (
@@ -121,17 +155,19 @@ impl Model3d {
     /// (joint convention, one per joint, `tau.len() == joints.len()`).
     pub fn rates(
         &self,
+        t: f64,
         states: &[BodyState],
         tau: &[f64],
         out: &mut [BodyRate],
         ws: &mut Workspace,
     ) {
         let n = self.bodies.len();
-        for b in 0..n {
-            let r = states[b].rotation();
+        let pelvis = self.pelvis_pose(t);
+        for (b, s) in states.iter().enumerate() {
+            let r = s.rotation();
             ws.rot[b] = r;
-            ws.vel[b] = r * states[b].v;
-            ws.omega[b] = r * states[b].w;
+            ws.vel[b] = r * s.v;
+            ws.omega[b] = r * s.w;
             let mut fy = -self.bodies[b].mass * self.gravity;
             if let Some(w) = &self.water[b] {
                 fy += w.buoyancy;
@@ -140,7 +176,7 @@ impl Model3d {
             ws.torque[b] = Vector3::zeros();
         }
         for (ji, j) in self.joints.iter().enumerate() {
-            let k = self.joint_kin(j, states, &ws.rot, &ws.vel, &ws.omega);
+            let k = self.joint_kin(&pelvis, j, states, &ws.rot, &ws.vel, &ws.omega);
             let cp = &j.coupling;
             let f = -(k.d * cp.translation_stiffness + k.dd * cp.translation_damping);
             let rc = &ws.rot[j.child];
@@ -185,25 +221,27 @@ impl Model3d {
         }
     }
 
-    /// Per joint: hinge angle `q`, its rate `q'`, and the translation `d`
-    /// expressed in the parent's axes.
-    pub fn joint_coordinates(&self, states: &[BodyState]) -> Vec<(f64, f64, Vector3<f64>)> {
+    /// Per joint at time `t`: hinge angle `q`, its rate `q'`, and the
+    /// translation `d` expressed in the parent's axes.
+    pub fn joint_coordinates(&self, t: f64, states: &[BodyState]) -> Vec<(f64, f64, Vector3<f64>)> {
         let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
         let vel: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
         let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+        let pelvis = self.pelvis_pose(t);
         self.joints
             .iter()
             .map(|j| {
-                let k = self.joint_kin(j, states, &rot, &vel, &omega);
+                let k = self.joint_kin(&pelvis, j, states, &rot, &vel, &omega);
                 let (q, g) = hinge(&k.axes_p, &rot[j.child]);
                 (q, g.dot(&k.dw), k.axes_p.transpose() * k.d)
             })
             .collect()
     }
 
-    /// Total energy: kinetic (body and entrained water), gravity, buoyancy and
-    /// every joint spring.
-    pub fn energy(&self, states: &[BodyState]) -> f64 {
+    /// Total energy at time `t`: kinetic (body and entrained water),
+    /// gravity, buoyancy and every joint spring (conserved without water,
+    /// damping, torques and pelvis roll).
+    pub fn energy(&self, t: f64, states: &[BodyState]) -> f64 {
         let mut e = 0.0;
         for (b, s) in states.iter().enumerate() {
             let body = &self.bodies[b];
@@ -216,8 +254,9 @@ impl Model3d {
         }
         let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
         let zeros = vec![Vector3::zeros(); states.len()];
+        let pelvis = self.pelvis_pose(t);
         for j in &self.joints {
-            let k = self.joint_kin(j, states, &rot, &zeros, &zeros);
+            let k = self.joint_kin(&pelvis, j, states, &rot, &zeros, &zeros);
             let cp = &j.coupling;
             let zp: Vector3<f64> = k.axes_p.column(2).into();
             let zc: Vector3<f64> = rot[j.child].column(2).into();

@@ -59,15 +59,15 @@ impl Rk4Group {
     ) {
         let [k1, k2, k3, k4] = &mut self.k;
         torque(t, &mut self.tau);
-        model.rates(x, &self.tau, k1, &mut self.ws);
+        model.rates(t, x, &self.tau, k1, &mut self.ws);
         axpy(&mut self.stage, x, k1, 0.5 * h);
         torque(t + 0.5 * h, &mut self.tau);
-        model.rates(&self.stage, &self.tau, k2, &mut self.ws);
+        model.rates(t + 0.5 * h, &self.stage, &self.tau, k2, &mut self.ws);
         axpy(&mut self.stage, x, k2, 0.5 * h);
-        model.rates(&self.stage, &self.tau, k3, &mut self.ws);
+        model.rates(t + 0.5 * h, &self.stage, &self.tau, k3, &mut self.ws);
         axpy(&mut self.stage, x, k3, h);
         torque(t + h, &mut self.tau);
-        model.rates(&self.stage, &self.tau, k4, &mut self.ws);
+        model.rates(t + h, &self.stage, &self.tau, k4, &mut self.ws);
         let c = h / 6.0;
         for (i, s) in x.iter_mut().enumerate() {
             let (a, b, d, e) = (&k1[i], &k2[i], &k3[i], &k4[i]);

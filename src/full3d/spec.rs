@@ -3,7 +3,7 @@
 //! builds the [`Model3d`].
 
 use super::build::{build, couplings_from_frequency, Segment3d, WaterParams};
-use super::dynamics::{Model3d, SEGMENTS};
+use super::dynamics::{Model3d, PelvisRoll, SEGMENTS};
 use super::integrate::stable_step;
 use crate::io::error::{finite, non_negative, positive, InputError};
 use crate::io::problem::{per_joint, resolve, IntegratorKind, ModelSpec, PerJoint, Problem};
@@ -36,6 +36,10 @@ pub struct Full3dSpec {
     /// Model W's prone leg uses pi).
     #[serde(default = "default_pelvis")]
     pub pelvis_angle: f64,
+    /// Prescribed pelvis roll about the swimming (`x`) axis (default none:
+    /// the pelvis is fixed, a tethered kick).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pelvis_roll: Option<PelvisRollSpec>,
     /// Smallest principal moment of inertia as a fraction of `m l^2`
     /// (default 1e-5).  Model P's point masses have no inertia; a rigid body
     /// needs some.  In B3 the planar chain with `I = eps m l^2` differs from
@@ -59,6 +63,17 @@ pub struct Full3dSpec {
     /// (default 0; half a kick period for a flutter kick).
     #[serde(default)]
     pub second_leg_delay: f64,
+}
+
+/// A prescribed pelvis roll `theta(t) = amplitude sin(2 pi frequency t)`
+/// about the world `x` (swimming) axis through the pelvis centre.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PelvisRollSpec {
+    /// Amplitude (rad).
+    pub amplitude: f64,
+    /// Frequency (Hz).
+    pub frequency: f64,
 }
 
 /// Stiffness and damping of the flexible joints, hip first.  Anything not
@@ -430,7 +445,7 @@ pub fn build_model(
             })
         }
     };
-    build(
+    let mut model = build(
         &segs,
         spec.legs,
         hip_width,
@@ -446,7 +461,14 @@ pub fn build_model(
             "a segment's mass matrix is not positive definite",
             "give positive masses and inertias",
         )
-    })
+    })?;
+    if let Some(r) = &spec.pelvis_roll {
+        model.pelvis_roll = Some(PelvisRoll {
+            amplitude: finite(file, "model.pelvis_roll.amplitude", r.amplitude)?,
+            frequency: non_negative(file, "model.pelvis_roll.frequency", r.frequency)?,
+        });
+    }
+    Ok(model)
 }
 
 /// Check the simulation settings against the model: group RK4 only, and a
