@@ -202,7 +202,7 @@ pub fn run(
     let summary = Full3dSummary {
         samples: tr.t.len(),
         duration: sim.duration,
-        integrator: format!("rk4 on SE(3), quaternions renormalised (dt <= {step} s)"),
+        integrator: format!("rk4 on SE(3), quaternions renormalised (dt <= {step:e} s)"),
         dof: model.dof(),
         steps: tr.steps,
         seconds,

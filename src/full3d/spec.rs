@@ -86,9 +86,12 @@ pub struct PelvisRollSpec {
 pub struct CouplingSpec {
     /// Natural frequency of the joint translation under the distal leg
     /// (Hz, default 20): the static stretch under the distal weight is
-    /// `g / (2 pi f)^2`, 0.6 mm in an adult, the order of real joint laxity
-    /// and far above kick frequencies (~1.5 Hz) so the hinge motion is that
-    /// of a rigid hinge to (1.5/20)^2; B3 is matched to 3e-4 rad.
+    /// `g / (2 pi f)^2`, 0.6 mm in an adult (the order of real joint laxity),
+    /// and 20 Hz is an order of magnitude above kick frequencies (~1.5 Hz).
+    /// The deviation from rigid hinges falls like `1/f^2` (tests/full3d.rs):
+    /// at 20 Hz B3 (Model P) is matched to 3.1e-4 rad; Model W's violent free
+    /// decay W1 (toes flicking at tens of rad/s) deviates by 0.026 rad, and
+    /// by 2.5e-4 rad at 160 Hz.  The RK4 step must shrink like `1/f`.
     #[serde(default = "default_frequency")]
     pub frequency: f64,
     /// Natural frequency of the off-axis rotation (Hz, default: `frequency`).
@@ -137,7 +140,10 @@ pub struct WaterSpec {
     #[serde(default = "default_one")]
     pub added_mass_coefficient: f64,
     /// Axial added mass as a fraction of the displaced mass (default 0:
-    /// slender strip theory, as Model W).
+    /// slender strip theory, as Model W).  It is small: for a prolate
+    /// spheroid Lamb's (1932, art. 373) coefficient is about 0.16 at the
+    /// thigh's aspect ratio 2.5 and 0.06 at the shank's 5 (quoted from the
+    /// textbook table, not re-derived here).
     #[serde(default)]
     pub axial_added_mass_fraction: f64,
     /// Normal drag coefficient `C_d` (default 1).
