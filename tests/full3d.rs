@@ -107,6 +107,23 @@ fn sagittal_restriction_converges_to_b3_truth() {
 /// free decay from a bent pose; segments of the table in benchmarks.md,
 /// cylinder roll inertia m r^2 / 2.
 fn w1_problem(f: f64) -> Problem {
+    model_w_problem(
+        f,
+        serde_json::json!({"convention": "joint", "law": {"type": "zero"}}),
+        [PI - 0.3, PI - 0.1, PI + 0.2, PI + 0.2],
+        3.0,
+        0.01,
+    )
+}
+
+/// Model W's leg (benchmarks.md) in the 3D model, one leg, couplings at `f` Hz.
+fn model_w_problem(
+    f: f64,
+    torque: serde_json::Value,
+    phi0: [f64; 4],
+    duration: f64,
+    output: f64,
+) -> Problem {
     let l = [0.42, 0.43, 0.15, 0.06];
     let m = [10.6, 3.25, 1.03, 0.2];
     let c = [0.41, 0.44, 0.44, 0.5];
@@ -129,9 +146,9 @@ fn w1_problem(f: f64) -> Problem {
                   "segments": {"preset": "custom", "gravity": 9.81, "segments": segs},
                   "principal_inertia": pi, "water": {}, "couplings": {"frequency": f}},
         "joints": {"stiffness": [30.0, 20.0, 10.0, 2.0], "damping": [1.0, 0.5, 0.2, 0.05]},
-        "torque": {"convention": "joint", "law": {"type": "zero"}},
-        "initial": {"phi": [PI - 0.3, PI - 0.1, PI + 0.2, PI + 0.2]},
-        "simulation": {"duration": 3.0, "integrator": "rk4", "step": 1.0, "output_interval": 0.01}
+        "torque": torque,
+        "initial": {"phi": phi0},
+        "simulation": {"duration": duration, "integrator": "rk4", "step": 1.0, "output_interval": output}
     });
     problem::parse(Path::new("w1_3d.json"), &json.to_string()).expect("parses")
 }
@@ -151,6 +168,67 @@ fn sagittal_restriction_in_water_converges_to_model_w() {
         assert!(w[1] < w[0] / 2.0, "{errs:?}");
     }
     assert!(errs[3] < 1e-3, "{errs:?}");
+}
+
+/// W2 (benchmarks.md): the tethered flutter kick; trajectory against
+/// w2_ref.csv and the mean thrust over the last two cycles against w_ref.json.
+#[test]
+fn flutter_kick_in_water_converges_to_model_w_thrust() {
+    let file = manifest("w2_3d.json");
+    let w = 2.0 * PI * 1.6;
+    let torque = serde_json::json!({"convention": "joint", "law": {"type": "cosine",
+        "amplitude": [30.0, 10.0, 0.0, 0.0], "omega": w, "delay": [0.0, 1.0 / w, 0.0, 0.0]}});
+    let wref: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(manifest("tests/data/w_ref.json")).unwrap())
+            .unwrap();
+    let thrust_ref = wref["W2"]["mean_thrust_N"].as_f64().unwrap();
+    let rp = manifest("tests/data/w2_ref.csv");
+    let truth = read_csv(&rp, &std::fs::read_to_string(&rp).unwrap()).unwrap();
+    let mut results = Vec::new();
+    for f in [20.0, 40.0, 80.0, 160.0] {
+        let p = at_frequency(
+            &model_w_problem(f, torque.clone(), [PI; 4], 5.0, 0.001),
+            &file,
+            f,
+        );
+        let ModelSpec::Full3d(spec) = &p.model else {
+            unreachable!()
+        };
+        let out = temp_dir(&format!("w2-{f}"));
+        let (_, tr) = full3d_task::run(&p, spec, &file, &out).expect("runs");
+        let _ = std::fs::remove_dir_all(&out);
+        let model = build_model(&p, spec, &file).unwrap();
+        let (phi, _) = sagittal_angles(&model, &tr);
+        // trajectory at the reference's 100 Hz samples
+        let mut err: f64 = 0.0;
+        for row in &truth.rows {
+            let k = (row[0] / 0.001).round() as usize;
+            assert!((tr.t[k] - row[0]).abs() < 1e-9);
+            for i in 0..SEGMENTS {
+                err = err.max((phi[k][i] - row[1 + i]).abs());
+            }
+        }
+        // mean thrust over [3.75, 5] by the trapezoidal rule on 1 ms samples
+        let fx: Vec<f64> = tr.states.iter().map(|s| model.drag_force(s).x).collect();
+        let k0 = (3.75 / 0.001_f64).round() as usize;
+        let mut integral = 0.0;
+        for k in k0..fx.len() - 1 {
+            integral += 0.5 * (fx[k] + fx[k + 1]) * (tr.t[k + 1] - tr.t[k]);
+        }
+        let thrust = integral / 1.25;
+        results.push((f, err, (thrust - thrust_ref).abs() / thrust_ref, thrust));
+    }
+    println!(
+        "W2 (f, max |phi - ref|, thrust rel. error, thrust): {results:?}; reference {thrust_ref}"
+    );
+    for w in results.windows(2) {
+        assert!(
+            w[1].1 < w[0].1 / 2.0 && w[1].2 < w[0].2 / 2.0,
+            "{results:?}"
+        );
+    }
+    let last = results[3];
+    assert!(last.1 < 1e-3 && last.2 < 1e-3, "{results:?}");
 }
 
 #[test]

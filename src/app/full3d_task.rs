@@ -1,6 +1,7 @@
 //! `task: simulate` with `"model": {"preset": "full3d", ...}`: integrate the
 //! 3D model and write `trajectory.csv` (the contract's columns for the first
-//! leg, then per segment the off-plane angles and per joint the translations),
+//! leg, then per segment the off-plane angles and per joint the translations,
+//! and in water the total drag force `drag_fx, drag_fy, drag_fz`, world, N),
 //! `angles.svg`, `translations.svg`, `off_plane.svg`, `run.json`, `problem.json`.
 
 use super::{plot_err, write_err, AppError};
@@ -168,6 +169,10 @@ pub fn run(
             }
         }
     }
+    let water = model.water.iter().any(Option::is_some);
+    if water {
+        header.extend(["drag_fx", "drag_fy", "drag_fz"].map(String::from));
+    }
     let mut rows: Vec<Vec<f64>> = Vec::with_capacity(tr.t.len());
     for (k, s) in tr.states.iter().enumerate() {
         let t = tr.t[k];
@@ -191,6 +196,9 @@ pub fn run(
                 max_d = max_d.max(d.norm());
                 r.extend(d.iter());
             }
+        }
+        if water {
+            r.extend(model.drag_force(s).iter());
         }
         rows.push(r);
     }

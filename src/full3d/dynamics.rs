@@ -287,6 +287,19 @@ impl Model3d {
         (lin, ang)
     }
 
+    /// Total water drag force on all segments, world frame (zero in air);
+    /// its `x` component is the thrust (+x forward for the prone leg).
+    pub fn drag_force(&self, states: &[BodyState]) -> Vector3<f64> {
+        let mut f = Vector3::zeros();
+        for ((s, body), w) in states.iter().zip(&self.bodies).zip(&self.water) {
+            if let Some(w) = w {
+                let (fd, _) = drag_wrench(w.drag, body.com, body.length, &s.v, &s.w);
+                f += s.rotation() * fd;
+            }
+        }
+        f
+    }
+
     /// Hip centre of leg `leg` (world).
     pub fn hip(&self, leg: usize) -> Vector3<f64> {
         match self.joints[SEGMENTS * leg].parent {
