@@ -116,7 +116,7 @@ pub fn build(
     couplings: &[Coupling; SEGMENTS],
     water: Option<&WaterParams>,
 ) -> Option<Model3d> {
-    let mut bodies = Vec::new();
+    let mut bodies: Vec<BodyProps> = Vec::new();
     let mut wat = Vec::new();
     let mut joints = Vec::new();
     let (s, c) = pelvis_angle.sin_cos();
@@ -161,7 +161,7 @@ pub fn build(
                     Vector3::zeros(),
                 )
             } else {
-                (Parent::Segment(b - 1), bodies_distal(&bodies, b - 1))
+                (Parent::Segment(b - 1), bodies[b - 1].distal())
             };
             joints.push(Joint {
                 parent,
@@ -182,8 +182,4 @@ pub fn build(
         pelvis_angle,
         pelvis_roll: None,
     })
-}
-
-fn bodies_distal(bodies: &[BodyProps], b: usize) -> Vector3<f64> {
-    bodies[b].distal()
 }

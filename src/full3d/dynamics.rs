@@ -184,7 +184,8 @@ impl Model3d {
             let zc: Vector3<f64> = rc.column(2).into();
             let mut t = zc.cross(&zp) * cp.off_axis_stiffness;
             if cp.off_axis_damping != 0.0 {
-                let axis = (zp + zc).normalize();
+                // mean hinge axis (the parent's if the two are opposed)
+                let axis = (zp + zc).try_normalize(1e-12).unwrap_or(zp);
                 let perp = k.dw - axis * k.dw.dot(&axis);
                 t -= perp * cp.off_axis_damping;
             }
@@ -300,11 +301,12 @@ impl Model3d {
         f
     }
 
-    /// Hip centre of leg `leg` (world).
+    /// Hip centre of leg `leg` with the pelvis at its reference pose (world;
+    /// the origin if the leg's first joint is not on the pelvis).
     pub fn hip(&self, leg: usize) -> Vector3<f64> {
-        match self.joints[SEGMENTS * leg].parent {
-            Parent::Pelvis { hip, .. } => hip,
-            Parent::Segment(_) => Vector3::zeros(),
+        match self.joints.get(SEGMENTS * leg).map(|j| j.parent) {
+            Some(Parent::Pelvis { hip, .. }) => hip,
+            _ => Vector3::zeros(),
         }
     }
 
