@@ -15,7 +15,7 @@ use swimleg::app::full3d_task::{self, sagittal_angles};
 use swimleg::full3d::body::{cylinder_added_mass, BodyProps, BodyState};
 use swimleg::full3d::joint::hinge;
 use swimleg::full3d::spec::{build_model, Full3dSpec};
-use swimleg::full3d::water::{drag_wrench, signed_square_integrals};
+use swimleg::full3d::water::drag_wrench;
 use swimleg::full3d::{simulate, stable_step, Model3d, SEGMENTS};
 use swimleg::io::problem::{self, ModelSpec, Problem};
 use swimleg::io::results::read_csv;
@@ -116,7 +116,9 @@ fn w1_problem(f: f64) -> Problem {
     )
 }
 
-/// Model W's leg (benchmarks.md) in the 3D model, one leg, couplings at `f` Hz.
+/// Model W's leg (benchmarks.md) in the 3D model: the `model_w` segments
+/// (cylinders, so roll moment m r^2 / 2), its passive joints, prone, in its
+/// water; one leg, couplings at `f` Hz.
 fn model_w_problem(
     f: f64,
     torque: serde_json::Value,
@@ -124,33 +126,15 @@ fn model_w_problem(
     duration: f64,
     output: f64,
 ) -> Problem {
-    let l = [0.42, 0.43, 0.15, 0.06];
-    let m = [10.6, 3.25, 1.03, 0.2];
-    let c = [0.41, 0.44, 0.44, 0.5];
-    let k = [0.33, 0.25, 0.26, 0.3];
-    let rho = [1050.0, 1090.0, 1100.0, 1100.0];
-    let segs: Vec<_> = (0..4)
-        .map(|i| serde_json::json!({"length": l[i], "mass": m[i], "com": c[i] * l[i], "inertia": m[i] * (k[i] * l[i]) * (k[i] * l[i])}))
-        .collect();
-    let pi: Vec<[f64; 3]> = (0..4)
-        .map(|i| {
-            let v = m[i] / rho[i];
-            let r2 = v / (PI * l[i]);
-            let isag = m[i] * (k[i] * l[i]) * (k[i] * l[i]);
-            [m[i] * r2 / 2.0, isag, isag]
-        })
-        .collect();
     let json = serde_json::json!({
-        "name": "w1_3d", "task": "simulate",
-        "model": {"preset": "full3d", "legs": 1, "pelvis_angle": PI,
-                  "segments": {"preset": "custom", "gravity": 9.81, "segments": segs},
-                  "principal_inertia": pi, "water": {}, "couplings": {"frequency": f}},
-        "joints": {"stiffness": [30.0, 20.0, 10.0, 2.0], "damping": [1.0, 0.5, 0.2, 0.05]},
+        "name": "w_3d", "task": "simulate",
+        "model": {"preset": "full3d", "legs": 1, "segments": {"preset": "model_w"},
+                  "couplings": {"frequency": f}},
         "torque": torque,
         "initial": {"phi": phi0},
         "simulation": {"duration": duration, "integrator": "rk4", "step": 1.0, "output_interval": output}
     });
-    problem::parse(Path::new("w1_3d.json"), &json.to_string()).expect("parses")
+    problem::parse(Path::new("w_3d.json"), &json.to_string()).expect("parses")
 }
 
 #[test]
@@ -238,7 +222,7 @@ fn munk_moment_of_a_cylinder_at_an_angle_of_attack() {
     let m22 = rho * PI * r * r * l; // transverse added mass, C_a = 1
     for &(com, axial) in &[(0.21, 0.0), (0.21, 0.1 * m22), (0.41 * 0.42, 0.05 * m22)] {
         let inertia = Vector3::new(0.5 * m * r * r, m * 0.02, m * 0.02);
-        let added = cylinder_added_mass(l, com, r, rho, 1.0, axial);
+        let added = cylinder_added_mass(l, com, m22 / l, axial);
         let body = BodyProps::with_added_mass(l, m, com, inertia, added).unwrap();
         for &alpha in &[0.1_f64, 0.5, 1.0, 2.0, -0.7] {
             let u = 1.3;
@@ -264,7 +248,7 @@ fn munk_moment_of_a_cylinder_at_an_angle_of_attack() {
         m,
         com,
         inertia,
-        cylinder_added_mass(l, com, r, rho, 1.0, 0.0),
+        cylinder_added_mass(l, com, m22 / l, 0.0),
     )
     .unwrap();
     let model = Model3d {
@@ -431,36 +415,29 @@ fn energy_and_angular_momentum_without_water_and_damping() {
 }
 
 #[test]
-fn drag_integrals_are_exact() {
+fn drag_wrench_matches_quadrature_of_the_strip_forces() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut r = |s: f64| s * (2.0 * rng.random::<f64>() - 1.0);
     for _ in 0..200 {
-        let a = 2.0 * rng.random::<f64>() - 1.0;
-        let b = 6.0 * rng.random::<f64>() - 3.0;
-        let (x0, x1) = (-0.3 * rng.random::<f64>(), 0.5 * rng.random::<f64>());
+        let (length, kd) = (0.4, 50.0);
+        let com = 0.4 * length * (1.0 + r(0.5));
+        let v = Vector3::new(r(1.0), r(1.0), r(1.0));
+        let w = Vector3::new(r(5.0), r(5.0), r(5.0));
+        // midpoint rule on the strip forces f = -kd |u| u per transverse axis
         let n = 20000;
-        let (mut i0, mut i1) = (0.0, 0.0);
+        let (mut f, mut t) = (Vector3::zeros(), Vector3::zeros());
         for k in 0..n {
-            let x = x0 + (k as f64 + 0.5) / n as f64 * (x1 - x0);
-            let u = a + b * x;
-            i0 += u.abs() * u;
-            i1 += x * u.abs() * u;
+            let xi = -com + (k as f64 + 0.5) / n as f64 * length;
+            let u = v + w.cross(&Vector3::new(xi, 0.0, 0.0));
+            let fk = Vector3::new(0.0, -kd * u.y.abs() * u.y, -kd * u.z.abs() * u.z)
+                * (length / n as f64);
+            f += fk;
+            t += Vector3::new(xi, 0.0, 0.0).cross(&fk);
         }
-        let dx = (x1 - x0) / n as f64;
-        let (e0, e1) = signed_square_integrals(a, b, x0, x1);
-        assert!((e0 - i0 * dx).abs() < 1e-7, "{e0} {}", i0 * dx);
-        assert!((e1 - i1 * dx).abs() < 1e-7);
+        let (fd, td) = drag_wrench(kd, com, length, &v, &w);
+        assert!((fd - f).norm() < 1e-6 * (1.0 + f.norm()), "{fd} {f}");
+        assert!((td - t).norm() < 1e-6 * (1.0 + t.norm()), "{td} {t}");
     }
-    // the wrench of a segment moving in its plane is Model W's normal drag
-    let (f, t) = drag_wrench(
-        2.0,
-        0.1,
-        0.4,
-        &Vector3::new(0.3, 0.5, 0.0),
-        &Vector3::new(0.0, 0.0, -4.0),
-    );
-    let (i0, i1) = signed_square_integrals(0.5, -4.0, -0.1, 0.3);
-    assert_eq!((f.x, f.z, t.x, t.y), (0.0, 0.0, 0.0, 0.0));
-    assert!((f.y + 2.0 * i0).abs() < 1e-15 && (t.z + 2.0 * i1).abs() < 1e-15);
 }
 
 #[test]
@@ -541,9 +518,9 @@ fn bad_full3d_input_is_one_line_naming_the_field() {
         ),
         (
             "density",
-            &["model", "water"],
-            serde_json::json!({"segment_density": [1000.0]}),
-            "model.water.segment_density",
+            &["water"],
+            serde_json::json!({"tissue_density": [1000.0]}),
+            "water.tissue_density",
         ),
     ];
     for (name, path, value, field) in cases {

@@ -131,22 +131,14 @@ impl BodyProps {
     }
 }
 
-/// Added-mass matrix of a slender circular cylinder of radius `r` along the
-/// body `x` axis from `xi = -com` to `xi = length - com`, by strip theory:
-/// transverse added mass per unit length `mu = c_a rho pi r^2` on the normal
-/// velocity `u(xi) = v + omega x (xi e_x)`, i.e. the kinetic energy
+/// Added-mass matrix of a slender circular cylinder along the body `x` axis
+/// from `xi = -com` to `xi = length - com`, by strip theory: transverse added
+/// mass `mu` per unit length (`C_a rho pi r^2`) on the normal velocity
+/// `u(xi) = v + omega x (xi e_x)`, i.e. the kinetic energy
 /// `T_a = 1/2 mu int [(v_y + omega_z xi)^2 + (v_z - omega_y xi)^2] dxi`,
-/// plus an axial added mass `axial` on `v_x` (zero for the slender body of
-/// Model W).  A circular section entrains no fluid in roll.
-pub fn cylinder_added_mass(
-    length: f64,
-    com: f64,
-    radius: f64,
-    rho: f64,
-    c_a: f64,
-    axial: f64,
-) -> Matrix6<f64> {
-    let mu = c_a * rho * std::f64::consts::PI * radius * radius;
+/// plus an axial added mass `axial` (kg) on `v_x` (zero for the slender body
+/// of Model W).  A circular section entrains no fluid in roll.
+pub fn cylinder_added_mass(length: f64, com: f64, mu: f64, axial: f64) -> Matrix6<f64> {
     let (a, b) = (-com, length - com);
     let l0 = b - a;
     let l1 = (b * b - a * a) / 2.0;

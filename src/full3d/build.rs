@@ -5,6 +5,7 @@ use super::body::{cylinder_added_mass, BodyProps};
 use super::dynamics::{Model3d, SEGMENTS};
 use super::joint::{Coupling, Joint, Parent};
 use super::water::SegmentWater;
+use crate::model::water::Water;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::f64::consts::PI;
 
@@ -19,21 +20,6 @@ pub struct Segment3d {
     pub com: f64,
     /// Principal moments about the CoM: longitudinal, antero-posterior, hinge (kg m^2).
     pub inertia: Vector3<f64>,
-}
-
-/// Water around the legs (Model W of benchmarks.md).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WaterParams {
-    /// Water density (kg/m^3).
-    pub density: f64,
-    /// Transverse added-mass coefficient `C_a`.
-    pub added_mass_coefficient: f64,
-    /// Axial added mass as a fraction of the displaced water mass.
-    pub axial_added_mass_fraction: f64,
-    /// Normal drag coefficient `C_d`.
-    pub drag_coefficient: f64,
-    /// Segment densities (kg/m^3), thigh to toes.
-    pub segment_density: [f64; SEGMENTS],
 }
 
 /// Mass distal to joint `j` (the segments `j..`) and the moment of inertia
@@ -106,7 +92,11 @@ pub fn couplings_from_frequency(
 /// Build the model: `legs` identical legs (1 or 2) with hip centres at
 /// `z = +hip_width/2` (leg 1, right) and `-hip_width/2` (leg 2, left), a
 /// tethered pelvis whose `x` axis is at `pelvis_angle` from +x about +z.
+/// In water each segment is the planar model's cylinder ([`Water`]:
+/// transverse added mass per unit length, drag constant, buoyant mass) plus
+/// an axial added mass of `axial_fraction` times the displaced water.
 /// Returns `None` if a segment's mass matrix is not positive definite.
+#[allow(clippy::too_many_arguments)]
 pub fn build(
     seg: &[Segment3d; SEGMENTS],
     legs: usize,
@@ -114,7 +104,8 @@ pub fn build(
     pelvis_angle: f64,
     gravity: f64,
     couplings: &[Coupling; SEGMENTS],
-    water: Option<&WaterParams>,
+    water: Option<&Water<SEGMENTS>>,
+    axial_fraction: f64,
 ) -> Option<Model3d> {
     let mut bodies: Vec<BodyProps> = Vec::new();
     let mut wat = Vec::new();
@@ -133,19 +124,16 @@ pub fn build(
             let (added, sw) = match water {
                 None => (Matrix6::zeros(), None),
                 Some(w) => {
-                    let volume = sg.mass / w.segment_density[i];
-                    let r = (volume / (PI * sg.length)).sqrt();
-                    let added = cylinder_added_mass(
-                        sg.length,
-                        sg.com,
-                        r,
-                        w.density,
-                        w.added_mass_coefficient,
-                        w.axial_added_mass_fraction * w.density * volume,
-                    );
+                    let displaced = w.settings.density * w.volume[i];
+                    let axial = if w.settings.added_mass {
+                        axial_fraction * displaced
+                    } else {
+                        0.0
+                    };
+                    let added = cylinder_added_mass(sg.length, sg.com, w.added_mass[i], axial);
                     let sw = SegmentWater {
-                        buoyancy: w.density * volume * gravity,
-                        drag: 0.5 * w.density * w.drag_coefficient * 2.0 * r,
+                        buoyancy: w.buoyant_mass[i] * gravity,
+                        drag: w.drag[i],
                     };
                     (added, Some(sw))
                 }

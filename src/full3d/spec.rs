@@ -2,7 +2,7 @@
 //! Every field has a documented default; [`build_model`] validates it and
 //! builds the [`Model3d`].
 
-use super::build::{build, couplings_from_frequency, Segment3d, WaterParams};
+use super::build::{build, couplings_from_frequency, Segment3d};
 use super::dynamics::{Model3d, PelvisRoll, SEGMENTS};
 use super::integrate::stable_step;
 use crate::io::error::{finite, non_negative, positive, InputError};
@@ -10,7 +10,6 @@ use crate::io::problem::{per_joint, resolve, IntegratorKind, ModelSpec, PerJoint
 use crate::model::presets::{self, Sex};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
 
 /// The 3D model of equations (1)-(9).
@@ -18,8 +17,10 @@ use std::path::{Path, PathBuf};
 #[serde(deny_unknown_fields)]
 pub struct Full3dSpec {
     /// Where the segment masses, lengths, CoMs and inertias come from: a
-    /// planar model preset (`paper`, `adult` or `custom`), the same tables as
-    /// the planar model.  For `adult` the two off-sagittal moments of inertia
+    /// planar model preset (`paper`, `adult`, `custom` or `model_w`), the
+    /// same tables as the planar model.  The problem's `posture` (pelvis
+    /// angle, sense of gravity), `joints` (passive hinge stiffness and
+    /// damping) and `water` sections apply as for the planar model.  For `adult` the two off-sagittal moments of inertia
     /// come from the same de Leva table (transverse and longitudinal radii;
     /// the toes take the foot's ratios to its sagittal radius).
     pub segments: ModelSpec,
@@ -31,11 +32,6 @@ pub struct Full3dSpec {
     /// adults; 0.8 for Model P).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hip_width: Option<f64>,
-    /// Angle of the tethered pelvis's `x` axis from +x (rad); the hip angle is
-    /// `q_1 = phi_1 - pelvis_angle` (default -pi/2, as the planar presets:
-    /// Model W's prone leg uses pi).
-    #[serde(default = "default_pelvis")]
-    pub pelvis_angle: f64,
     /// Prescribed pelvis roll about the swimming (`x`) axis (default none:
     /// the pelvis is fixed, a tethered kick).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -56,9 +52,14 @@ pub struct Full3dSpec {
     /// Joint couplings.
     #[serde(default)]
     pub couplings: CouplingSpec,
-    /// Water (default: none, the leg in air).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub water: Option<WaterSpec>,
+    /// Axial added mass as a fraction of the displaced water (default 0:
+    /// slender strip theory, as Model W; used when the problem's `water`
+    /// section has added mass on).  It is small: for a prolate spheroid
+    /// Lamb's (1932, art. 373) coefficient is about 0.16 at the thigh's
+    /// aspect ratio 2.5 and 0.06 at the shank's 5 (quoted from the textbook
+    /// table, not re-derived here).
+    #[serde(default)]
+    pub axial_added_mass_fraction: f64,
     /// The second leg follows the torque law delayed by this time (s)
     /// (default 0; half a kick period for a flutter kick).
     #[serde(default)]
@@ -129,37 +130,8 @@ impl Default for CouplingSpec {
     }
 }
 
-/// Water of Model W (benchmarks.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WaterSpec {
-    /// Water density (kg/m^3, default 1000).
-    #[serde(default = "default_rho")]
-    pub density: f64,
-    /// Transverse added-mass coefficient `C_a` (default 1, a circular cylinder).
-    #[serde(default = "default_one")]
-    pub added_mass_coefficient: f64,
-    /// Axial added mass as a fraction of the displaced mass (default 0:
-    /// slender strip theory, as Model W).  It is small: for a prolate
-    /// spheroid Lamb's (1932, art. 373) coefficient is about 0.16 at the
-    /// thigh's aspect ratio 2.5 and 0.06 at the shank's 5 (quoted from the
-    /// textbook table, not re-derived here).
-    #[serde(default)]
-    pub axial_added_mass_fraction: f64,
-    /// Normal drag coefficient `C_d` (default 1).
-    #[serde(default = "default_one")]
-    pub drag_coefficient: f64,
-    /// Segment densities, thigh to toes (kg/m^3, default Model W's
-    /// 1050, 1090, 1100, 1100 from Dempster via Winter 2009).
-    #[serde(default = "default_densities")]
-    pub segment_density: Vec<f64>,
-}
-
 fn default_legs() -> usize {
     2
-}
-fn default_pelvis() -> f64 {
-    -FRAC_PI_2
 }
 fn default_eps() -> f64 {
     1e-5
@@ -169,15 +141,6 @@ fn default_frequency() -> f64 {
 }
 fn default_zeta() -> f64 {
     0.1
-}
-fn default_rho() -> f64 {
-    1000.0
-}
-fn default_one() -> f64 {
-    1.0
-}
-fn default_densities() -> Vec<f64> {
-    vec![1050.0, 1090.0, 1100.0, 1100.0]
 }
 
 /// Off-sagittal radii of gyration (transverse, longitudinal) / length for
@@ -297,7 +260,11 @@ pub fn build_model(
         "model.min_inertia_fraction",
         spec.min_inertia_fraction,
     )?;
-    let pelvis = finite(file, "model.pelvis_angle", spec.pelvis_angle)?;
+    let axial = non_negative(
+        file,
+        "model.axial_added_mass_fraction",
+        spec.axial_added_mass_fraction,
+    )?;
     finite(file, "model.second_leg_delay", spec.second_leg_delay)?;
     let leg_length: f64 = chain.segments.iter().map(|s| s.length).sum();
     let hip_width = match spec.hip_width {
@@ -334,6 +301,13 @@ pub fn build_model(
             };
             let i_sag = s.inertia;
             off[i] = (i_sag * (lo / sag).powi(2), i_sag * (tr / sag).powi(2));
+        }
+    } else if spec.segments == ModelSpec::ModelW {
+        // Model W's segments are cylinders of radius sqrt(m / (rho_s pi l)):
+        // roll moment m r^2 / 2
+        for (i, s) in chain.segments.iter().enumerate() {
+            let r2 = s.mass / (presets::TISSUE_DENSITY[i] * std::f64::consts::PI * s.length);
+            off[i] = (0.5 * s.mass * r2, s.inertia);
         }
     } else {
         for (i, s) in chain.segments.iter().enumerate() {
@@ -415,50 +389,15 @@ pub fn build_model(
             }
         }
     }
-    let water = match &spec.water {
-        None => None,
-        Some(w) => {
-            if w.segment_density.len() != SEGMENTS {
-                return Err(InputError::new(
-                    file,
-                    "model.water.segment_density",
-                    format!("has {} values", w.segment_density.len()),
-                    "give four: thigh, shank, foot, toes",
-                ));
-            }
-            let mut dens = [0.0; SEGMENTS];
-            for (i, d) in w.segment_density.iter().enumerate() {
-                dens[i] = positive(file, &format!("model.water.segment_density[{i}]"), *d)?;
-            }
-            Some(WaterParams {
-                density: non_negative(file, "model.water.density", w.density)?,
-                added_mass_coefficient: non_negative(
-                    file,
-                    "model.water.added_mass_coefficient",
-                    w.added_mass_coefficient,
-                )?,
-                axial_added_mass_fraction: non_negative(
-                    file,
-                    "model.water.axial_added_mass_fraction",
-                    w.axial_added_mass_fraction,
-                )?,
-                drag_coefficient: non_negative(
-                    file,
-                    "model.water.drag_coefficient",
-                    w.drag_coefficient,
-                )?,
-                segment_density: dens,
-            })
-        }
-    };
     let mut model = build(
         &segs,
         spec.legs,
         hip_width,
-        pelvis,
+        chain.pelvis_angle,
         chain.gravity,
         &cp,
-        water.as_ref(),
+        chain.water.as_ref(),
+        axial,
     )
     .ok_or_else(|| {
         InputError::new(
