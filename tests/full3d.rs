@@ -155,9 +155,10 @@ fn sagittal_restriction_in_water_converges_to_model_w() {
 }
 
 /// W2 (benchmarks.md): the tethered flutter kick; trajectory against
-/// w2_ref.csv and the mean thrust over the last two cycles against w_ref.json.
+/// w2_ref.csv, mean thrust and active power over the last two cycles
+/// (run.json's water summary) against w_ref.json.
 #[test]
-fn flutter_kick_in_water_converges_to_model_w_thrust() {
+fn flutter_kick_in_water_converges_to_model_w_thrust_and_power() {
     let file = manifest("w2_3d.json");
     let w = 2.0 * PI * 1.6;
     let torque = serde_json::json!({"convention": "joint", "law": {"type": "cosine",
@@ -166,12 +167,15 @@ fn flutter_kick_in_water_converges_to_model_w_thrust() {
         serde_json::from_str(&std::fs::read_to_string(manifest("tests/data/w_ref.json")).unwrap())
             .unwrap();
     let thrust_ref = wref["W2"]["mean_thrust_N"].as_f64().unwrap();
+    let power_ref = wref["W2"]["mean_active_joint_power_last_two_cycles_W"]
+        .as_f64()
+        .unwrap();
     let rp = manifest("tests/data/w2_ref.csv");
     let truth = read_csv(&rp, &std::fs::read_to_string(&rp).unwrap()).unwrap();
     let mut results = Vec::new();
     for f in [20.0, 40.0, 80.0, 160.0] {
         let p = at_frequency(
-            &model_w_problem(f, torque.clone(), [PI; 4], 5.0, 0.001),
+            &model_w_problem(f, torque.clone(), [PI; 4], 5.0, 0.01),
             &file,
             f,
         );
@@ -179,40 +183,40 @@ fn flutter_kick_in_water_converges_to_model_w_thrust() {
             unreachable!()
         };
         let out = temp_dir(&format!("w2-{f}"));
-        let (_, tr) = full3d_task::run(&p, spec, &file, &out).expect("runs");
+        let (summary, tr) = full3d_task::run(&p, spec, &file, &out).expect("runs");
         let _ = std::fs::remove_dir_all(&out);
         let model = build_model(&p, spec, &file).unwrap();
         let (phi, _) = sagittal_angles(&model, &tr);
-        // trajectory at the reference's 100 Hz samples
         let mut err: f64 = 0.0;
-        for row in &truth.rows {
-            let k = (row[0] / 0.001).round() as usize;
+        for (k, row) in truth.rows.iter().enumerate() {
             assert!((tr.t[k] - row[0]).abs() < 1e-9);
             for i in 0..SEGMENTS {
                 err = err.max((phi[k][i] - row[1 + i]).abs());
             }
         }
-        // mean thrust over [3.75, 5] by the trapezoidal rule on 1 ms samples
-        let fx: Vec<f64> = tr.states.iter().map(|s| model.drag_force(s).x).collect();
-        let k0 = (3.75 / 0.001_f64).round() as usize;
-        let mut integral = 0.0;
-        for k in k0..fx.len() - 1 {
-            integral += 0.5 * (fx[k] + fx[k + 1]) * (tr.t[k + 1] - tr.t[k]);
-        }
-        let thrust = integral / 1.25;
-        results.push((f, err, (thrust - thrust_ref).abs() / thrust_ref, thrust));
+        let ws = summary.water.expect("in water");
+        assert!((ws.window[0] - 3.75).abs() < 1e-9 && (ws.window[1] - 5.0).abs() < 1e-9);
+        results.push((
+            f,
+            err,
+            (ws.mean_thrust - thrust_ref).abs() / thrust_ref,
+            (ws.mean_active_power - power_ref).abs() / power_ref,
+            ws.mean_thrust,
+            ws.mean_active_power,
+        ));
     }
-    println!(
-        "W2 (f, max |phi - ref|, thrust rel. error, thrust): {results:?}; reference {thrust_ref}"
-    );
+    println!("W2 (f, max |phi - ref|, thrust rel. error, power rel. error, thrust, power): {results:?}; reference {thrust_ref} N, {power_ref} W");
     for w in results.windows(2) {
         assert!(
-            w[1].1 < w[0].1 / 2.0 && w[1].2 < w[0].2 / 2.0,
+            w[1].1 < w[0].1 / 2.0 && w[1].2 < w[0].2 / 2.0 && w[1].3 < w[0].3 / 2.0,
             "{results:?}"
         );
     }
     let last = results[3];
-    assert!(last.1 < 1e-3 && last.2 < 1e-3, "{results:?}");
+    assert!(
+        last.1 < 1e-3 && last.2 < 1e-3 && last.3 < 1e-3,
+        "{results:?}"
+    );
 }
 
 #[test]
@@ -559,7 +563,14 @@ fn kick_problems_write_the_contract_columns_and_plots() {
             header.starts_with("t,phi1,phi2,phi3,phi4,dphi1,dphi2,dphi3,dphi4,"),
             "{header}"
         );
-        for col in ["leg2_phi1", "leg1_tilt1", "leg1_roll4", "leg2_d4_z"] {
+        for col in [
+            "leg2_phi1",
+            "leg1_tilt1",
+            "leg1_roll4",
+            "leg2_d4_z",
+            "force_x",
+            "force_z",
+        ] {
             assert!(header.split(',').any(|c| c == col), "{col}");
         }
         assert_eq!(csv.lines().count(), 3002);

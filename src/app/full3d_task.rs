@@ -1,9 +1,11 @@
 //! `task: simulate` with `"model": {"preset": "full3d", ...}`: integrate the
 //! 3D model and write `trajectory.csv` (the contract's columns for the first
 //! leg, then per segment the off-plane angles and per joint the translations,
-//! and in water the total drag force `drag_fx, drag_fy, drag_fz`, world, N),
+//! and in water the total drag force on the legs `force_x, force_y, force_z`,
+//! world, N; `force_x` is the thrust),
 //! `angles.svg`, `translations.svg`, `off_plane.svg`, `run.json`, `problem.json`.
 
+use super::simulate_task::WaterSummary;
 use super::{plot_err, write_err, AppError};
 use crate::full3d::joint::off_plane_angles;
 use crate::full3d::spec::{build_model, check_step, Full3dSpec};
@@ -55,6 +57,35 @@ pub struct Full3dSummary {
     pub stable_step: f64,
     /// The couplings of the first leg's joints, hip first.
     pub couplings: Vec<CouplingRecord>,
+    /// Propulsion and intensity in water, both legs together (absent when
+    /// dry): as the planar simulate task's, over the last two cycles of a
+    /// periodic schedule (else the whole run), integrated with the RK4
+    /// steps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub water: Option<WaterSummary>,
+    /// Mean z-component (lateral) of the drag over the same window (N).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_force_z: Option<f64>,
+}
+
+/// Window means of drag and power, as [`super::simulate_task::water_summary`].
+fn water_summary(tr: &Trajectory3d, period: Option<f64>) -> Option<(WaterSummary, f64)> {
+    let (first, last) = (*tr.t.first()?, *tr.t.last()?);
+    let cycle_start = period
+        .map(|p| last - 2.0 * p)
+        .filter(|&s| s >= first && tr.t.iter().any(|&t| (t - s).abs() <= 1e-9));
+    let t0 = cycle_start.unwrap_or(first);
+    let m = tr.window_means(t0, last)?;
+    Some((
+        WaterSummary {
+            window: [t0, last],
+            mean_thrust: m[0],
+            mean_force_y: m[1],
+            mean_active_power: m[3],
+            work_per_cycle: cycle_start.and(period).map(|p| m[3] * p),
+        },
+        m[2],
+    ))
 }
 
 /// Hinge torques (joint convention) of both legs at time `t`.
@@ -171,7 +202,7 @@ pub fn run(
     }
     let water = model.water.iter().any(Option::is_some);
     if water {
-        header.extend(["drag_fx", "drag_fy", "drag_fz"].map(String::from));
+        header.extend(["force_x", "force_y", "force_z"].map(String::from));
     }
     let mut rows: Vec<Vec<f64>> = Vec::with_capacity(tr.t.len());
     for (k, s) in tr.states.iter().enumerate() {
@@ -207,7 +238,14 @@ pub fn run(
     write_csv(&csv, &hdr, rows.iter().cloned()).map_err(write_err(&csv))?;
     write_plots(&problem.name, &header, &rows, legs, out)?;
     write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
+    let wsum = if water {
+        water_summary(&tr, law.period())
+    } else {
+        None
+    };
     let summary = Full3dSummary {
+        water: wsum.as_ref().map(|w| w.0.clone()),
+        mean_force_z: wsum.map(|w| w.1),
         samples: tr.t.len(),
         duration: sim.duration,
         integrator: format!("rk4 on SE(3), quaternions renormalised (dt <= {step:e} s)"),

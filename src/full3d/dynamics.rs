@@ -153,6 +153,9 @@ impl Model3d {
 
     /// Right-hand side: the rates of every body under hinge torques `tau`
     /// (joint convention, one per joint, `tau.len() == joints.len()`).
+    /// Returns the integrands of the run's water summary: the total drag
+    /// force on the legs (world) and the power of the active torques
+    /// `sum_j tau_j q_j'`.
     pub fn rates(
         &self,
         t: f64,
@@ -160,8 +163,10 @@ impl Model3d {
         tau: &[f64],
         out: &mut [BodyRate],
         ws: &mut Workspace,
-    ) {
+    ) -> (Vector3<f64>, f64) {
         let n = self.bodies.len();
+        let mut drag = Vector3::zeros();
+        let mut power = 0.0;
         let pelvis = self.pelvis_pose(t);
         for (b, s) in states.iter().enumerate() {
             let r = s.rotation();
@@ -191,6 +196,7 @@ impl Model3d {
             }
             let (q, g) = hinge(&k.axes_p, rc);
             let qdot = g.dot(&k.dw);
+            power += tau[ji] * qdot;
             let tau_h =
                 tau[ji] - cp.hinge_stiffness * (q - cp.hinge_rest) - cp.hinge_damping * qdot;
             t += g * tau_h;
@@ -211,6 +217,7 @@ impl Model3d {
                 let (fd, td) = drag_wrench(w.drag, body.com, body.length, &s.v, &s.w);
                 fb += fd;
                 tb += td;
+                drag += ws.rot[b] * fd;
             }
             let (dv, dw) = body.accelerations(&s.v, &s.w, &fb, &tb);
             out[b] = BodyRate {
@@ -220,6 +227,7 @@ impl Model3d {
                 dw,
             };
         }
+        (drag, power)
     }
 
     /// Per joint at time `t`: hinge angle `q`, its rate `q'`, and the

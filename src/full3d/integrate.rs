@@ -48,7 +48,9 @@ impl Rk4Group {
     }
 
     /// One RK4 step of size `h` from time `t`; `torque(t, tau)` fills the
-    /// hinge torques (joint convention) at time `t`.
+    /// hinge torques (joint convention) at time `t`.  Returns the step's
+    /// integrals (same RK4 quadrature) of the drag force (x, y, z, world)
+    /// and of the active torques' power.
     pub fn step<F: FnMut(f64, &mut [f64])>(
         &mut self,
         model: &Model3d,
@@ -56,18 +58,18 @@ impl Rk4Group {
         t: f64,
         x: &mut [BodyState],
         h: f64,
-    ) {
+    ) -> [f64; 4] {
         let [k1, k2, k3, k4] = &mut self.k;
         torque(t, &mut self.tau);
-        model.rates(t, x, &self.tau, k1, &mut self.ws);
+        let e1 = model.rates(t, x, &self.tau, k1, &mut self.ws);
         axpy(&mut self.stage, x, k1, 0.5 * h);
         torque(t + 0.5 * h, &mut self.tau);
-        model.rates(t + 0.5 * h, &self.stage, &self.tau, k2, &mut self.ws);
+        let e2 = model.rates(t + 0.5 * h, &self.stage, &self.tau, k2, &mut self.ws);
         axpy(&mut self.stage, x, k2, 0.5 * h);
-        model.rates(t + 0.5 * h, &self.stage, &self.tau, k3, &mut self.ws);
+        let e3 = model.rates(t + 0.5 * h, &self.stage, &self.tau, k3, &mut self.ws);
         axpy(&mut self.stage, x, k3, h);
         torque(t + h, &mut self.tau);
-        model.rates(t + h, &self.stage, &self.tau, k4, &mut self.ws);
+        let e4 = model.rates(t + h, &self.stage, &self.tau, k4, &mut self.ws);
         let c = h / 6.0;
         for (i, s) in x.iter_mut().enumerate() {
             let (a, b, d, e) = (&k1[i], &k2[i], &k3[i], &k4[i]);
@@ -77,6 +79,9 @@ impl Rk4Group {
             s.w += (a.dw + (b.dw + d.dw) * 2.0 + e.dw) * c;
             s.q = s.q.normalize();
         }
+        let f = (e1.0 + (e2.0 + e3.0) * 2.0 + e4.0) * c;
+        let p = (e1.1 + (e2.1 + e3.1) * 2.0 + e4.1) * c;
+        [f.x, f.y, f.z, p]
     }
 }
 
@@ -128,6 +133,24 @@ pub struct Trajectory3d {
     pub states: Vec<Vec<BodyState>>,
     /// RK4 steps taken.
     pub steps: u64,
+    /// Integrals from the start to each sample of the drag force (x, y, z,
+    /// world, N s) and of the active torques' power (J).
+    pub integrals: Vec<[f64; 4]>,
+}
+
+impl Trajectory3d {
+    /// Means of the [`Trajectory3d::integrals`] between two sample times
+    /// (`None` if either is not a sample or `t1 <= t0`).
+    pub fn window_means(&self, t0: f64, t1: f64) -> Option<[f64; 4]> {
+        if t1 <= t0 {
+            return None;
+        }
+        let find = |t: f64| self.t.iter().position(|&s| (s - t).abs() <= 1e-9);
+        let (a, b) = (find(t0)?, find(t1)?);
+        let (ia, ib) = (self.integrals[a], self.integrals[b]);
+        let span = self.t[b] - self.t[a];
+        Some(std::array::from_fn(|k| (ib[k] - ia[k]) / span))
+    }
 }
 
 /// Integrate from `x0` at `t_out[0]` through the sorted output times with
@@ -146,7 +169,9 @@ pub fn simulate<F: FnMut(f64, &mut [f64])>(
         t: Vec::with_capacity(t_out.len()),
         states: Vec::with_capacity(t_out.len()),
         steps: 0,
+        integrals: Vec::with_capacity(t_out.len()),
     };
+    let mut acc = [0.0; 4];
     let Some(&t0) = t_out.first() else {
         return tr;
     };
@@ -157,7 +182,10 @@ pub fn simulate<F: FnMut(f64, &mut [f64])>(
             let n = (span / h - 1e-9).ceil().max(1.0) as u64;
             let hs = span / n as f64;
             for k in 0..n {
-                rk.step(model, &mut torque, t + k as f64 * hs, &mut x, hs);
+                let d = rk.step(model, &mut torque, t + k as f64 * hs, &mut x, hs);
+                for (a, v) in acc.iter_mut().zip(d) {
+                    *a += v;
+                }
             }
             tr.steps += n;
             t = to;
@@ -172,6 +200,7 @@ pub fn simulate<F: FnMut(f64, &mut [f64])>(
         }
         tr.t.push(to);
         tr.states.push(x.clone());
+        tr.integrals.push(acc);
     }
     tr
 }
