@@ -284,35 +284,40 @@ fn write_plots(
     let idx = |name: &str| header.iter().position(|h| h == name).unwrap_or(0);
     let t = column(rows, 0);
     let seg = ["thigh", "shank", "foot", "toes"];
-    // hinge angles
-    let mut cols: Vec<(String, Vec<f64>)> = Vec::new();
-    for leg in 0..legs {
-        for i in 1..=SEGMENTS {
+    // hinge angles, one panel per segment
+    let mut data: Vec<Vec<(String, Vec<f64>)>> = Vec::new();
+    for i in 1..=SEGMENTS {
+        let mut v = Vec::new();
+        for leg in 0..legs {
             let name = if leg == 0 {
                 format!("phi{i}")
             } else {
                 format!("leg{}_phi{i}", leg + 1)
             };
-            cols.push((
-                format!("leg {} phi{i} {}", leg + 1, seg[i - 1]),
-                column(rows, idx(&name)),
-            ));
+            v.push((format!("leg {} phi{i}", leg + 1), column(rows, idx(&name))));
         }
+        data.push(v);
     }
-    let series: Vec<Series> = cols
+    let titles: Vec<String> = seg
         .iter()
-        .map(|(n, y)| Series { name: n, x: &t, y })
+        .map(|n| format!("{n}: absolute sagittal angle (pelvis angle + hinge angles)"))
+        .collect();
+    let panels: Vec<Panel> = data
+        .iter()
+        .zip(&titles)
+        .map(|(v, ti)| Panel {
+            title: ti,
+            y_label: "angle phi from horizontal (rad)",
+            series: v
+                .iter()
+                .map(|(n, y)| Series { name: n, x: &t, y })
+                .collect(),
+            bands: vec![],
+        })
         .collect();
     let p = out.join("angles.svg");
-    plot::line_plot(
-        &p,
-        &format!("{title}: absolute sagittal angles (hinge angles summed from the pelvis)"),
-        "time t (s)",
-        "angle phi from horizontal (rad)",
-        &series,
-        &[],
-    )
-    .map_err(plot_err(&p))?;
+    plot::panel_plot(&p, &format!("{title}: hinge angles"), "time t (s)", &panels)
+        .map_err(plot_err(&p))?;
     // translations, one panel per joint
     let joints = ["hip", "knee", "ankle", "toes"];
     let mut data: Vec<Vec<(String, Vec<f64>)>> = Vec::new();
