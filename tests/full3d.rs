@@ -418,6 +418,63 @@ fn energy_and_angular_momentum_without_water_and_damping() {
     }
 }
 
+/// With a rolling pelvis and muscle torques (no water, no damping) the
+/// energy changes by exactly the work of the pelvis and of the muscles.
+#[test]
+fn energy_balance_with_a_rolling_pelvis_and_muscle_torques() {
+    let json = serde_json::json!({
+        "name": "roll", "task": "simulate",
+        "model": {"preset": "full3d", "legs": 2,
+                  "segments": {"preset": "adult", "body_mass": 75.0, "height": 1.75},
+                  "pelvis_roll": {"amplitude": 0.3, "frequency": 0.5},
+                  "couplings": {"frequency": 20.0, "damping_ratio": 0.0},
+                  "second_leg_delay": 0.3},
+        "joints": {"stiffness": [10.0, 20.0, 10.0, 2.0]},
+        "torque": {"convention": "joint", "law": {"type": "cosine",
+                   "amplitude": [10.0, 4.0, 1.0, 0.0], "omega": 6.0, "delay": [0.0, 0.1, 0.2, 0.0]}},
+        "initial": {"phi": [-1.4, -1.6, -0.2, 0.0]},
+        "simulation": {"duration": 2.0, "integrator": "rk4", "step": 1e-4}
+    });
+    let file = Path::new("roll.json");
+    let p = problem::parse(file, &json.to_string()).unwrap();
+    let ModelSpec::Full3d(spec) = &p.model else {
+        unreachable!()
+    };
+    let model = build_model(&p, spec, file).unwrap();
+    let (law, conv) = p.torque_law(file).unwrap();
+    let x0 = model.planar_state(&[[-1.4, -1.6, -0.2, 0.0]; 2], &[[0.0; 4]; 2]);
+    let t: Vec<f64> = (0..=20).map(|k| 0.1 * k as f64).collect();
+    let residual = |h: f64| -> (f64, f64, f64) {
+        let tr = simulate(
+            &model,
+            |t, tau: &mut [f64]| full3d_task::hinge_torques(&law, conv, 0.3, 2, t, tau),
+            x0.clone(),
+            &t,
+            h,
+        );
+        assert_eq!(tr.states.len(), t.len());
+        let e0 = model.energy(0.0, &tr.states[0]);
+        let (mut worst, mut w_active, mut w_pelvis) = (0.0_f64, 0.0_f64, 0.0_f64);
+        for (k, s) in tr.states.iter().enumerate() {
+            let [_, _, _, wa, wp] = tr.integrals[k];
+            worst = worst.max((model.energy(tr.t[k], s) - e0 - wa - wp).abs());
+            w_active = w_active.max(wa.abs());
+            w_pelvis = w_pelvis.max(wp.abs());
+        }
+        (worst, w_active, w_pelvis)
+    };
+    let h = stable_step(&model) / 20.0;
+    let (r1, wa, wp) = residual(h);
+    let (r2, _, _) = residual(h / 2.0);
+    println!("rolling pelvis: |E - E0 - W_muscles - W_pelvis| = {r1:.2e} (h), {r2:.2e} (h/2) J; work up to {wa:.2} J (muscles), {wp:.2} J (pelvis)");
+    assert!(wa > 1.0 && wp > 1.0, "both works matter: {wa} {wp}");
+    assert!(r2 < 1e-7 * (wa + wp), "{r2}");
+    assert!(
+        r2 < r1 / 8.0,
+        "the residual is the integrator's: {r1} -> {r2}"
+    );
+}
+
 #[test]
 fn drag_wrench_matches_quadrature_of_the_strip_forces() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -592,4 +649,21 @@ fn kick_problems_write_the_contract_columns_and_plots() {
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+#[test]
+fn a_joint_folding_off_its_hinge_is_reported() {
+    // no off-axis springs: the rolling pelvis lets the joints flop sideways
+    let mut p: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(manifest("problems/full3d_kick_roll.json")).unwrap(),
+    )
+    .unwrap();
+    p["model"]["couplings"] = serde_json::json!({"off_axis_stiffness": 0.0});
+    let (code, err) = run_cli(&p, "fold");
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("off its hinge axis") && err.contains("off_axis_stiffness"),
+        "{err}"
+    );
 }

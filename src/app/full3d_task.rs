@@ -19,6 +19,11 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
+/// Largest angle between the hinge axes of a joint that a run accepts (rad):
+/// beyond it the child's long axis may approach the parent's hinge axis,
+/// where the hinge angle is undefined.
+pub const MAX_OFF_AXIS_ANGLE: f64 = 1.0;
+
 /// Couplings of one joint as used (for the record in `run.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct CouplingRecord {
@@ -53,6 +58,8 @@ pub struct Full3dSummary {
     pub max_translation: f64,
     /// Largest off-plane angle (tilt or roll) of any segment (rad).
     pub max_off_plane_angle: f64,
+    /// Largest angle between the two hinge axes of any joint (rad).
+    pub max_off_axis_angle: f64,
     /// RK4 stability limit of the couplings (s).
     pub stable_step: f64,
     /// The couplings of the first leg's joints, hip first.
@@ -166,10 +173,36 @@ pub fn run(
         step,
     );
     let seconds = start.elapsed().as_secs_f64();
+    // the hinge angle is defined while the joints stay close to hinges
+    let mut max_axis: f64 = 0.0;
+    let mut worst_joint = 0;
+    for (s, &t) in tr.states.iter().zip(&tr.t) {
+        let (a, j) = model.max_off_axis_angle(t, s);
+        if a > max_axis {
+            (max_axis, worst_joint) = (a, j);
+        }
+        if a > MAX_OFF_AXIS_ANGLE {
+            return Err(AppError::Failed(format!(
+                "{}: simulation failed: joint {} of leg {} turned {a:.2} rad off its hinge axis at t = {t} s, where the hinge angle is ill-defined; stiffen the off-axis couplings (model.couplings.frequency or off_axis_stiffness)",
+                file.display(),
+                j % SEGMENTS + 1,
+                j / SEGMENTS + 1
+            )));
+        }
+    }
     if tr.t.len() < t_out.len() {
         let t = t_out.get(tr.t.len()).copied().unwrap_or(sim.duration);
+        let hint = if max_axis > 0.3 {
+            format!(
+                "joint {} of leg {} had turned {max_axis:.2} rad off its hinge axis: stiffen the off-axis couplings (model.couplings.frequency or off_axis_stiffness)",
+                worst_joint % SEGMENTS + 1,
+                worst_joint / SEGMENTS + 1
+            )
+        } else {
+            "lower simulation.step or the coupling stiffness".to_string()
+        };
         return Err(AppError::Failed(format!(
-            "{}: simulation failed: state not finite before t = {t} s (lower simulation.step or the coupling stiffness)",
+            "{}: simulation failed: state not finite before t = {t} s; {hint}",
             file.display()
         )));
     }
@@ -255,6 +288,7 @@ pub fn run(
         steps_per_second: tr.steps as f64 / seconds.max(1e-12),
         max_translation: max_d,
         max_off_plane_angle: max_off,
+        max_off_axis_angle: max_axis,
         stable_step: crate::full3d::stable_step(&model),
         couplings: model.joints[..SEGMENTS]
             .iter()

@@ -74,6 +74,34 @@ impl Workspace {
     }
 }
 
+/// Force `F` on the child at its attachment (the parent gets `-F` at its
+/// own), couple `T` on the child (the parent gets `-T`) and hinge rate `q'`
+/// of one joint under the active hinge torque `tau`.
+#[inline]
+fn joint_wrench(
+    j: &Joint,
+    k: &JointKin,
+    rc: &Matrix3<f64>,
+    tau: f64,
+) -> (Vector3<f64>, Vector3<f64>, f64) {
+    let cp = &j.coupling;
+    let f = -(k.d * cp.translation_stiffness + k.dd * cp.translation_damping);
+    let zp: Vector3<f64> = k.axes_p.column(2).into();
+    let zc: Vector3<f64> = rc.column(2).into();
+    let mut t = zc.cross(&zp) * cp.off_axis_stiffness;
+    if cp.off_axis_damping != 0.0 {
+        // mean hinge axis (the parent's if the two are opposed)
+        let axis = (zp + zc).try_normalize(1e-12).unwrap_or(zp);
+        let perp = k.dw - axis * k.dw.dot(&axis);
+        t -= perp * cp.off_axis_damping;
+    }
+    let (q, g) = hinge(&k.axes_p, rc);
+    let qdot = g.dot(&k.dw);
+    let tau_h = tau - cp.hinge_stiffness * (q - cp.hinge_rest) - cp.hinge_damping * qdot;
+    t += g * tau_h;
+    (f, t, qdot)
+}
+
 /// World-frame kinematics of both sides of a joint.
 struct JointKin {
     /// Parent attachment offset from the parent's CoM (world; zero for the pelvis).
@@ -153,9 +181,10 @@ impl Model3d {
 
     /// Right-hand side: the rates of every body under hinge torques `tau`
     /// (joint convention, one per joint, `tau.len() == joints.len()`).
-    /// Returns the integrands of the run's water summary: the total drag
-    /// force on the legs (world) and the power of the active torques
-    /// `sum_j tau_j q_j'`.
+    /// Returns the integrands of the run's summaries: the total drag force
+    /// on the legs (world), the power of the active torques
+    /// `sum_j tau_j q_j'`, and the power of the moving pelvis (see
+    /// [`Model3d::pelvis_power`]).
     pub fn rates(
         &self,
         t: f64,
@@ -163,10 +192,11 @@ impl Model3d {
         tau: &[f64],
         out: &mut [BodyRate],
         ws: &mut Workspace,
-    ) -> (Vector3<f64>, f64) {
+    ) -> (Vector3<f64>, f64, f64) {
         let n = self.bodies.len();
         let mut drag = Vector3::zeros();
         let mut power = 0.0;
+        let mut pelvis_power = 0.0;
         let pelvis = self.pelvis_pose(t);
         for (b, s) in states.iter().enumerate() {
             let r = s.rotation();
@@ -182,24 +212,14 @@ impl Model3d {
         }
         for (ji, j) in self.joints.iter().enumerate() {
             let k = self.joint_kin(&pelvis, j, states, &ws.rot, &ws.vel, &ws.omega);
-            let cp = &j.coupling;
-            let f = -(k.d * cp.translation_stiffness + k.dd * cp.translation_damping);
-            let rc = &ws.rot[j.child];
-            let zp: Vector3<f64> = k.axes_p.column(2).into();
-            let zc: Vector3<f64> = rc.column(2).into();
-            let mut t = zc.cross(&zp) * cp.off_axis_stiffness;
-            if cp.off_axis_damping != 0.0 {
-                // mean hinge axis (the parent's if the two are opposed)
-                let axis = (zp + zc).try_normalize(1e-12).unwrap_or(zp);
-                let perp = k.dw - axis * k.dw.dot(&axis);
-                t -= perp * cp.off_axis_damping;
-            }
-            let (q, g) = hinge(&k.axes_p, rc);
-            let qdot = g.dot(&k.dw);
+            let (f, t, qdot) = joint_wrench(j, &k, &ws.rot[j.child], tau[ji]);
             power += tau[ji] * qdot;
-            let tau_h =
-                tau[ji] - cp.hinge_stiffness * (q - cp.hinge_rest) - cp.hinge_damping * qdot;
-            t += g * tau_h;
+            if let Parent::Pelvis { hip, .. } = j.parent {
+                if self.pelvis_roll.is_some() {
+                    let up = pelvis.1.cross(&(pelvis.0 * hip));
+                    pelvis_power += f.dot(&up) + t.dot(&pelvis.1);
+                }
+            }
             ws.force[j.child] += f;
             ws.torque[j.child] += k.rc.cross(&f) + t;
             if let Parent::Segment(p) = j.parent {
@@ -227,7 +247,7 @@ impl Model3d {
                 dw,
             };
         }
-        (drag, power)
+        (drag, power, pelvis_power)
     }
 
     /// Per joint at time `t`: hinge angle `q`, its rate `q'`, and the
@@ -245,6 +265,50 @@ impl Model3d {
                 (q, g.dot(&k.dw), k.axes_p.transpose() * k.d)
             })
             .collect()
+    }
+
+    /// Power the moving pelvis delivers to the legs at time `t` under hinge
+    /// torques `tau`: `sum (F . u_P + T . omega_P)` over the hip joints, with
+    /// `F`, `T` the joint's force and couple on the thigh and `u_P`,
+    /// `omega_P` the pelvis's attachment velocity and angular velocity (zero
+    /// when tethered).  With the active power and the dissipation it closes
+    /// the energy balance.
+    pub fn pelvis_power(&self, t: f64, states: &[BodyState], tau: &[f64]) -> f64 {
+        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
+        let vel: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
+        let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+        let pelvis = self.pelvis_pose(t);
+        let mut p = 0.0;
+        for (ji, j) in self.joints.iter().enumerate() {
+            if let Parent::Pelvis { hip, .. } = j.parent {
+                let k = self.joint_kin(&pelvis, j, states, &rot, &vel, &omega);
+                let (f, tq, _) = joint_wrench(j, &k, &rot[j.child], tau[ji]);
+                let up = pelvis.1.cross(&(pelvis.0 * hip));
+                p += f.dot(&up) + tq.dot(&pelvis.1);
+            }
+        }
+        p
+    }
+
+    /// Largest angle between a joint's two hinge axes `z_P`, `z_C` at time
+    /// `t` (rad), with the joint's index.  The hinge angle needs the child's
+    /// long axis out of the parent's hinge direction; below 1 rad it is.
+    pub fn max_off_axis_angle(&self, t: f64, states: &[BodyState]) -> (f64, usize) {
+        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
+        let (r, _) = self.pelvis_pose(t);
+        let mut worst = (0.0, 0);
+        for (ji, j) in self.joints.iter().enumerate() {
+            let zp: Vector3<f64> = match j.parent {
+                Parent::Pelvis { axes, .. } => (r * axes).column(2).into(),
+                Parent::Segment(p) => rot[p].column(2).into(),
+            };
+            let zc: Vector3<f64> = rot[j.child].column(2).into();
+            let a = zp.dot(&zc).clamp(-1.0, 1.0).acos();
+            if a > worst.0 {
+                worst = (a, ji);
+            }
+        }
+        worst
     }
 
     /// Total energy at time `t`: kinetic (body and entrained water),

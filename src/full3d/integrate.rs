@@ -49,8 +49,8 @@ impl Rk4Group {
 
     /// One RK4 step of size `h` from time `t`; `torque(t, tau)` fills the
     /// hinge torques (joint convention) at time `t`.  Returns the step's
-    /// integrals (same RK4 quadrature) of the drag force (x, y, z, world)
-    /// and of the active torques' power.
+    /// integrals (same RK4 quadrature) of the drag force (x, y, z, world),
+    /// of the active torques' power and of the moving pelvis's power.
     pub fn step<F: FnMut(f64, &mut [f64])>(
         &mut self,
         model: &Model3d,
@@ -58,7 +58,7 @@ impl Rk4Group {
         t: f64,
         x: &mut [BodyState],
         h: f64,
-    ) -> [f64; 4] {
+    ) -> [f64; 5] {
         let [k1, k2, k3, k4] = &mut self.k;
         torque(t, &mut self.tau);
         let e1 = model.rates(t, x, &self.tau, k1, &mut self.ws);
@@ -81,7 +81,8 @@ impl Rk4Group {
         }
         let f = (e1.0 + (e2.0 + e3.0) * 2.0 + e4.0) * c;
         let p = (e1.1 + (e2.1 + e3.1) * 2.0 + e4.1) * c;
-        [f.x, f.y, f.z, p]
+        let pp = (e1.2 + (e2.2 + e3.2) * 2.0 + e4.2) * c;
+        [f.x, f.y, f.z, p, pp]
     }
 }
 
@@ -134,14 +135,15 @@ pub struct Trajectory3d {
     /// RK4 steps taken.
     pub steps: u64,
     /// Integrals from the start to each sample of the drag force (x, y, z,
-    /// world, N s) and of the active torques' power (J).
-    pub integrals: Vec<[f64; 4]>,
+    /// world, N s), of the active torques' power (J) and of the moving
+    /// pelvis's power (J).
+    pub integrals: Vec<[f64; 5]>,
 }
 
 impl Trajectory3d {
     /// Means of the [`Trajectory3d::integrals`] between two sample times
     /// (`None` if either is not a sample or `t1 <= t0`).
-    pub fn window_means(&self, t0: f64, t1: f64) -> Option<[f64; 4]> {
+    pub fn window_means(&self, t0: f64, t1: f64) -> Option<[f64; 5]> {
         if t1 <= t0 {
             return None;
         }
@@ -171,7 +173,7 @@ pub fn simulate<F: FnMut(f64, &mut [f64])>(
         steps: 0,
         integrals: Vec::with_capacity(t_out.len()),
     };
-    let mut acc = [0.0; 4];
+    let mut acc = [0.0; 5];
     let Some(&t0) = t_out.first() else {
         return tr;
     };
