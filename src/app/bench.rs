@@ -41,6 +41,8 @@ pub struct BenchReport {
     pub full3d_kick_seconds: f64,
     /// RK4 steps of that run.
     pub full3d_kick_steps: u64,
+    /// Its RK4 step (s).
+    pub full3d_step: f64,
     /// Collocation solves.
     pub solves: Vec<crate::app::bench::SolveRow>,
 }
@@ -113,11 +115,12 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         best = best.min(start.elapsed().as_secs_f64());
         stats = tr.stats;
     }
-    let (full3d_kick_seconds, full3d_kick_steps) = full3d_kick();
+    let (full3d_kick_seconds, full3d_kick_steps, full3d_step) = full3d_kick();
     BenchReport {
         full3d_steps_per_second: full3d_kick_steps as f64 / full3d_kick_seconds,
         full3d_kick_seconds,
         full3d_kick_steps,
+        full3d_step,
         rk4_steps_per_second: rate,
         rk4_ns_per_step: 1e9 / rate,
         adaptive_b3_seconds: best,
@@ -130,12 +133,13 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
 /// The shipped 30 s flutter kick of the full3d model (embedded at build time).
 pub const FULL3D_KICK: &str = include_str!("../../problems/full3d_kick.json");
 
-/// Simulate [`FULL3D_KICK`] three times; the best wall time (s) and its steps.
-pub fn full3d_kick() -> (f64, u64) {
+/// Simulate [`FULL3D_KICK`] three times: the best wall time (s), its steps
+/// and the step size (s).
+pub fn full3d_kick() -> (f64, u64, f64) {
     let file = std::path::Path::new("problems/full3d_kick.json");
     let p = crate::io::problem::parse(file, FULL3D_KICK).expect("shipped problem parses");
     let crate::io::problem::ModelSpec::Full3d(spec) = &p.model else {
-        return (f64::NAN, 0);
+        return (f64::NAN, 0, f64::NAN);
     };
     let model = crate::full3d::spec::build_model(&p, spec, file).expect("shipped problem builds");
     let (law, conv) = p.torque_law(file).expect("shipped torque law");
@@ -167,7 +171,7 @@ pub fn full3d_kick() -> (f64, u64) {
         best = best.min(start.elapsed().as_secs_f64());
         steps = black_box(tr).steps;
     }
-    (best, steps)
+    (best, steps, sim.step)
 }
 
 /// The report as a plain-text table.
@@ -182,9 +186,10 @@ pub fn table(r: &BenchReport) -> String {
         "  DOPRI5 B3 10 s 1e-12 {:>12.4} s         ({} steps, {} evaluations)\n",
         r.adaptive_b3_seconds, r.adaptive_b3_steps, r.adaptive_b3_evaluations
     ));
+    s.push_str("simulation (full3d: 48 DOF, both adult legs in water, group RK4)\n");
     s.push_str(&format!(
-        "  full3d 48 DOF RK4    {:>12.0} steps/s   (30 s kick in {:.4} s, {} steps)\n",
-        r.full3d_steps_per_second, r.full3d_kick_seconds, r.full3d_kick_steps
+        "  RK4 dt={:<13e} {:>12.0} steps/s   (30 s kick in {:.4} s, {} steps)\n",
+        r.full3d_step, r.full3d_steps_per_second, r.full3d_kick_seconds, r.full3d_kick_steps
     ));
     if !r.solves.is_empty() {
         s.push_str("\ncollocation solves\n");

@@ -20,16 +20,18 @@ pub struct Full3dSpec {
     /// planar model preset (`paper`, `adult`, `custom` or `model_w`), the
     /// same tables as the planar model.  The problem's `posture` (pelvis
     /// angle, sense of gravity), `joints` (passive hinge stiffness and
-    /// damping) and `water` sections apply as for the planar model.  For `adult` the two off-sagittal moments of inertia
-    /// come from the same de Leva table (transverse and longitudinal radii;
-    /// the toes take the foot's ratios to its sagittal radius).
+    /// damping) and `water` sections apply as for the planar model.  For
+    /// `adult` the two off-sagittal moments of inertia come from the same de
+    /// Leva table (transverse and longitudinal radii; the toes take the
+    /// foot's ratios to its sagittal radius).
     pub segments: ModelSpec,
     /// Number of legs, 1 or 2 (default 2: the 48-DOF model).
     #[serde(default = "default_legs")]
     pub legs: usize,
     /// Distance between the two hip centres (default: 0.2 x the leg length,
-    /// 0.18 m for a 1.75 m adult, close to the inter-hip-centre distance of
-    /// adults; 0.8 for Model P).
+    /// 0.18 m for a 1.75 m adult, an illustrative adult value; 0.8 for
+    /// Model P).  With a tethered pelvis it only places the legs; with a
+    /// rolling pelvis the hips circle the roll axis at half this distance.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hip_width: Option<f64>,
     /// Prescribed pelvis roll about the swimming (`x`) axis (default none:
@@ -46,7 +48,8 @@ pub struct Full3dSpec {
     /// toes, each `[longitudinal, antero-posterior, hinge]` (kg m^2),
     /// replacing the table's (default: from `segments`; for `paper` and
     /// `custom` the antero-posterior moment equals the sagittal one and the
-    /// longitudinal one is the floor `min_inertia_fraction m l^2`).
+    /// longitudinal one is the floor `min_inertia_fraction m l^2`; for
+    /// `model_w` the longitudinal one is its cylinder's `m r^2 / 2`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub principal_inertia: Option<Vec<[f64; 3]>>,
     /// Joint couplings.
