@@ -667,3 +667,77 @@ fn a_joint_folding_off_its_hinge_is_reported() {
         "{err}"
     );
 }
+
+#[test]
+fn adult_segments_take_all_three_de_leva_radii() {
+    let json = serde_json::json!({
+        "name": "a", "task": "simulate",
+        "model": {"preset": "full3d", "segments": {"preset": "adult", "body_mass": 80.0, "height": 1.8}},
+        "torque": {"convention": "joint", "law": {"type": "zero"}},
+        "initial": {"phi": [0.0, 0.0, 0.0, 0.0]},
+        "simulation": {"duration": 1.0, "integrator": "rk4"}
+    });
+    let file = Path::new("a.json");
+    let p = problem::parse(file, &json.to_string()).unwrap();
+    let ModelSpec::Full3d(spec) = &p.model else {
+        unreachable!()
+    };
+    let model = build_model(&p, spec, file).unwrap();
+    // de Leva (1996) Table 4, males: (mass, longitudinal, transverse, sagittal radius) fractions
+    let rows = [
+        (0.1416, 0.149, 0.329, 0.329),
+        (0.0433, 0.102, 0.246, 0.251),
+        (0.0137, 0.124, 0.245, 0.257),
+    ];
+    let lengths = [0.245 * 1.8, 0.246 * 1.8, 0.15 / 1.75 * 1.8];
+    for (i, &(fm, lo, tr, sag)) in rows.iter().enumerate() {
+        let b = &model.bodies[i];
+        let (m, l) = (fm * 80.0, lengths[i]);
+        assert!((b.mass - m).abs() < 1e-12 && (b.length - l).abs() < 1e-12);
+        let expect = Vector3::new(
+            m * (lo * l).powi(2),
+            m * (tr * l).powi(2),
+            m * (sag * l).powi(2),
+        );
+        assert!(
+            (b.inertia - expect).norm() < 1e-12 * expect.norm(),
+            "{i}: {} vs {expect}",
+            b.inertia
+        );
+    }
+    // both legs alike, 48 degrees of freedom
+    assert_eq!(model.dof(), 48);
+    assert_eq!(model.bodies[0], model.bodies[4]);
+}
+
+#[test]
+fn turning_the_whole_model_about_the_vertical_turns_its_motion() {
+    // dry, gravity along -y: a rotation about y is a symmetry
+    let (model, x0) = conservative_model(true);
+    let rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.7);
+    let r = rot.to_rotation_matrix().into_inner();
+    let mut turned = model.clone();
+    for j in turned.joints.iter_mut() {
+        if let swimleg::full3d::Parent::Pelvis { hip, axes } = &mut j.parent {
+            *hip = r * *hip;
+            *axes = r * *axes;
+        }
+    }
+    let y0: Vec<BodyState> = x0
+        .iter()
+        .map(|s| BodyState {
+            x: r * s.x,
+            q: rot.into_inner() * s.q,
+            v: s.v,
+            w: s.w,
+        })
+        .collect();
+    let h = stable_step(&model) / 4.0;
+    let a = simulate(&model, |_, _: &mut [f64]| {}, x0, &[0.0, 1.0], h);
+    let b = simulate(&turned, |_, _: &mut [f64]| {}, y0, &[0.0, 1.0], h);
+    for (sa, sb) in a.states[1].iter().zip(&b.states[1]) {
+        assert!((r * sa.x - sb.x).norm() < 1e-11, "{} {}", r * sa.x, sb.x);
+        assert!((r * sa.rotation() - sb.rotation()).norm() < 1e-10);
+        assert!((sa.v - sb.v).norm() < 1e-10 && (sa.w - sb.w).norm() < 1e-9);
+    }
+}
