@@ -101,8 +101,11 @@ pub struct CouplingSpec {
     /// Natural frequency of the off-axis rotation (Hz, default: `frequency`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotation_frequency: Option<f64>,
-    /// Damping ratio of each joint's local vibration (default 0.1: light,
-    /// like soft tissue; microscopic vibrations decay in a few periods).
+    /// Damping ratio of each joint's local vibration (default 0.1: light
+    /// damping, so that the microscopic vibrations, excited for instance by
+    /// the start from unstretched springs, die out within some ten periods
+    /// (well under a second) while the dampers carry a negligible share of
+    /// the joint loads; a modelling choice, not a measured tissue value).
     #[serde(default = "default_zeta")]
     pub damping_ratio: f64,
     /// Translational stiffness per joint (N/m), overrides `frequency`.
