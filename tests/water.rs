@@ -306,6 +306,7 @@ fn energy_is_conserved_without_dissipation() {
 
 /// Adaptive Simpson quadrature of `f` on `[a, b]` to `tol` (at least 64 panels).
 fn quad(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
+    #[allow(clippy::too_many_arguments)]
     fn rec(
         f: &dyn Fn(f64) -> f64,
         a: f64,
@@ -411,4 +412,100 @@ fn bench_w2_problem_reports_the_reference_thrust() {
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(csv.lines().next().unwrap().ends_with("force_x,force_y"));
     std::fs::remove_dir_all(&out).ok();
+}
+
+/// The freestyle kick design (problems/kick_freestyle_design.json, on a coarser
+/// trapezoidal mesh to keep the suite quick) converges in water; the thrust
+/// row binds at its minimum, the mean thrust recomputed independently from
+/// the solution's states by the trapezoidal rule agrees, and every joint
+/// limit holds on the mesh.
+#[test]
+fn freestyle_kick_design_converges_in_water() {
+    use swimleg::ocp::build::transcribe;
+    use swimleg::ocp::spec::Scheme;
+    use swimleg::sqp::{self, SqpStatus};
+    use swimleg::transcription::{var, PHI, W as RATE};
+    let path = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/kick_freestyle_design.json"
+    ));
+    let p = swimleg::io::problem::load(path).unwrap();
+    let mut spec = p.optimize.clone().unwrap();
+    spec.intervals = 40;
+    spec.transcription = Scheme::Trapezoidal;
+    let chain = p.chain(path).unwrap();
+    let t = transcribe(&spec, path, chain.clone()).unwrap();
+    let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
+    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+    assert!(r.violation <= 1e-8);
+    let np = t.nlp.num_points();
+    let tmin = spec.cycle.as_ref().unwrap().min_mean_thrust.unwrap();
+    // trapezoidal rule by hand over the nodes
+    let h = spec.duration / spec.intervals as f64;
+    let fx = |p: usize| {
+        let phi = V4::from_fn(|i, _| r.x[var(p, PHI, i)]);
+        let w = V4::from_fn(|i, _| r.x[var(p, RATE, i)]);
+        chain.drag(&phi, &w).1[0]
+    };
+    let mean: f64 = (0..np)
+        .map(|p| {
+            if p == 0 || p == np - 1 {
+                0.5 * h * fx(p)
+            } else {
+                h * fx(p)
+            }
+        })
+        .sum::<f64>()
+        / spec.duration;
+    assert!(
+        (mean - tmin).abs() < 1e-7,
+        "mean thrust {mean} vs minimum {tmin}"
+    );
+    for p in 0..np {
+        let q = chain.relative_angles(&V4::from_fn(|i, _| r.x[var(p, PHI, i)]));
+        for i in 0..4 {
+            assert!(
+                q[i] >= t.limits.relative.lower[i] - 1e-8
+                    && q[i] <= t.limits.relative.upper[i] + 1e-8
+            );
+        }
+    }
+}
+
+fn run_json(problem: &str) -> Value {
+    let out = std::env::temp_dir().join(format!("swimleg_{problem}_{}", std::process::id()));
+    let path = format!("{}/problems/{problem}.json", env!("CARGO_MANIFEST_DIR"));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args(["--problem", &path])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v = serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    v
+}
+
+/// Both legs: the total thrust is the sum of the legs'; and a symmetry law
+/// checks posture and phase lag together: mirroring the frame (supine) with
+/// torques `T(t + P/2) = -T(t)` makes the backstroke's first leg move as the
+/// freestyle's second leg, so their thrusts agree.
+#[test]
+fn both_legs_kick_and_the_backstroke_mirror_symmetry_holds() {
+    let free = run_json("kick_freestyle");
+    let back = run_json("kick_backstroke");
+    let t = |v: &Value, k: &str| v[k]["mean_thrust"].as_f64().unwrap();
+    let total = free["total_mean_thrust"].as_f64().unwrap();
+    assert!((total - t(&free, "water") - t(&free, "second_leg_water")).abs() < 1e-12);
+    let (a, b) = (t(&back, "water"), t(&free, "second_leg_water"));
+    assert!(
+        ((a - b) / b).abs() < 1e-6,
+        "backstroke leg 1 {a} vs freestyle leg 2 {b}"
+    );
+    let (a, b) = (t(&back, "second_leg_water"), t(&free, "water"));
+    assert!(
+        ((a - b) / b).abs() < 1e-6,
+        "backstroke leg 2 {a} vs freestyle leg 1 {b}"
+    );
 }

@@ -34,6 +34,12 @@ pub struct BenchReport {
     pub adaptive_b3_steps: u64,
     /// Right-hand-side evaluations of that run.
     pub adaptive_b3_evaluations: u64,
+    /// RK4 steps per second, Model W in water (added mass, drag) under W2's torques.
+    pub rk4_water_steps_per_second: f64,
+    /// Wall seconds of W2 (5 s) with the adaptive integrator at rtol = atol = 1e-12.
+    pub adaptive_w2_seconds: f64,
+    /// Accepted adaptive steps of that run.
+    pub adaptive_w2_steps: u64,
     /// Group-RK4 steps per second of the 48-DOF full3d model (both adult
     /// legs in water, `problems/full3d_kick.json`).
     pub full3d_steps_per_second: f64,
@@ -45,6 +51,8 @@ pub struct BenchReport {
     pub full3d_step: f64,
     /// Collocation solves.
     pub solves: Vec<crate::app::bench::SolveRow>,
+    /// B3 parameter fit from the benchmark's start, against the scipy peer.
+    pub fit_b3: Option<crate::app::fit_task::FitBenchRow>,
 }
 
 /// One optimisation benchmark row.
@@ -66,12 +74,38 @@ pub struct SolveRow {
     pub status: String,
 }
 
+/// W2's torques (benchmarks.md): hip `30 cos(2 pi 1.6 t)`, knee `10 cos(2 pi 1.6 t - 1)` N m.
+pub fn w2_law() -> TorqueLaw<NSEG> {
+    let w = 2.0 * PI * 1.6;
+    TorqueLaw::Cosine(CosineTorque {
+        amplitude: SVector::from([30.0, 10.0, 0.0, 0.0]),
+        omega: SVector::repeat(w),
+        delay: SVector::from([0.0, 1.0 / w, 0.0, 0.0]),
+    })
+}
+
 /// Measure RK4 throughput over `steps` steps (best of three runs).
 pub fn rk4_throughput(steps: usize) -> f64 {
     let chain = presets::paper();
-    let law = b3_truth_law();
-    let ode = LegOde::<NSEG, { 2 * NSEG }>::new(&chain, &law, TorqueConvention::Absolute);
-    let x0 = join::<NSEG, { 2 * NSEG }>(&SVector::repeat(-FRAC_PI_2), &SVector::zeros());
+    rk4_throughput_of(
+        &chain,
+        &b3_truth_law(),
+        TorqueConvention::Absolute,
+        -FRAC_PI_2,
+        steps,
+    )
+}
+
+/// RK4 steps per second of `chain` under `law` from rest at `phi = start`.
+fn rk4_throughput_of(
+    chain: &crate::model::PlanarChain<NSEG>,
+    law: &TorqueLaw<NSEG>,
+    conv: TorqueConvention,
+    start: f64,
+    steps: usize,
+) -> f64 {
+    let ode = LegOde::<NSEG, { 2 * NSEG }>::new(chain, law, conv);
+    let x0 = join::<NSEG, { 2 * NSEG }>(&SVector::repeat(start), &SVector::zeros());
     let h = 1e-3;
     let mut best = f64::INFINITY;
     for _ in 0..3 {
@@ -115,18 +149,43 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         best = best.min(start.elapsed().as_secs_f64());
         stats = tr.stats;
     }
+    let water = presets::model_w();
+    let wlaw = w2_law();
+    let rate_w = rk4_throughput_of(&water, &wlaw, TorqueConvention::Joint, PI, 200_000);
+    let (mut best_w, mut stats_w) = (f64::INFINITY, Default::default());
+    let t_w = output_times(0.0, 5.0, 0.01);
+    for _ in 0..3 {
+        let start = Instant::now();
+        let tr = simulate::<NSEG, { 2 * NSEG }>(
+            &water,
+            &wlaw,
+            TorqueConvention::Joint,
+            0.0,
+            SVector::repeat(PI),
+            SVector::zeros(),
+            &t_w,
+            Method::Adaptive(settings),
+        )
+        .expect("W2 integrates");
+        best_w = best_w.min(start.elapsed().as_secs_f64());
+        stats_w = tr.stats;
+    }
     let (full3d_kick_seconds, full3d_kick_steps, full3d_step) = full3d_kick();
     BenchReport {
         full3d_steps_per_second: full3d_kick_steps as f64 / full3d_kick_seconds,
         full3d_kick_seconds,
         full3d_kick_steps,
         full3d_step,
+        rk4_water_steps_per_second: rate_w,
+        adaptive_w2_seconds: best_w,
+        adaptive_w2_steps: stats_w.accepted,
         rk4_steps_per_second: rate,
         rk4_ns_per_step: 1e9 / rate,
         adaptive_b3_seconds: best,
         adaptive_b3_steps: stats.accepted,
         adaptive_b3_evaluations: stats.evaluations,
         solves,
+        fit_b3: crate::app::fit_task::bench_b3(),
     }
 }
 
@@ -186,11 +245,34 @@ pub fn table(r: &BenchReport) -> String {
         "  DOPRI5 B3 10 s 1e-12 {:>12.4} s         ({} steps, {} evaluations)\n",
         r.adaptive_b3_seconds, r.adaptive_b3_steps, r.adaptive_b3_evaluations
     ));
+    s.push_str("simulation (model W in water, W2)\n");
+    s.push_str(&format!(
+        "  RK4 dt=1e-3          {:>12.0} steps/s\n",
+        r.rk4_water_steps_per_second
+    ));
+    s.push_str(&format!(
+        "  DOPRI5 W2 5 s 1e-12  {:>12.4} s         ({} steps)\n",
+        r.adaptive_w2_seconds, r.adaptive_w2_steps
+    ));
     s.push_str("simulation (full3d: 48 DOF, both adult legs in water, group RK4)\n");
     s.push_str(&format!(
         "  RK4 dt={:<13e} {:>12.0} steps/s   (30 s kick in {:.4} s, {} steps)\n",
         r.full3d_step, r.full3d_steps_per_second, r.full3d_kick_seconds, r.full3d_kick_steps
     ));
+    if let Some(f) = &r.fit_b3 {
+        s.push_str(&format!(
+            "\nparameter fit\n  {} from the given start {:>9.4} s   ({} iterations, {} residual + {} Jacobian simulations, max |error| {:.1e}, {}); scipy+CVODES {:.2} s: {:.1}x faster\n",
+            f.problem,
+            f.solve_seconds,
+            f.iterations,
+            f.residual_evaluations,
+            f.jacobian_evaluations,
+            f.max_parameter_error,
+            f.status,
+            f.peer_seconds,
+            f.speedup
+        ));
+    }
     if !r.solves.is_empty() {
         s.push_str("\ncollocation solves\n");
         s.push_str("  problem  scheme           N     iter   solve s    s/iter      J              status\n");

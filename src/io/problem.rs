@@ -55,12 +55,18 @@ pub struct Problem {
     /// Initial state (simulate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<StateSpec>,
+    /// A second leg kicking from the same fixed hip (simulate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_leg: Option<super::legs_spec::SecondLegSpec>,
     /// Duration, integrator and output (simulate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulation: Option<SimulationSpec>,
     /// The optimal-control problem (optimize).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub optimize: Option<crate::ocp::spec::OcpSpec>,
+    /// The parameter identification (fit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<crate::fit::FitSpec>,
 }
 
 /// The leg model, by preset.
@@ -561,8 +567,12 @@ impl Problem {
         let chain = self.chain(file)?;
         match self.task {
             Task::Simulate => {
-                self.torque_law(file)?;
-                self.initial_state(file)?;
+                let (law, _) = self.torque_law(file)?;
+                let first = self.initial_state(file)?;
+                if let Some(s) = &self.second_leg {
+                    s.law(file, &law)?;
+                    s.initial_state(file, first)?;
+                }
                 self.simulation(file)?;
             }
             Task::Optimize => {
@@ -570,12 +580,8 @@ impl Problem {
                 crate::ocp::build::transcribe(self.optimize_spec(file)?, file, chain)?;
             }
             Task::Fit => {
-                return Err(InputError::new(
-                    file,
-                    "task",
-                    "`fit` is not available in this version",
-                    "use `simulate` or `optimize`",
-                ));
+                // reads and checks the recording too
+                crate::fit::setup(self, file, None)?;
             }
         }
         Ok(())
