@@ -427,8 +427,8 @@ fn energy_balance_with_a_rolling_pelvis_and_muscle_torques() {
         "model": {"preset": "full3d", "legs": 2,
                   "segments": {"preset": "adult", "body_mass": 75.0, "height": 1.75},
                   "pelvis_roll": {"amplitude": 0.3, "frequency": 0.5},
-                  "couplings": {"frequency": 20.0, "damping_ratio": 0.0},
-                  "second_leg_delay": 0.3},
+                  "couplings": {"frequency": 20.0, "damping_ratio": 0.0}},
+        "second_leg": {"phase_lag": 0.3, "initial": {"phi": [-1.5, -1.5, -0.3, -0.1]}},
         "joints": {"stiffness": [10.0, 20.0, 10.0, 2.0]},
         "torque": {"convention": "joint", "law": {"type": "cosine",
                    "amplitude": [10.0, 4.0, 1.0, 0.0], "omega": 6.0, "delay": [0.0, 0.1, 0.2, 0.0]}},
@@ -441,13 +441,14 @@ fn energy_balance_with_a_rolling_pelvis_and_muscle_torques() {
         unreachable!()
     };
     let model = build_model(&p, spec, file).unwrap();
-    let (law, conv) = p.torque_law(file).unwrap();
-    let x0 = model.planar_state(&[[-1.4, -1.6, -0.2, 0.0]; 2], &[[0.0; 4]; 2]);
+    let (laws, conv, phi0, dphi0) = swimleg::full3d::spec::leg_inputs(&p, &model, file).unwrap();
+    assert_eq!(phi0[1], [-1.5, -1.5, -0.3, -0.1]);
+    let x0 = model.planar_state(&phi0, &dphi0);
     let t: Vec<f64> = (0..=20).map(|k| 0.1 * k as f64).collect();
     let residual = |h: f64| -> (f64, f64, f64) {
         let tr = simulate(
             &model,
-            |t, tau: &mut [f64]| full3d_task::hinge_torques(&law, conv, 0.3, 2, t, tau),
+            |t, tau: &mut [f64]| full3d_task::hinge_torques(&laws, conv, t, tau),
             x0.clone(),
             &t,
             h,

@@ -201,28 +201,18 @@ pub fn full3d_kick() -> (f64, u64, f64) {
         return (f64::NAN, 0, f64::NAN);
     };
     let model = crate::full3d::spec::build_model(&p, spec, file).expect("shipped problem builds");
-    let (law, conv) = p.torque_law(file).expect("shipped torque law");
-    let (phi0, dphi0) = p.initial_state(file).expect("shipped initial state");
+    let (laws, conv, phi0, dphi0) =
+        crate::full3d::spec::leg_inputs(&p, &model, file).expect("shipped torques and start");
     let sim = p.simulation(file).expect("shipped simulation");
     let t_out = output_times(0.0, sim.duration, sim.output_interval);
-    let legs = model.legs();
     let mut best = f64::INFINITY;
     let mut steps = 0;
     for _ in 0..3 {
-        let x0 = model.planar_state(&vec![phi0.into(); legs], &vec![dphi0.into(); legs]);
+        let x0 = model.planar_state(&phi0, &dphi0);
         let start = Instant::now();
         let tr = crate::full3d::simulate(
             &model,
-            |t, tau: &mut [f64]| {
-                crate::app::full3d_task::hinge_torques(
-                    &law,
-                    conv,
-                    spec.second_leg_delay,
-                    legs,
-                    t,
-                    tau,
-                )
-            },
+            |t, tau: &mut [f64]| crate::app::full3d_task::hinge_torques(&laws, conv, t, tau),
             x0,
             &t_out,
             sim.step,

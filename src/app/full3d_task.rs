@@ -8,7 +8,7 @@
 use super::simulate_task::WaterSummary;
 use super::{plot_err, write_err, AppError};
 use crate::full3d::joint::off_plane_angles;
-use crate::full3d::spec::{build_model, check_step, Full3dSpec};
+use crate::full3d::spec::{build_model, check_step, leg_inputs, Full3dSpec};
 use crate::full3d::{simulate, Model3d, Trajectory3d, SEGMENTS};
 use crate::io::problem::Problem;
 use crate::io::results::{write_csv, write_json};
@@ -95,17 +95,16 @@ fn water_summary(tr: &Trajectory3d, period: Option<f64>) -> Option<(WaterSummary
     ))
 }
 
-/// Hinge torques (joint convention) of both legs at time `t`.
+/// Hinge torques (joint convention) of every leg at time `t`, leg `k`
+/// following `laws[k]` in convention `conv`.
 pub fn hinge_torques(
-    law: &crate::torque::TorqueLaw<SEGMENTS>,
+    laws: &[crate::torque::TorqueLaw<SEGMENTS>],
     conv: TorqueConvention,
-    delay: f64,
-    legs: usize,
     t: f64,
     tau: &mut [f64],
 ) {
-    for leg in 0..legs {
-        let tl = law.at(if leg == 0 { t } else { t - delay });
+    for (leg, law) in laws.iter().enumerate() {
+        let tl = law.at(t);
         for j in 0..SEGMENTS {
             tau[SEGMENTS * leg + j] = match conv {
                 TorqueConvention::Joint => tl[j],
@@ -156,18 +155,16 @@ pub fn run(
 ) -> Result<(Full3dSummary, Trajectory3d), AppError> {
     problem.check_name(file)?;
     let model = build_model(problem, spec, file)?;
-    let (law, conv) = problem.torque_law(file)?;
-    let (phi0, dphi0) = problem.initial_state(file)?;
+    let (laws, conv, phi0, dphi0) = leg_inputs(problem, &model, file)?;
     let step = check_step(problem, &model, file)?;
     let sim = problem.simulation(file)?;
     let t_out = output_times(0.0, sim.duration, sim.output_interval);
     let legs = model.legs();
-    let x0 = model.planar_state(&vec![phi0.into(); legs], &vec![dphi0.into(); legs]);
-    let delay = spec.second_leg_delay;
+    let x0 = model.planar_state(&phi0, &dphi0);
     let start = Instant::now();
     let tr = simulate(
         &model,
-        |t, tau: &mut [f64]| hinge_torques(&law, conv, delay, legs, t, tau),
+        |t, tau: &mut [f64]| hinge_torques(&laws, conv, t, tau),
         x0,
         &t_out,
         step,
@@ -243,7 +240,7 @@ pub fn run(
         let mut r = vec![t];
         r.extend_from_slice(&phi[k][..SEGMENTS]);
         r.extend_from_slice(&dphi[k][..SEGMENTS]);
-        r.extend(law.at(t).iter());
+        r.extend(laws[0].at(t).iter());
         for leg in 1..legs {
             r.extend_from_slice(&phi[k][SEGMENTS * leg..SEGMENTS * (leg + 1)]);
         }
@@ -272,7 +269,7 @@ pub fn run(
     write_plots(&problem.name, &header, &rows, legs, out)?;
     write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
     let wsum = if water {
-        water_summary(&tr, law.period())
+        water_summary(&tr, laws[0].period())
     } else {
         None
     };

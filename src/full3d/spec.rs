@@ -8,6 +8,8 @@ use super::integrate::stable_step;
 use crate::io::error::{finite, non_negative, positive, InputError};
 use crate::io::problem::{per_joint, resolve, IntegratorKind, ModelSpec, PerJoint, Problem};
 use crate::model::presets::{self, Sex};
+use crate::model::TorqueConvention;
+use crate::torque::TorqueLaw;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -63,10 +65,6 @@ pub struct Full3dSpec {
     /// table, not re-derived here).
     #[serde(default)]
     pub axial_added_mass_fraction: f64,
-    /// The second leg follows the torque law delayed by this time (s)
-    /// (default 0; half a kick period for a flutter kick).
-    #[serde(default)]
-    pub second_leg_delay: f64,
 }
 
 /// A prescribed pelvis roll `theta(t) = amplitude sin(2 pi frequency t)`
@@ -271,7 +269,6 @@ pub fn build_model(
         "model.axial_added_mass_fraction",
         spec.axial_added_mass_fraction,
     )?;
-    finite(file, "model.second_leg_delay", spec.second_leg_delay)?;
     let leg_length: f64 = chain.segments.iter().map(|s| s.length).sum();
     let hip_width = match spec.hip_width {
         Some(w) => non_negative(file, "model.hip_width", w)?,
@@ -449,6 +446,54 @@ pub fn check_step(problem: &Problem, model: &Model3d, file: &Path) -> Result<f64
     Ok(sim.step)
 }
 
+/// Torque law per leg, their convention, and the initial angles and rates
+/// per leg.  The first leg follows the problem's `torque` and `initial`; the
+/// second the problem's `second_leg` section (its schedule lagged by a
+/// fraction of the period, its own start), or, without one, the first leg's.
+#[allow(clippy::type_complexity)]
+pub fn leg_inputs(
+    problem: &Problem,
+    model: &Model3d,
+    file: &Path,
+) -> Result<
+    (
+        Vec<TorqueLaw<SEGMENTS>>,
+        TorqueConvention,
+        Vec<[f64; SEGMENTS]>,
+        Vec<[f64; SEGMENTS]>,
+    ),
+    InputError,
+> {
+    let (law, conv) = problem.torque_law(file)?;
+    let first = problem.initial_state(file)?;
+    let mut laws = vec![law.clone()];
+    let mut phi = vec![first.0.into()];
+    let mut dphi = vec![first.1.into()];
+    match (model.legs(), &problem.second_leg) {
+        (1, Some(_)) => {
+            return Err(InputError::new(
+                file,
+                "second_leg",
+                "is given but the model has one leg",
+                "set model.legs to 2 or remove second_leg",
+            ))
+        }
+        (1, None) => {}
+        (_, Some(s)) => {
+            laws.push(s.law(file, &law)?);
+            let (p, d) = s.initial_state(file, first)?;
+            phi.push(p.into());
+            dphi.push(d.into());
+        }
+        (_, None) => {
+            laws.push(law);
+            phi.push(first.0.into());
+            dphi.push(first.1.into());
+        }
+    }
+    Ok((laws, conv, phi, dphi))
+}
+
 /// Validate a full3d problem without running it.
 pub fn validate(problem: &Problem, spec: &Full3dSpec, file: &Path) -> Result<(), InputError> {
     problem.check_name(file)?;
@@ -461,8 +506,7 @@ pub fn validate(problem: &Problem, spec: &Full3dSpec, file: &Path) -> Result<(),
         ));
     }
     let model = build_model(problem, spec, file)?;
-    problem.torque_law(file)?;
-    problem.initial_state(file)?;
+    leg_inputs(problem, &model, file)?;
     check_step(problem, &model, file)?;
     Ok(())
 }
