@@ -124,11 +124,6 @@ impl BodyProps {
         let (p, pi) = self.impulses(v, w);
         0.5 * (p.dot(v) + pi.dot(w))
     }
-
-    /// Smallest principal moment of inertia (dry).
-    pub fn min_inertia(&self) -> f64 {
-        self.inertia.min()
-    }
 }
 
 /// Added-mass matrix of a slender circular cylinder along the body `x` axis

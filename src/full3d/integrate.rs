@@ -86,41 +86,57 @@ impl Rk4Group {
     }
 }
 
-/// An upper estimate of the highest natural frequency (rad/s) of the joint
+/// An upper estimate of the largest eigenvalue magnitude (1/s) of the joint
 /// couplings: for each body, the sum over its joints of stiffness times the
-/// point compliance `1/m + |a|^2 / I_min` of each side (translation) or
-/// `1/I_min` (rotation), maximised over bodies (a Gershgorin bound on the
-/// undamped, dry stiffness-to-mass ratio).
+/// compliance of each side bounds the squared natural frequency, and the
+/// same sum with the dampers bounds the damping rate (a Gershgorin bound on
+/// the dry stiffness- and damping-to-mass ratios); the larger of the two,
+/// over all bodies.  The compliances: `1/m + a^2 / min(I_y, I_z)` for the
+/// translation (the attachment lies on the body's `x` axis at `a`, so its
+/// force turns the body about `y` and `z`), `1 / min(I_x, I_y)` for the
+/// off-axis couple (normal to the hinge axis `z`), `1 / I_z` for the hinge.
+/// Added mass only lowers them.
 pub fn highest_frequency(model: &Model3d) -> f64 {
     let n = model.bodies.len();
     let mut load = vec![0.0_f64; n];
+    let mut rate = vec![0.0_f64; n];
+    // (translation, off-axis, hinge) compliances of one side
     let comp = |b: usize, a: &nalgebra::Vector3<f64>| {
-        let body = &model.bodies[b];
+        let i = &model.bodies[b].inertia;
         (
-            1.0 / body.mass + a.norm_squared() / body.min_inertia(),
-            1.0 / body.min_inertia(),
+            1.0 / model.bodies[b].mass + a.norm_squared() / i.y.min(i.z),
+            1.0 / i.x.min(i.y),
+            1.0 / i.z,
         )
     };
     for j in &model.joints {
         let cp = &j.coupling;
-        let (tc, rc) = comp(j.child, &j.child_offset);
-        let (tp, rp) = match j.parent {
-            Parent::Pelvis { .. } => (0.0, 0.0),
+        let (tc, oc, hc) = comp(j.child, &j.child_offset);
+        let (tp, op, hp) = match j.parent {
+            Parent::Pelvis { .. } => (0.0, 0.0, 0.0),
             Parent::Segment(p) => comp(p, &j.parent_offset),
         };
-        let kh = cp.hinge_stiffness;
-        let w2 = cp.translation_stiffness * (tc + tp) + (cp.off_axis_stiffness + kh) * (rc + rp);
+        let w2 = cp.translation_stiffness * (tc + tp)
+            + cp.off_axis_stiffness * (oc + op)
+            + cp.hinge_stiffness * (hc + hp);
+        let c = cp.translation_damping * (tc + tp)
+            + cp.off_axis_damping * (oc + op)
+            + cp.hinge_damping * (hc + hp);
         load[j.child] += w2;
+        rate[j.child] += c;
         if let Parent::Segment(p) = j.parent {
             load[p] += w2;
+            rate[p] += c;
         }
     }
-    load.iter().fold(0.0_f64, |m, v| m.max(*v)).sqrt()
+    let w = load.iter().fold(0.0_f64, |m, v| m.max(*v)).sqrt();
+    rate.iter().fold(w, |m, v| m.max(*v))
 }
 
 /// Largest RK4 step that keeps the stiffest coupling mode inside RK4's
-/// stability region with a margin: `2.5 / omega_max` (the boundary on the
-/// imaginary axis is `2.83 / omega`).
+/// stability region with a margin: `2.5 / lambda_max` with
+/// [`highest_frequency`] (the region reaches `2.83` on the imaginary and
+/// `2.79` on the real axis).
 pub fn stable_step(model: &Model3d) -> f64 {
     2.5 / highest_frequency(model)
 }
