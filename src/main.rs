@@ -149,25 +149,22 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
                 .out
                 .unwrap_or_else(|| PathBuf::from("results").join(&p.name));
             match p.task {
-                Task::Simulate if matches!(p.model, problem::ModelSpec::Full3d(_)) => {
-                    let problem::ModelSpec::Full3d(spec) = &p.model else {
-                        return Ok(ExitCode::from(2));
-                    };
-                    let (s, _) = app::full3d_task::run(&p, spec, &file, &out)?;
-                    println!(
-                        "simulated {} s of the {}-DOF model with {} in {:.3} s ({} steps, {:.0} steps/s): {} samples -> {}",
-                        s.duration,
-                        s.dof,
-                        s.integrator,
-                        s.seconds,
-                        s.steps,
-                        s.steps_per_second,
-                        s.samples,
-                        out.display()
-                    );
-                    Ok(ExitCode::SUCCESS)
-                }
                 Task::Simulate => {
+                    if let problem::ModelSpec::Full3d(spec) = &p.model {
+                        let (s, _) = app::full3d_task::run(&p, spec, &file, &out)?;
+                        println!(
+                            "simulated {} s of the {}-DOF model with {} in {:.3} s ({} steps, {:.0} steps/s): {} samples -> {}",
+                            s.duration,
+                            s.dof,
+                            s.integrator,
+                            s.seconds,
+                            s.steps,
+                            s.steps_per_second,
+                            s.samples,
+                            out.display()
+                        );
+                        return Ok(ExitCode::SUCCESS);
+                    }
                     let (s, _) = app::simulate_task::run(&p, &file, &out)?;
                     println!(
                         "simulated {} s with {} in {:.3} s: {} samples -> {}",
