@@ -457,7 +457,8 @@ fn energy_balance_with_a_rolling_pelvis_and_muscle_torques() {
         let e0 = model.energy(0.0, &tr.states[0]);
         let (mut worst, mut w_active, mut w_pelvis) = (0.0_f64, 0.0_f64, 0.0_f64);
         for (k, s) in tr.states.iter().enumerate() {
-            let [_, _, _, wa, wp] = tr.integrals[k];
+            let w = &tr.integrals[k];
+            let (wa, wp) = (w.active_power.iter().sum::<f64>(), w.pelvis_power);
             worst = worst.max((model.energy(tr.t[k], s) - e0 - wa - wp).abs());
             w_active = w_active.max(wa.abs());
             w_pelvis = w_pelvis.max(wp.abs());
@@ -642,11 +643,21 @@ fn kick_problems_write_the_contract_columns_and_plots() {
         let d = run["max_translation"].as_f64().unwrap();
         // joint translations stay microscopic (a few mm)
         assert!(d > 0.0 && d < 0.01, "{d}");
+        let t1 = run["water"]["mean_thrust"].as_f64().unwrap();
+        let t2 = run["second_leg_water"]["mean_thrust"].as_f64().unwrap();
+        let total = run["total_mean_thrust"].as_f64().unwrap();
+        assert!(
+            (total - t1 - t2).abs() < 1e-12 * total && t1 > 1.0,
+            "{t1} {t2} {total}"
+        );
         if planar {
-            // a planar kick from a planar start stays exactly planar
+            // a planar kick from a planar start stays exactly planar, and the
+            // antiphase legs (the start transient long gone) push alike
             assert_eq!(off, 0.0);
+            assert!((t1 - t2).abs() < 1e-9 * t1, "{t1} {t2}");
         } else {
             assert!(off > 0.1, "{off}");
+            assert!(run["mean_force_z"][0].as_f64().unwrap().abs() > 0.01);
         }
         let _ = std::fs::remove_dir_all(&dir);
     }

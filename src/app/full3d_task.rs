@@ -64,35 +64,56 @@ pub struct Full3dSummary {
     pub stable_step: f64,
     /// The couplings of the first leg's joints, hip first.
     pub couplings: Vec<CouplingRecord>,
-    /// Propulsion and intensity in water, both legs together (absent when
-    /// dry): as the planar simulate task's, over the last two cycles of a
+    /// The first leg's propulsion and intensity in water (absent when dry),
+    /// as the planar simulate task's: over the last two cycles of a
     /// periodic schedule (else the whole run), integrated with the RK4
     /// steps.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub water: Option<WaterSummary>,
-    /// Mean z-component (lateral) of the drag over the same window (N).
+    /// The second leg's, when the model has two legs.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mean_force_z: Option<f64>,
+    pub second_leg_water: Option<WaterSummary>,
+    /// Both legs' mean thrust (N), when two legs kick in water.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_mean_thrust: Option<f64>,
+    /// Mean lateral (z) drag per leg over the same window (N).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mean_force_z: Vec<f64>,
 }
 
-/// Window means of drag and power, as [`super::simulate_task::water_summary`].
-fn water_summary(tr: &Trajectory3d, period: Option<f64>) -> Option<(WaterSummary, f64)> {
-    let (first, last) = (*tr.t.first()?, *tr.t.last()?);
+/// Per-leg window means of drag and power, as the planar task's
+/// [`super::simulate_task::water_summary`]: the last two cycles of a
+/// periodic schedule (if the run holds them and they start on a sample),
+/// else the whole run.  Returns each leg's summary and mean lateral drag.
+fn water_summaries(
+    tr: &Trajectory3d,
+    period: Option<f64>,
+    legs: usize,
+) -> Vec<(WaterSummary, f64)> {
+    let (Some(&first), Some(&last)) = (tr.t.first(), tr.t.last()) else {
+        return vec![];
+    };
     let cycle_start = period
         .map(|p| last - 2.0 * p)
         .filter(|&s| s >= first && tr.t.iter().any(|&t| (t - s).abs() <= 1e-9));
     let t0 = cycle_start.unwrap_or(first);
-    let m = tr.window_means(t0, last)?;
-    Some((
-        WaterSummary {
-            window: [t0, last],
-            mean_thrust: m[0],
-            mean_force_y: m[1],
-            mean_active_power: m[3],
-            work_per_cycle: cycle_start.and(period).map(|p| m[3] * p),
-        },
-        m[2],
-    ))
+    let Some(m) = tr.window_means(t0, last) else {
+        return vec![];
+    };
+    (0..legs)
+        .map(|l| {
+            (
+                WaterSummary {
+                    window: [t0, last],
+                    mean_thrust: m.drag[l].x,
+                    mean_force_y: m.drag[l].y,
+                    mean_active_power: m.active_power[l],
+                    work_per_cycle: cycle_start.and(period).map(|p| m.active_power[l] * p),
+                },
+                m.drag[l].z,
+            )
+        })
+        .collect()
 }
 
 /// Hinge torques (joint convention) of every leg at time `t`, leg `k`
@@ -269,13 +290,15 @@ pub fn run(
     write_plots(&problem.name, &header, &rows, legs, out)?;
     write_json(&out.join("problem.json"), problem).map_err(write_err(&out.join("problem.json")))?;
     let wsum = if water {
-        water_summary(&tr, laws[0].period())
+        water_summaries(&tr, laws[0].period(), legs)
     } else {
-        None
+        vec![]
     };
     let summary = Full3dSummary {
-        water: wsum.as_ref().map(|w| w.0.clone()),
-        mean_force_z: wsum.map(|w| w.1),
+        water: wsum.first().map(|w| w.0.clone()),
+        second_leg_water: wsum.get(1).map(|w| w.0.clone()),
+        total_mean_thrust: (wsum.len() > 1).then(|| wsum.iter().map(|w| w.0.mean_thrust).sum()),
+        mean_force_z: wsum.iter().map(|w| w.1).collect(),
         samples: tr.t.len(),
         duration: sim.duration,
         integrator: format!("rk4 on SE(3), quaternions renormalised (dt <= {step:e} s)"),

@@ -51,6 +51,35 @@ impl PelvisRoll {
     }
 }
 
+/// Most legs a model has.
+pub const MAX_LEGS: usize = 2;
+
+/// Quantities integrated along a run, per leg: the drag force on the leg
+/// (world, N), the power of its active hinge torques `sum_j tau_j q_j'` (W),
+/// and the power the moving pelvis delivers (W, both legs).  As integrands
+/// they are rates; [`crate::full3d::Trajectory3d`] holds their integrals.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Integrands {
+    /// Drag force per leg.
+    pub drag: [Vector3<f64>; MAX_LEGS],
+    /// Active power per leg.
+    pub active_power: [f64; MAX_LEGS],
+    /// Pelvis power.
+    pub pelvis_power: f64,
+}
+
+impl Integrands {
+    /// `self += a * other`.
+    #[inline]
+    pub fn add_scaled(&mut self, a: f64, other: &Self) {
+        for l in 0..MAX_LEGS {
+            self.drag[l] += other.drag[l] * a;
+            self.active_power[l] += a * other.active_power[l];
+        }
+        self.pelvis_power += a * other.pelvis_power;
+    }
+}
+
 /// Per-evaluation scratch space, allocated once.
 #[derive(Debug, Clone, Default)]
 pub struct Workspace {
@@ -181,9 +210,7 @@ impl Model3d {
 
     /// Right-hand side: the rates of every body under hinge torques `tau`
     /// (joint convention, one per joint, `tau.len() == joints.len()`).
-    /// Returns the integrands of the run's summaries: the total drag force
-    /// on the legs (world), the power of the active torques
-    /// `sum_j tau_j q_j'`, and the power of the moving pelvis (see
+    /// Returns the integrands of the run's summaries (see [`Integrands`] and
     /// [`Model3d::pelvis_power`]).
     pub fn rates(
         &self,
@@ -192,11 +219,9 @@ impl Model3d {
         tau: &[f64],
         out: &mut [BodyRate],
         ws: &mut Workspace,
-    ) -> (Vector3<f64>, f64, f64) {
+    ) -> Integrands {
         let n = self.bodies.len();
-        let mut drag = Vector3::zeros();
-        let mut power = 0.0;
-        let mut pelvis_power = 0.0;
+        let mut out_i = Integrands::default();
         let pelvis = self.pelvis_pose(t);
         for (b, s) in states.iter().enumerate() {
             let r = s.rotation();
@@ -213,11 +238,11 @@ impl Model3d {
         for (ji, j) in self.joints.iter().enumerate() {
             let k = self.joint_kin(&pelvis, j, states, &ws.rot, &ws.vel, &ws.omega);
             let (f, t, qdot) = joint_wrench(j, &k, &ws.rot[j.child], tau[ji]);
-            power += tau[ji] * qdot;
+            out_i.active_power[ji / SEGMENTS] += tau[ji] * qdot;
             if let Parent::Pelvis { hip, .. } = j.parent {
                 if self.pelvis_roll.is_some() {
                     let up = pelvis.1.cross(&(pelvis.0 * hip));
-                    pelvis_power += f.dot(&up) + t.dot(&pelvis.1);
+                    out_i.pelvis_power += f.dot(&up) + t.dot(&pelvis.1);
                 }
             }
             ws.force[j.child] += f;
@@ -237,7 +262,7 @@ impl Model3d {
                 let (fd, td) = drag_wrench(w.drag, body.com, body.length, &s.v, &s.w);
                 fb += fd;
                 tb += td;
-                drag += ws.rot[b] * fd;
+                out_i.drag[b / SEGMENTS] += ws.rot[b] * fd;
             }
             let (dv, dw) = body.accelerations(&s.v, &s.w, &fb, &tb);
             out[b] = BodyRate {
@@ -247,7 +272,7 @@ impl Model3d {
                 dw,
             };
         }
-        (drag, power, pelvis_power)
+        out_i
     }
 
     /// Per joint at time `t`: hinge angle `q`, its rate `q'`, and the

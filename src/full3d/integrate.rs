@@ -5,7 +5,7 @@
 //! stiff joint couplings (see [`stable_step`]).
 
 use super::body::{BodyRate, BodyState};
-use super::dynamics::{Model3d, Workspace};
+use super::dynamics::{Integrands, Model3d, Workspace};
 use super::joint::Parent;
 use nalgebra::Quaternion;
 
@@ -49,8 +49,7 @@ impl Rk4Group {
 
     /// One RK4 step of size `h` from time `t`; `torque(t, tau)` fills the
     /// hinge torques (joint convention) at time `t`.  Returns the step's
-    /// integrals (same RK4 quadrature) of the drag force (x, y, z, world),
-    /// of the active torques' power and of the moving pelvis's power.
+    /// integrals (same RK4 quadrature) of the [`Integrands`].
     pub fn step<F: FnMut(f64, &mut [f64])>(
         &mut self,
         model: &Model3d,
@@ -58,7 +57,7 @@ impl Rk4Group {
         t: f64,
         x: &mut [BodyState],
         h: f64,
-    ) -> [f64; 5] {
+    ) -> Integrands {
         let [k1, k2, k3, k4] = &mut self.k;
         torque(t, &mut self.tau);
         let e1 = model.rates(t, x, &self.tau, k1, &mut self.ws);
@@ -79,10 +78,12 @@ impl Rk4Group {
             s.w += (a.dw + (b.dw + d.dw) * 2.0 + e.dw) * c;
             s.q = s.q.normalize();
         }
-        let f = (e1.0 + (e2.0 + e3.0) * 2.0 + e4.0) * c;
-        let p = (e1.1 + (e2.1 + e3.1) * 2.0 + e4.1) * c;
-        let pp = (e1.2 + (e2.2 + e3.2) * 2.0 + e4.2) * c;
-        [f.x, f.y, f.z, p, pp]
+        let mut w = Integrands::default();
+        w.add_scaled(c, &e1);
+        w.add_scaled(2.0 * c, &e2);
+        w.add_scaled(2.0 * c, &e3);
+        w.add_scaled(c, &e4);
+        w
     }
 }
 
@@ -153,21 +154,23 @@ pub struct Trajectory3d {
     /// Integrals from the start to each sample of the drag force (x, y, z,
     /// world, N s), of the active torques' power (J) and of the moving
     /// pelvis's power (J).
-    pub integrals: Vec<[f64; 5]>,
+    pub integrals: Vec<Integrands>,
 }
 
 impl Trajectory3d {
     /// Means of the [`Trajectory3d::integrals`] between two sample times
     /// (`None` if either is not a sample or `t1 <= t0`).
-    pub fn window_means(&self, t0: f64, t1: f64) -> Option<[f64; 5]> {
+    pub fn window_means(&self, t0: f64, t1: f64) -> Option<Integrands> {
         if t1 <= t0 {
             return None;
         }
         let find = |t: f64| self.t.iter().position(|&s| (s - t).abs() <= 1e-9);
         let (a, b) = (find(t0)?, find(t1)?);
-        let (ia, ib) = (self.integrals[a], self.integrals[b]);
         let span = self.t[b] - self.t[a];
-        Some(std::array::from_fn(|k| (ib[k] - ia[k]) / span))
+        let mut m = Integrands::default();
+        m.add_scaled(1.0 / span, &self.integrals[b]);
+        m.add_scaled(-1.0 / span, &self.integrals[a]);
+        Some(m)
     }
 }
 
@@ -189,7 +192,7 @@ pub fn simulate<F: FnMut(f64, &mut [f64])>(
         steps: 0,
         integrals: Vec::with_capacity(t_out.len()),
     };
-    let mut acc = [0.0; 5];
+    let mut acc = Integrands::default();
     let Some(&t0) = t_out.first() else {
         return tr;
     };
@@ -201,9 +204,7 @@ pub fn simulate<F: FnMut(f64, &mut [f64])>(
             let hs = span / n as f64;
             for k in 0..n {
                 let d = rk.step(model, &mut torque, t + k as f64 * hs, &mut x, hs);
-                for (a, v) in acc.iter_mut().zip(d) {
-                    *a += v;
-                }
+                acc.add_scaled(1.0, &d);
             }
             tr.steps += n;
             t = to;

@@ -20,6 +20,6 @@ pub mod spec;
 pub mod water;
 
 pub use body::{BodyProps, BodyRate, BodyState};
-pub use dynamics::{Model3d, PelvisRoll, Workspace, SEGMENTS};
+pub use dynamics::{Integrands, Model3d, PelvisRoll, Workspace, MAX_LEGS, SEGMENTS};
 pub use integrate::{simulate, stable_step, Rk4Group, Trajectory3d};
 pub use joint::{Coupling, Joint, Parent};
