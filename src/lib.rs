@@ -3,6 +3,7 @@
 
 pub mod app;
 pub mod fit;
+pub mod full3d;
 pub mod integrate;
 pub mod io;
 pub mod model;

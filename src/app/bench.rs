@@ -41,6 +41,15 @@ pub struct BenchReport {
     pub adaptive_w2_seconds: f64,
     /// Accepted adaptive steps of that run.
     pub adaptive_w2_steps: u64,
+    /// Group-RK4 steps per second of the 48-DOF full3d model (both adult
+    /// legs in water, `problems/full3d_kick.json`).
+    pub full3d_steps_per_second: f64,
+    /// Wall seconds of that problem's 30 s flutter kick (best of three).
+    pub full3d_kick_seconds: f64,
+    /// RK4 steps of that run.
+    pub full3d_kick_steps: u64,
+    /// Its RK4 step (s).
+    pub full3d_step: f64,
     /// Collocation solves.
     pub solves: Vec<crate::app::bench::SolveRow>,
     /// B3 parameter fit from the benchmark's start, against the scipy peer.
@@ -163,7 +172,12 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         best_w = best_w.min(start.elapsed().as_secs_f64());
         stats_w = tr.stats;
     }
+    let (full3d_kick_seconds, full3d_kick_steps, full3d_step) = full3d_kick();
     BenchReport {
+        full3d_steps_per_second: full3d_kick_steps as f64 / full3d_kick_seconds,
+        full3d_kick_seconds,
+        full3d_kick_steps,
+        full3d_step,
         rk4_water_steps_per_second: rate_w,
         adaptive_w2_seconds: best_w,
         adaptive_w2_steps: stats_w.accepted,
@@ -175,6 +189,40 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         solves,
         fit_b3: crate::app::fit_task::bench_b3(),
     }
+}
+
+/// The shipped 30 s flutter kick of the full3d model (embedded at build time).
+pub const FULL3D_KICK: &str = include_str!("../../problems/full3d_kick.json");
+
+/// Simulate [`FULL3D_KICK`] three times: the best wall time (s), its steps
+/// and the step size (s).
+pub fn full3d_kick() -> (f64, u64, f64) {
+    let file = std::path::Path::new("problems/full3d_kick.json");
+    let p = crate::io::problem::parse(file, FULL3D_KICK).expect("shipped problem parses");
+    let crate::io::problem::ModelSpec::Full3d(spec) = &p.model else {
+        return (f64::NAN, 0, f64::NAN);
+    };
+    let model = crate::full3d::spec::build_model(&p, spec, file).expect("shipped problem builds");
+    let (laws, conv, phi0, dphi0) =
+        crate::full3d::spec::leg_inputs(&p, &model, file).expect("shipped torques and start");
+    let sim = p.simulation(file).expect("shipped simulation");
+    let t_out = output_times(0.0, sim.duration, sim.output_interval);
+    let mut best = f64::INFINITY;
+    let mut steps = 0;
+    for _ in 0..3 {
+        let x0 = model.planar_state(&phi0, &dphi0);
+        let start = Instant::now();
+        let tr = crate::full3d::simulate(
+            &model,
+            |t, tau: &mut [f64]| crate::app::full3d_task::hinge_torques(&laws, conv, t, tau),
+            x0,
+            &t_out,
+            sim.step,
+        );
+        best = best.min(start.elapsed().as_secs_f64());
+        steps = black_box(tr).steps;
+    }
+    (best, steps, sim.step)
 }
 
 /// The report as a plain-text table.
@@ -197,6 +245,11 @@ pub fn table(r: &BenchReport) -> String {
     s.push_str(&format!(
         "  DOPRI5 W2 5 s 1e-12  {:>12.4} s         ({} steps)\n",
         r.adaptive_w2_seconds, r.adaptive_w2_steps
+    ));
+    s.push_str("simulation (full3d: 48 DOF, both adult legs in water, group RK4)\n");
+    s.push_str(&format!(
+        "  RK4 dt={:<13e} {:>12.0} steps/s   (30 s kick in {:.4} s, {} steps)\n",
+        r.full3d_step, r.full3d_steps_per_second, r.full3d_kick_seconds, r.full3d_kick_steps
     ));
     if let Some(f) = &r.fit_b3 {
         s.push_str(&format!(
