@@ -168,6 +168,7 @@ fn bad_rehab_input_names_the_field() {
         serde_json::from_str(include_str!("../problems/rehab_hip.json")).unwrap();
     let mut v = base.clone();
     v["rehab"]["protocol"] = "tha_anterior".into();
+    v["rehab"]["kick"]["style"] = "freestyle".into();
     let (code, err) = cli(&v, "prone");
     assert_eq!(code, 2);
     assert!(err.contains("rehab.kick.style") && err.contains("prone"), "{err}");
