@@ -17,9 +17,12 @@ type V4 = SVector<f64, 4>;
 
 fn knee_problem() -> (Problem, &'static Path) {
     let path: &'static Path = Box::leak(
-        Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/problems/rehab_knee.json"))
-            .to_path_buf()
-            .into_boxed_path(),
+        Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/problems/rehab_knee.json"
+        ))
+        .to_path_buf()
+        .into_boxed_path(),
     );
     (load(path).unwrap(), path)
 }
@@ -37,7 +40,11 @@ fn protocols_carry_sources_and_map_onto_the_relative_angles() {
         assert!(!p.pool_entry_source.is_empty());
         for s in &p.stages {
             assert!(!s.source.is_empty(), "{} stage without source", p.id);
-            assert!(!s.quality.to_uppercase().contains("LOW"), "{}: a LOW row became a limit", p.id);
+            assert!(
+                !s.quality.to_uppercase().contains("LOW"),
+                "{}: a LOW row became a limit",
+                p.id
+            );
             assert!(s.weeks[0] < s.weeks[1]);
         }
     }
@@ -51,7 +58,10 @@ fn protocols_carry_sources_and_map_onto_the_relative_angles() {
     assert!((h.lower[0] - (-18f64).to_radians()).abs() < 1e-15);
     assert!((h.upper[0] - 118f64.to_radians()).abs() < 1e-15);
     // intersecting keeps the tighter side of each joint
-    let x = ClinicalLimits { hip_flexion: Some([-5.0, 200.0]), knee_flexion: None };
+    let x = ClinicalLimits {
+        hip_flexion: Some([-5.0, 200.0]),
+        knee_flexion: None,
+    };
     let i = t.healthy.limits.intersect(&x);
     assert_eq!(i.hip_flexion, Some([-5.0, 120.0]));
     assert_eq!(i.knee_flexion, t.healthy.limits.knee_flexion);
@@ -72,12 +82,26 @@ fn first_harmonic_fit_recovers_an_exact_cosine_schedule() {
     let t: Vec<f64> = (0..=n).map(|k| period * k as f64 / n as f64).collect();
     let h = period / n as f64;
     let w: Vec<f64> = (0..=n)
-        .map(|k| h / 3.0 * if k == 0 || k == n { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 })
+        .map(|k| {
+            h / 3.0
+                * if k == 0 || k == n {
+                    1.0
+                } else if k % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                }
+        })
         .collect();
     let tau: Vec<V4> = t.iter().map(|&s| truth.at(s)).collect();
     let fit = fit_mean_and_first_harmonic(&t, &w, &tau, omega);
     for s in [0.0, 0.1, 0.33, 0.6] {
-        assert!((fit.at(s) - truth.at(s)).amax() < 1e-9, "at {s}: {} vs {}", fit.at(s), truth.at(s));
+        assert!(
+            (fit.at(s) - truth.at(s)).amax() < 1e-9,
+            "at {s}: {} vs {}",
+            fit.at(s),
+            truth.at(s)
+        );
     }
 }
 
@@ -93,7 +117,12 @@ fn monte_carlo_is_reproducible_with_its_seed() {
     });
     let b = shipped().healthy.limits.to_bounds(0.0).unwrap();
     let x0 = (V4::repeat(std::f64::consts::PI), V4::zeros());
-    let spec = |seed| UncertaintySpec { relative: 0.1, samples: 6, seed, cycles: 2 };
+    let spec = |seed| UncertaintySpec {
+        relative: 0.1,
+        samples: 6,
+        seed,
+        cycles: 2,
+    };
     let a = monte_carlo(&chain, &law, x0, 1.0 / 1.6, &spec(3), &b);
     let a2 = monte_carlo(&chain, &law, x0, 1.0 / 1.6, &spec(3), &b);
     let c = monte_carlo(&chain, &law, x0, 1.0 / 1.6, &spec(4), &b);
@@ -108,27 +137,43 @@ fn operated(p: &Problem, file: &Path) -> swimleg::app::rehab_task::LegReport {
     solve_leg(&s, file, Role::Operated).unwrap().0
 }
 
-/// Tightening the operated knee to 40 deg of flexion changes the schedule
+/// Tightening the operated knee to 30 deg of flexion changes the schedule
 /// (the default kick flexes the knee beyond 45 deg), and the re-simulated
-/// kick then stays inside 40 deg less the margin. (Without the robust
-/// back-off: the tighter back-off rounds take the Gauss-Newton SQP beyond
-/// its iteration limit; see the note on issue 7.)
+/// kick then stays inside 30 deg less the margin nominally, and inside 30
+/// deg in every Monte Carlo sample.
 #[test]
 fn a_tightened_limit_changes_the_schedule_and_is_respected() {
     let (p, file) = knee_problem();
     let base = operated(&p, file);
     assert!(base.safe, "{}", base.reason);
-    assert!(base.nominal.knee_flexion_deg[1] > 45.0, "{:?}", base.nominal.knee_flexion_deg);
+    assert!(
+        base.nominal.knee_flexion_deg[1] > 45.0,
+        "{:?}",
+        base.nominal.knee_flexion_deg
+    );
     let tight = with(&p, |r| {
-        r.extra_limits = Some(ClinicalLimits { hip_flexion: None, knee_flexion: Some([0.0, 40.0]) });
-        r.robust = false;
+        r.extra_limits = Some(ClinicalLimits {
+            hip_flexion: None,
+            knee_flexion: Some([0.0, 30.0]),
+        })
     });
     let t = operated(&tight, file);
-    assert_eq!(t.status, "converged", "{}", t.reason);
-    assert!(t.verification_safe, "{}", t.verification_reason);
-    assert!(t.nominal.knee_flexion_deg[1] <= 40.0 - 2.0 + 0.06, "{:?}", t.nominal.knee_flexion_deg);
-    assert!(t.nominal.knee_flexion_deg[1] >= 40.0 - 2.0 - 0.5, "the tightened ceiling binds: {:?}", t.nominal.knee_flexion_deg);
-    assert!((t.mean_thrust - 2.0).abs() < 1e-6, "each leg still gives half of 4 N");
+    assert!(t.safe, "{}", t.reason);
+    let ceiling = 30.0 - t.margin_deg;
+    assert!(
+        t.nominal.knee_flexion_deg[1] <= ceiling + 0.06,
+        "{:?} vs {ceiling}",
+        t.nominal.knee_flexion_deg
+    );
+    assert!(
+        t.monte_carlo.knee_flexion_deg[1] <= 30.0,
+        "{:?}",
+        t.monte_carlo.knee_flexion_deg
+    );
+    assert!(
+        (t.mean_thrust - 2.0).abs() < 1e-6,
+        "each leg still gives half of 4 N"
+    );
 }
 
 /// Limits that no kick can meet at the asked thrust: reported infeasible,
@@ -138,7 +183,10 @@ fn an_impossible_protocol_is_reported_infeasible() {
     let (p, file) = knee_problem();
     let bad = with(&p, |r| {
         r.target_thrust = 40.0;
-        r.extra_limits = Some(ClinicalLimits { hip_flexion: Some([-5.0, 5.0]), knee_flexion: Some([0.0, 20.0]) });
+        r.extra_limits = Some(ClinicalLimits {
+            hip_flexion: Some([-5.0, 5.0]),
+            knee_flexion: Some([0.0, 20.0]),
+        });
         r.uncertainty.samples = 4;
     });
     let l = operated(&bad, file);
@@ -159,7 +207,10 @@ fn cli(problem: &serde_json::Value, tag: &str) -> (i32, String) {
         .output()
         .unwrap();
     std::fs::remove_dir_all(&dir).ok();
-    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).to_string())
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
 }
 
 #[test]
@@ -171,22 +222,34 @@ fn bad_rehab_input_names_the_field() {
     v["rehab"]["kick"]["style"] = "freestyle".into();
     let (code, err) = cli(&v, "prone");
     assert_eq!(code, 2);
-    assert!(err.contains("rehab.kick.style") && err.contains("prone"), "{err}");
+    assert!(
+        err.contains("rehab.kick.style") && err.contains("prone"),
+        "{err}"
+    );
     let mut v = base.clone();
     v["rehab"]["week"] = 0.5.into();
     let (code, err) = cli(&v, "week");
     assert_eq!(code, 2);
-    assert!(err.contains("rehab.week") && err.contains("pool entry"), "{err}");
+    assert!(
+        err.contains("rehab.week") && err.contains("pool entry"),
+        "{err}"
+    );
     let mut v = base.clone();
     v["rehab"]["protocol"] = "tkaa".into();
     let (code, err) = cli(&v, "unknown");
     assert_eq!(code, 2);
-    assert!(err.contains("rehab.protocol") && err.contains("tka"), "{err}");
+    assert!(
+        err.contains("rehab.protocol") && err.contains("tka"),
+        "{err}"
+    );
     let mut v = base.clone();
     v["rehab"]["extra_limits"] = serde_json::json!({"knee_flexion": [0, 3]});
     let (code, err) = cli(&v, "margin");
     assert_eq!(code, 2);
-    assert!(err.contains("rehab.margin_deg") && err.contains("knee flexion"), "{err}");
+    assert!(
+        err.contains("rehab.margin_deg") && err.contains("knee flexion"),
+        "{err}"
+    );
     let (code, err) = cli(&base, "good");
     assert_eq!(code, 0, "{err}");
 }

@@ -36,19 +36,34 @@ pub fn setup(problem: &Problem, file: &Path) -> Result<RehabSetup, InputError> {
     problem.check_name(file)?;
     let spec = problem.rehab.clone().expect("called for rehab problems");
     if problem.optimize.is_some() {
-        return Err(InputError::new(file, "optimize", "is given together with `rehab`", "remove one: `rehab` builds the optimal-control problem itself"));
+        return Err(InputError::new(
+            file,
+            "optimize",
+            "is given together with `rehab`",
+            "remove one: `rehab` builds the optimal-control problem itself",
+        ));
     }
     let plan = spec.plan(file)?;
     if let Some(p) = problem.posture {
         if p != plan.posture {
-            return Err(InputError::new(file, "posture", format!("{p:?} contradicts the {:?} kick", spec.kick.style), "remove `posture`: the kick style sets it"));
+            return Err(InputError::new(
+                file,
+                "posture",
+                format!("{p:?} contradicts the {:?} kick", spec.kick.style),
+                "remove `posture`: the kick style sets it",
+            ));
         }
     }
     let mut p2 = problem.clone();
     p2.posture = Some(plan.posture);
     let chain = p2.chain(file)?;
     if !chain.water.as_ref().is_some_and(|w| w.has_drag()) {
-        return Err(InputError::new(file, "model", "a rehab kick needs the leg in water with drag", "use the model_w preset or add a `water` section"));
+        return Err(InputError::new(
+            file,
+            "model",
+            "a rehab kick needs the leg in water with drag",
+            "use the model_w preset or add a `water` section",
+        ));
     }
     for role in [Role::Operated, Role::Healthy] {
         transcribe(&spec.leg_ocp(&plan, role, 0.0), file, chain.clone())?;
@@ -119,7 +134,11 @@ pub struct CosineReport {
 
 /// Solve one leg (with robust back-off rounds), verify it, replay it and
 /// its equation-(7) schedule, and run the Monte Carlo.
-pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<(LegReport, OcpSpec, Solution), AppError> {
+pub fn solve_leg(
+    setup: &RehabSetup,
+    file: &Path,
+    role: Role,
+) -> Result<(LegReport, OcpSpec, Solution), AppError> {
     let (spec, plan, chain) = (&setup.spec, &setup.plan, &setup.chain);
     let range = match role {
         Role::Operated => plan.ranges[0],
@@ -128,9 +147,14 @@ pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<(LegRepo
     let clinical = clinical_bounds(&range);
     let u = &spec.uncertainty;
     let (mut backoff, mut rounds, mut iterations, mut seconds) = (0.0f64, 0usize, 0usize, 0.0f64);
+    let mut previous: Option<Vec<f64>> = None;
     loop {
         let ocp = spec.leg_ocp(plan, role, backoff);
-        let t = transcribe(&ocp, file, chain.clone())?;
+        let mut t = transcribe(&ocp, file, chain.clone())?;
+        // a robust round starts from the previous round's solution
+        if let Some(x) = previous.take() {
+            t.x0 = x;
+        }
         let r = solve(&t);
         iterations += r.iterations;
         seconds += r.seconds;
@@ -142,18 +166,39 @@ pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<(LegRepo
         let converged = r.status == SqpStatus::Converged;
         let room = backoff + spec.margin_deg + mc.worst_crossing.to_degrees() + 0.5;
         let can_back_off = range.to_bounds(room).is_ok();
-        if spec.robust && converged && !mc.safe && rounds < 4 && mc.worst_crossing.is_finite() && can_back_off {
+        if spec.robust
+            && converged
+            && !mc.safe
+            && rounds < 4
+            && mc.worst_crossing.is_finite()
+            && can_back_off
+        {
             backoff += mc.worst_crossing.to_degrees() + 0.5;
             rounds += 1;
+            previous = Some(r.x.clone());
             continue;
         }
-        let nominal = replay(chain, &law, x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
+        let nominal =
+            replay(chain, &law, x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
         let times = &t.nlp.times;
         let tau: Vec<_> = (0..t.nlp.num_points()).map(|p| table.values[p]).collect();
         let omega = 2.0 * std::f64::consts::PI / plan.period;
         let cos = fit_mean_and_first_harmonic(times, &t.nlp.weights, &tau, omega);
-        let cos_replay = replay(chain, &TorqueLaw::Cosine(cos.clone()), x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
-        let peak: [f64; NSEG] = std::array::from_fn(|i| sol.torque.iter().map(|row| row[i].abs()).fold(0.0, f64::max));
+        let cos_replay = replay(
+            chain,
+            &TorqueLaw::Cosine(cos.clone()),
+            x0,
+            plan.period,
+            u.cycles,
+            &clinical,
+        )
+        .map_err(AppError::Failed)?;
+        let peak: [f64; NSEG] = std::array::from_fn(|i| {
+            sol.torque
+                .iter()
+                .map(|row| row[i].abs())
+                .fold(0.0, f64::max)
+        });
         let v = &sol.verification;
         let mut reasons = Vec::new();
         if !converged {
@@ -171,10 +216,19 @@ pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<(LegRepo
             reasons.push(format!("verification: {}", v.reason));
         }
         if nominal.max_crossing > 0.0 {
-            reasons.push(format!("the repeated schedule crosses a clinical limit by {:.2} deg", nominal.max_crossing.to_degrees()));
+            reasons.push(format!(
+                "the repeated schedule crosses a clinical limit by {:.2} deg",
+                nominal.max_crossing.to_degrees()
+            ));
         }
         if !mc.safe {
-            reasons.push(format!("{} of {} perturbed legs (+/-{:.0}%) cross a clinical limit, worst by {:.2} deg", mc.unsafe_samples, mc.samples, 100.0 * mc.relative, mc.worst_crossing.to_degrees()));
+            reasons.push(format!(
+                "{} of {} perturbed legs (+/-{:.0}%) cross a clinical limit, worst by {:.2} deg",
+                mc.unsafe_samples,
+                mc.samples,
+                100.0 * mc.relative,
+                mc.worst_crossing.to_degrees()
+            ));
         }
         let report = LegReport {
             role,
@@ -216,11 +270,22 @@ fn binding_limits(
     let names = ["hip flexion", "knee flexion", "ankle", "toes"];
     let mut hit = Vec::new();
     for i in 0..NSEG {
-        let q: Vec<f64> = phi.iter().map(|p| chain.relative_angles(&(*p).into())[i]).collect();
-        let lo = q.iter().any(|&v| b.lower[i].is_finite() && v <= b.lower[i] + 1e-4);
-        let hi = q.iter().any(|&v| b.upper[i].is_finite() && v >= b.upper[i] - 1e-4);
+        let q: Vec<f64> = phi
+            .iter()
+            .map(|p| chain.relative_angles(&(*p).into())[i])
+            .collect();
+        let lo = q
+            .iter()
+            .any(|&v| b.lower[i].is_finite() && v <= b.lower[i] + 1e-4);
+        let hi = q
+            .iter()
+            .any(|&v| b.upper[i].is_finite() && v >= b.upper[i] - 1e-4);
         // knee flexion is -q_2: its lower q bound is the flexion ceiling
-        let (lo_name, hi_name) = if i == 1 { ("ceiling", "floor") } else { ("floor", "ceiling") };
+        let (lo_name, hi_name) = if i == 1 {
+            ("ceiling", "floor")
+        } else {
+            ("floor", "ceiling")
+        };
         if lo {
             hit.push(format!("the {} {lo_name}", names[i]));
         }
@@ -296,13 +361,24 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
         legs,
     };
     let sol_path = out.join("solution.json");
-    write_json(&sol_path, &RehabSolution { operated: &sols[0], rehab: &report }).map_err(write_err(&sol_path))?;
+    write_json(
+        &sol_path,
+        &RehabSolution {
+            operated: &sols[0],
+            rehab: &report,
+        },
+    )
+    .map_err(write_err(&sol_path))?;
     let md = summary_md(problem, &setup, &report);
     let md_path = out.join("summary.md");
     crate::io::write_atomic(&md_path, md.as_bytes()).map_err(write_err(&md_path))?;
     print!("{md}");
     println!("results        {}", out.display());
-    Ok(if report.safe { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if report.safe {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 fn range_text(r: Option<[f64; 2]>) -> String {
@@ -316,18 +392,50 @@ fn range_text(r: Option<[f64; 2]>) -> String {
 pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> String {
     let s = &setup.spec;
     let mut m = String::new();
-    m.push_str(&format!("# {}: {} kick after {}, week {}\n\n", problem.name, format!("{:?}", s.kick.style).to_lowercase(), r.condition, r.week));
-    m.push_str(&format!("**Verdict: {}**\n\n", if r.safe { "SAFE (nominal and under uncertainty)" } else { "NOT SAFE" }));
+    m.push_str(&format!(
+        "# {}: {} kick after {}, week {}\n\n",
+        problem.name,
+        format!("{:?}", s.kick.style).to_lowercase(),
+        r.condition,
+        r.week
+    ));
+    m.push_str(&format!(
+        "**Verdict: {}**\n\n",
+        if r.safe {
+            "SAFE (nominal and under uncertainty)"
+        } else {
+            "NOT SAFE"
+        }
+    ));
     m.push_str(&format!("Protocol `{}`: {}\n\n", r.protocol, r.source));
     if !r.precautions.is_empty() {
-        m.push_str(&format!("Precautions not modelled in the sagittal plane: {}.\n\n", r.precautions.join("; ")));
+        m.push_str(&format!(
+            "Precautions not modelled in the sagittal plane: {}.\n\n",
+            r.precautions.join("; ")
+        ));
     }
     m.push_str(&format!("Kick {:.2} Hz per leg, legs in antiphase, target thrust {:.2} N (both legs), achieved {:.2} N. Operated leg: {:?}.\n\n", s.kick.frequency, s.target_thrust, r.total_mean_thrust, s.operated_side));
     m.push_str("| leg | joint | allowed (deg) | margin (deg) | achieved, nominal (deg) | worst case under uncertainty (deg) |\n|---|---|---|---|---|---|\n");
     for l in &r.legs {
         let role = format!("{:?}", l.role).to_lowercase();
-        m.push_str(&format!("| {role} | hip flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n", range_text(l.allowed.hip_flexion), l.margin_deg, l.nominal.hip_flexion_deg[0], l.nominal.hip_flexion_deg[1], l.monte_carlo.hip_flexion_deg[0], l.monte_carlo.hip_flexion_deg[1]));
-        m.push_str(&format!("| {role} | knee flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n", range_text(l.allowed.knee_flexion), l.margin_deg, l.nominal.knee_flexion_deg[0], l.nominal.knee_flexion_deg[1], l.monte_carlo.knee_flexion_deg[0], l.monte_carlo.knee_flexion_deg[1]));
+        m.push_str(&format!(
+            "| {role} | hip flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n",
+            range_text(l.allowed.hip_flexion),
+            l.margin_deg,
+            l.nominal.hip_flexion_deg[0],
+            l.nominal.hip_flexion_deg[1],
+            l.monte_carlo.hip_flexion_deg[0],
+            l.monte_carlo.hip_flexion_deg[1]
+        ));
+        m.push_str(&format!(
+            "| {role} | knee flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n",
+            range_text(l.allowed.knee_flexion),
+            l.margin_deg,
+            l.nominal.knee_flexion_deg[0],
+            l.nominal.knee_flexion_deg[1],
+            l.monte_carlo.knee_flexion_deg[0],
+            l.monte_carlo.knee_flexion_deg[1]
+        ));
     }
     m.push_str("\n| leg | status | peak torque hip / knee (N m) | mean power (W) | thrust (N) | Monte Carlo | eq. (7) schedule |\n|---|---|---|---|---|---|---|\n");
     for l in &r.legs {

@@ -51,7 +51,9 @@ impl ClinicalLimits {
         if let Some([lo, hi]) = self.hip_flexion {
             let (l, u) = (lo + margin_deg, hi - margin_deg);
             if l > u {
-                return Err(format!("hip flexion [{lo}, {hi}] deg leaves nothing after the {margin_deg} deg margin"));
+                return Err(format!(
+                    "hip flexion [{lo}, {hi}] deg leaves nothing after the {margin_deg} deg margin"
+                ));
             }
             b.lower[0] = l.to_radians();
             b.upper[0] = u.to_radians();
@@ -138,7 +140,12 @@ pub fn shipped() -> ProtocolTable {
 
 impl ProtocolTable {
     /// The protocol `id` and its stage at `week`, or an error naming the field.
-    pub fn stage(&self, file: &Path, id: &str, week: f64) -> Result<(&Protocol, &Stage), InputError> {
+    pub fn stage(
+        &self,
+        file: &Path,
+        id: &str,
+        week: f64,
+    ) -> Result<(&Protocol, &Stage), InputError> {
         let ids: Vec<&str> = self.protocols.iter().map(|p| p.id.as_str()).collect();
         let p = self.protocols.iter().find(|p| p.id == id).ok_or_else(|| {
             InputError::new(
@@ -152,19 +159,33 @@ impl ProtocolTable {
             return Err(InputError::new(
                 file,
                 "rehab.week",
-                format!("week {week} is before pool entry (week {}) for {}", p.pool_entry_week, p.condition),
-                format!("use a week >= {} ({})", p.pool_entry_week, p.pool_entry_source),
+                format!(
+                    "week {week} is before pool entry (week {}) for {}",
+                    p.pool_entry_week, p.condition
+                ),
+                format!(
+                    "use a week >= {} ({})",
+                    p.pool_entry_week, p.pool_entry_source
+                ),
             ));
         }
-        let s = p.stages.iter().find(|s| week >= s.weeks[0] && week < s.weeks[1]).ok_or_else(|| {
-            let spans: Vec<String> = p.stages.iter().map(|s| format!("[{}, {})", s.weeks[0], s.weeks[1])).collect();
-            InputError::new(
+        let s = p
+            .stages
+            .iter()
+            .find(|s| week >= s.weeks[0] && week < s.weeks[1])
+            .ok_or_else(|| {
+                let spans: Vec<String> = p
+                    .stages
+                    .iter()
+                    .map(|s| format!("[{}, {})", s.weeks[0], s.weeks[1]))
+                    .collect();
+                InputError::new(
                 file,
                 "rehab.week",
                 format!("week {week} is in no stage of `{id}` (stages {})", spans.join(", ")),
                 "choose a week inside a stage, or give the surgeon's limits in rehab.extra_limits",
             )
-        })?;
+            })?;
         Ok((p, s))
     }
 }

@@ -75,7 +75,10 @@ pub fn replay(
     )
     .map_err(|e| e.to_string())?;
     let mut crossing = f64::NEG_INFINITY;
-    let (mut hip, mut knee) = ([f64::INFINITY, f64::NEG_INFINITY], [f64::INFINITY, f64::NEG_INFINITY]);
+    let (mut hip, mut knee) = (
+        [f64::INFINITY, f64::NEG_INFINITY],
+        [f64::INFINITY, f64::NEG_INFINITY],
+    );
     for phi in &tr.phi {
         let q = chain.relative_angles(&SVector::from(*phi));
         for i in 0..NSEG {
@@ -90,7 +93,9 @@ pub fn replay(
         hip = [hip[0].min(h), hip[1].max(h)];
         knee = [knee[0].min(k), knee[1].max(k)];
     }
-    let last = tr.window_means(t_end - period, t_end).unwrap_or([f64::NAN; 3]);
+    let last = tr
+        .window_means(t_end - period, t_end)
+        .unwrap_or([f64::NAN; 3]);
     Ok(Replay {
         max_crossing: crossing,
         hip_flexion_deg: hip,
@@ -116,7 +121,8 @@ pub fn perturbed(chain: &PlanarChain<NSEG>, rel: f64, rng: &mut ChaCha8Rng) -> P
             inertia: s.inertia * fm * fl * fl,
         };
     }
-    let mut out = PlanarChain::new(segs, chain.gravity, chain.pelvis_angle).with_joints(chain.joints);
+    let mut out =
+        PlanarChain::new(segs, chain.gravity, chain.pelvis_angle).with_joints(chain.joints);
     if let Some(w) = &chain.water {
         let mut settings = w.settings;
         settings.density *= f();

@@ -201,11 +201,20 @@ impl RehabSpec {
         let (p, s) = table.stage(file, &self.protocol, self.week)?;
         positive(file, "rehab.kick.frequency", self.kick.frequency)?;
         if self.kick.frequency > 5.0 {
-            return Err(InputError::new(file, "rehab.kick.frequency", format!("{} Hz is not a flutter kick", self.kick.frequency), "use 0.5-3 Hz (1.6 Hz is typical, ../shared/data/flutter_kick_parameters.csv)"));
+            return Err(InputError::new(
+                file,
+                "rehab.kick.frequency",
+                format!("{} Hz is not a flutter kick", self.kick.frequency),
+                "use 0.5-3 Hz (1.6 Hz is typical, ../shared/data/flutter_kick_parameters.csv)",
+            ));
         }
         non_negative(file, "rehab.target_thrust", self.target_thrust)?;
         non_negative(file, "rehab.margin_deg", self.margin_deg)?;
-        let peak = vector(file, "rehab.intensity.peak_torque", &self.intensity.peak_torque)?;
+        let peak = vector(
+            file,
+            "rehab.intensity.peak_torque",
+            &self.intensity.peak_torque,
+        )?;
         for i in 0..NSEG {
             non_negative(file, &format!("rehab.intensity.peak_torque[{i}]"), peak[i])?;
         }
@@ -215,13 +224,31 @@ impl RehabSpec {
         let u = &self.uncertainty;
         non_negative(file, "rehab.uncertainty.relative", u.relative)?;
         if u.relative >= 0.5 {
-            return Err(InputError::new(file, "rehab.uncertainty.relative", format!("{} is too wide for a perturbation of body and water parameters", u.relative), "use a fraction below 0.5 (default 0.1)"));
+            return Err(InputError::new(
+                file,
+                "rehab.uncertainty.relative",
+                format!(
+                    "{} is too wide for a perturbation of body and water parameters",
+                    u.relative
+                ),
+                "use a fraction below 0.5 (default 0.1)",
+            ));
         }
         if u.cycles == 0 {
-            return Err(InputError::new(file, "rehab.uncertainty.cycles", "is 0", "re-simulate at least one cycle (default 3)"));
+            return Err(InputError::new(
+                file,
+                "rehab.uncertainty.cycles",
+                "is 0",
+                "re-simulate at least one cycle (default 3)",
+            ));
         }
         if !(2..=2000).contains(&self.intervals) {
-            return Err(InputError::new(file, "rehab.intervals", format!("{} intervals", self.intervals), "use 2-2000 (default 50)"));
+            return Err(InputError::new(
+                file,
+                "rehab.intervals",
+                format!("{} intervals", self.intervals),
+                "use 2-2000 (default 50)",
+            ));
         }
         finite(file, "rehab.week", self.week)?;
         let posture = match self.kick.style {
@@ -232,7 +259,11 @@ impl RehabSpec {
             return Err(InputError::new(
                 file,
                 "rehab.kick.style",
-                format!("a prone freestyle kick is against the `{}` protocol ({})", p.id, p.precautions.join("; ")),
+                format!(
+                    "a prone freestyle kick is against the `{}` protocol ({})",
+                    p.id,
+                    p.precautions.join("; ")
+                ),
                 "use \"backstroke\" (supine), or a protocol that allows prone lying",
             ));
         }
@@ -243,7 +274,12 @@ impl RehabSpec {
         let ranges = [operated, table.healthy.limits];
         for (r, who) in ranges.iter().zip(["operated", "healthy"]) {
             r.to_bounds(self.margin_deg).map_err(|e| {
-                InputError::new(file, "rehab.margin_deg", format!("{who} leg: {e}"), "use a smaller margin or check rehab.extra_limits")
+                InputError::new(
+                    file,
+                    "rehab.margin_deg",
+                    format!("{who} leg: {e}"),
+                    "use a smaller margin or check rehab.extra_limits",
+                )
             })?;
         }
         Ok(RehabPlan {
@@ -310,5 +346,7 @@ impl RehabSpec {
 
 /// The clinical limits of a leg as relative-angle bounds without margin.
 pub fn clinical_bounds(range: &ClinicalLimits) -> Bounds {
-    range.to_bounds(0.0).expect("a non-empty range stays non-empty without margin")
+    range
+        .to_bounds(0.0)
+        .expect("a non-empty range stays non-empty without margin")
 }

@@ -47,6 +47,9 @@ impl Default for SqpSettings {
     }
 }
 
+/// Iterates whose merit the non-monotone line search may return to.
+const NONMONOTONE_MEMORY: usize = 5;
+
 /// How the SQP ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -231,6 +234,8 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
     // cuts steps short (the Hessian model misses curvature), shrinks back to
     // the floor once full steps are taken, so the local rate is unchanged
     let mut reg = s.regularization;
+    let mut recent: Vec<(f64, f64)> = Vec::new();
+    let mut elastic_run: Vec<f64> = Vec::new();
     for it in 1..=s.max_iterations {
         nlp.hessian_values(&x, &lambda, s.hessian, &mut hess);
         match augmented.as_mut() {
@@ -308,6 +313,14 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         }
         let gd: f64 = e.g.iter().zip(&d).map(|(a, b)| a * b).sum();
         let phi0 = e.f + mu * v1;
+        // non-monotone reference (Grippo-Lampariello-Lucidi): the worst
+        // merit of the last few iterates, so that a curved valley (water
+        // drag, the periodic kick) is not crawled along with tiny steps
+        recent.push((e.f, v1));
+        if recent.len() > NONMONOTONE_MEMORY {
+            recent.remove(0);
+        }
+        let phi_ref = recent.iter().map(|&(f, v)| f + mu * v).fold(phi0, f64::max);
         // predicted decrease of the linearised violation (0 with elastic slack left)
         let lin_decrease = if used_elastic {
             (v1 - slack).max(0.0)
@@ -339,7 +352,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         let (_, v_t_max) = violation(&et.c, &l, &u);
         let feasible_ok =
             v_cur_max <= s.tol_primal && v_t_max <= s.tol_primal && et.f <= e.f + noise;
-        if ph <= phi0 + eta * dphi.min(0.0) + noise || feasible_ok {
+        if ph <= phi_ref + eta * dphi.min(0.0) + noise || feasible_ok {
             accepted = Some((xt, et, 1.0, inf_norm(&d)));
         } else if !used_elastic {
             // second-order correction: re-linearise around the trial constraint values
@@ -357,7 +370,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             {
                 let xs = step_to(&dsoc, 1.0);
                 let (es, phs) = try_point(&xs);
-                if phs <= phi0 + eta * dphi.min(0.0) {
+                if phs <= phi_ref + eta * dphi.min(0.0) {
                     accepted = Some((xs, es, 1.0, inf_norm(&dsoc)));
                 }
             }
@@ -367,7 +380,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             while a > 1e-10 {
                 let xt = step_to(&d, a);
                 let (et, ph) = try_point(&xt);
-                if ph <= phi0 + eta * a * dphi.min(0.0) {
+                if ph <= phi_ref + eta * a * dphi.min(0.0) {
                     accepted = Some((xt, et, a, a * inf_norm(&d)));
                     break;
                 }
@@ -434,6 +447,27 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             }
         } else {
             stall = 0;
+        }
+        // ... or a long run of elastic steps whose violation has stopped
+        // falling (under 1 % in the last 10 of them)
+        if used_elastic && vmax > s.tol_primal {
+            elastic_run.push(vmax);
+            let k = elastic_run.len();
+            if k >= 20 {
+                let before = elastic_run[..k - 10]
+                    .iter()
+                    .cloned()
+                    .fold(f64::INFINITY, f64::min);
+                let lately = elastic_run[k - 10..]
+                    .iter()
+                    .cloned()
+                    .fold(f64::INFINITY, f64::min);
+                if lately >= 0.99 * before {
+                    return finish(x, lambda, SqpStatus::Infeasible, format!("{k} elastic steps no longer reduce the constraint violation (max violation {vmax:.3e}): the constraints cannot be met"), it, &e, history, dual);
+                }
+            }
+        } else {
+            elastic_run.clear();
         }
     }
     let dual = dual_residual(nlp, &e, &lambda);
