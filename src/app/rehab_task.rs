@@ -269,7 +269,7 @@ fn binding_limits(
 ) -> String {
     let names = ["hip flexion", "knee flexion", "ankle", "toes"];
     let mut hit = Vec::new();
-    for i in 0..NSEG {
+    for (i, name) in names.iter().enumerate() {
         let q: Vec<f64> = phi
             .iter()
             .map(|p| chain.relative_angles(&(*p).into())[i])
@@ -287,10 +287,10 @@ fn binding_limits(
             ("floor", "ceiling")
         };
         if lo {
-            hit.push(format!("the {} {lo_name}", names[i]));
+            hit.push(format!("the {name} {lo_name}"));
         }
         if hi {
-            hit.push(format!("the {} {hi_name}", names[i]));
+            hit.push(format!("the {name} {hi_name}"));
         }
     }
     if hit.is_empty() {

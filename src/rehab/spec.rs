@@ -323,7 +323,7 @@ impl RehabSpec {
                     "offset": std::f64::consts::PI,
                     "amplitude": [0.1, 0.3, 0.35, 0.4],
                     "omega": w,
-                    "phase": [1.5707963267948966, 0.6, 0.0, -0.6]
+                    "phase": [std::f64::consts::FRAC_PI_2, 0.6, 0.0, -0.6]
                 } } }
             },
             "cycle": cycle,
