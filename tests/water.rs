@@ -412,6 +412,13 @@ fn bench_w2_problem_reports_the_reference_thrust() {
     assert_eq!(run["water"]["window"][0].as_f64().unwrap(), 3.75);
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(csv.lines().next().unwrap().ends_with("force_x,force_y"));
+    // the problem written back (defaults filled in) is itself a valid problem
+    let check = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args(["check", "--problem"])
+        .arg(out.join("problem.json"))
+        .output()
+        .unwrap();
+    assert!(check.status.success(), "{}", String::from_utf8_lossy(&check.stderr));
     std::fs::remove_dir_all(&out).ok();
 }
 

@@ -18,7 +18,7 @@ pub struct Dopri5Settings {
     #[serde(default = "default_tol")]
     pub atol: f64,
     /// Largest step (s); default unlimited.
-    #[serde(default = "default_hmax")]
+    #[serde(default = "default_hmax", skip_serializing_if = "is_unlimited")]
     pub max_step: f64,
     /// Step budget (default 10 million).
     #[serde(default = "default_max_steps")]
@@ -31,6 +31,11 @@ fn default_tol() -> f64 {
 fn default_hmax() -> f64 {
     f64::INFINITY
 }
+/// An unlimited step is left out of written files (JSON has no infinity).
+fn is_unlimited(h: &f64) -> bool {
+    h.is_infinite()
+}
+
 fn default_max_steps() -> u64 {
     10_000_000
 }
