@@ -418,7 +418,11 @@ fn bench_w2_problem_reports_the_reference_thrust() {
         .arg(out.join("problem.json"))
         .output()
         .unwrap();
-    assert!(check.status.success(), "{}", String::from_utf8_lossy(&check.stderr));
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
     std::fs::remove_dir_all(&out).ok();
 }
 
@@ -516,4 +520,53 @@ fn both_legs_kick_and_the_backstroke_mirror_symmetry_holds() {
         ((a - b) / b).abs() < 1e-6,
         "backstroke leg 2 {a} vs freestyle leg 1 {b}"
     );
+}
+
+/// The fit task in water: W2's torques are recovered from the independent
+/// reference angles (problems/fit_w2.json), through added mass, drag,
+/// buoyancy and the passive joints; `(A, d)` and `(-A, d + pi/omega)` are
+/// the same torque, so compare the torques themselves.
+#[test]
+fn fit_recovers_the_w2_torques_in_water() {
+    let out = std::env::temp_dir().join(format!("swimleg_fitw2_{}", std::process::id()));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args([
+            "--problem",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/problems/fit_w2.json"),
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fit: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("fit.json")).unwrap()).unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    assert_eq!(fit["status"], "converged");
+    for j in ["hip", "knee", "ankle", "toes"] {
+        assert!(
+            fit["rmse_deg"][j].as_f64().unwrap() < 1e-6,
+            "{j}: {}",
+            fit["rmse_deg"][j]
+        );
+    }
+    let p = &fit["parameters"];
+    let omega = p["omega"].as_f64().unwrap();
+    let w = 2.0 * PI * 1.6;
+    assert!((omega - w).abs() < 1e-8, "omega {omega}");
+    let law = w2_law();
+    for k in 0..100 {
+        let t = k as f64 * 0.01;
+        let truth = law.at(t);
+        for i in 0..4 {
+            let a = p["amplitude"][i].as_f64().unwrap();
+            let d = p["delay"][i].as_f64().unwrap();
+            let tau = a * (omega * (t - d)).cos();
+            assert!(
+                (tau - truth[i]).abs() < 1e-6,
+                "t {t} joint {i}: {tau} vs {}",
+                truth[i]
+            );
+        }
+    }
 }

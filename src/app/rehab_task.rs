@@ -415,7 +415,7 @@ pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> Str
         ));
     }
     m.push_str(&format!("Kick {:.2} Hz per leg, legs in antiphase, target thrust {:.2} N (both legs), achieved {:.2} N. Operated leg: {:?}.\n\n", s.kick.frequency, s.target_thrust, r.total_mean_thrust, s.operated_side));
-    m.push_str("| leg | joint | allowed (deg) | margin (deg) | achieved, nominal (deg) | worst case under uncertainty (deg) |\n|---|---|---|---|---|---|\n");
+    m.push_str("| leg | joint | allowed (deg) | margin incl. robust back-off (deg) | achieved, nominal (deg) | worst case under uncertainty (deg) |\n|---|---|---|---|---|---|\n");
     for l in &r.legs {
         let role = format!("{:?}", l.role).to_lowercase();
         m.push_str(&format!(

@@ -63,7 +63,12 @@ impl<'a> ParamModel<'a> {
             joints.stiffness[i] = th[theta::STIFF + i];
             joints.damping[i] = th[theta::DAMP + i];
         }
-        let chain = PlanarChain::new(segs, base.gravity, base.pelvis_angle).with_joints(joints);
+        let mut chain = PlanarChain::new(segs, base.gravity, base.pelvis_angle).with_joints(joints);
+        // in water: the base's water terms (mass and inertia scales are
+        // refused for a wet leg, so they stay those of the base)
+        if let Some(w) = base.water {
+            chain = chain.with_water(w);
+        }
         Self {
             chain,
             base_inertia: std::array::from_fn(|i| base.segments[i].inertia),
@@ -113,6 +118,9 @@ impl<'a> ParamModel<'a> {
         let mut rhs = q - mc;
         if passive {
             rhs += self.chain.passive_force(&phi, &w);
+        }
+        if self.chain.water.is_some() {
+            rhs += self.chain.drag_k(&k, &w).0;
         }
         let Some(chol) = self.chain.mass_matrix_k(&k).cholesky() else {
             out.iter_mut().for_each(|v| *v = f64::NAN);

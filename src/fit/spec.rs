@@ -733,6 +733,14 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
         theta0[theta::DAMP + i] = chain.joints.damping[i];
     }
     if let Some(m) = &spec.model_parameters {
+        if chain.water.is_some() && (m.mass_scale.is_some() || m.inertia_scale.is_some()) {
+            return Err(InputError::new(
+                file,
+                "fit.model_parameters",
+                "mass_scale and inertia_scale are not available for a leg in water (its buoyancy, added mass and drag would scale differently)",
+                "fit them on the dry leg, or remove them",
+            ));
+        }
         if let Some(s) = &m.mass_scale {
             add_scalar(
                 file,
