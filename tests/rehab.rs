@@ -253,3 +253,35 @@ fn bad_rehab_input_names_the_field() {
     let (code, err) = cli(&base, "good");
     assert_eq!(code, 0, "{err}");
 }
+
+/// `optimize.harmonic_torques`: the recurrence rows confine every active
+/// torque to `b + A cos(omega t - tau)`; the solved schedule is such a
+/// cosine to round-off (the fit reproduces it), the passive joints stay at 0.
+#[test]
+fn harmonic_torque_rows_give_an_exact_equation_7_schedule() {
+    use swimleg::ocp::build::transcribe;
+    use swimleg::sqp::{self, SqpStatus};
+    let (p, file) = knee_problem();
+    let s = setup(&p, file).unwrap();
+    let mut spec = s.spec.leg_ocp(&s.plan, Role::Operated, 0.0);
+    let omega = 2.0 * std::f64::consts::PI * 1.6;
+    spec.harmonic_torques = Some(omega);
+    let t = transcribe(&spec, file, s.chain.clone()).unwrap();
+    let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
+    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+    let table = swimleg::safety::schedule(&t.nlp, t.scheme.as_ref(), &r.x);
+    let law = fit_mean_and_first_harmonic(&t.nlp.times, &t.nlp.weights, &table.values, omega);
+    let scale = table.values.iter().map(|v| v.amax()).fold(0.0, f64::max);
+    assert!(scale > 1.0, "a kick needs torque");
+    for (time, v) in t.nlp.times.iter().zip(&table.values) {
+        assert!(
+            (law.at(*time) - v).amax() < 1e-7 * scale,
+            "at {time}: {} vs {v}",
+            law.at(*time)
+        );
+    }
+    assert!(
+        (t.nlp.mean_thrust(&r.x) - 2.0).abs() < 1e-7,
+        "half of rehab_knee's 4 N"
+    );
+}

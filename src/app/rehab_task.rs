@@ -115,9 +115,20 @@ pub struct LegReport {
     pub reason: String,
 }
 
-/// The equation-(7) schedule and its check.
+/// The equation-(7) schedule and its check: the same leg problem with the
+/// torques restricted to `b + A cos(omega t - tau)` (linear rows, see
+/// `CollocationNlp::with_harmonic_torques`), solved from the free optimum,
+/// then replayed as a closed-form law and under uncertainty.
 #[derive(Debug, Clone, Serialize)]
 pub struct CosineReport {
+    /// Solver status of the restricted problem.
+    pub status: String,
+    /// Its SQP iterations.
+    pub iterations: usize,
+    /// Its effort J (against the free optimum's).
+    pub objective: f64,
+    /// Its mean thrust on the mesh (N).
+    pub mean_thrust: f64,
     /// Amplitudes per joint (N m).
     pub amplitude: [f64; NSEG],
     /// Delays per joint (s), `T = b + A cos(omega (t - d))`.
@@ -128,8 +139,49 @@ pub struct CosineReport {
     pub omega: f64,
     /// Its replay on the nominal leg against the clinical limits.
     pub nominal: Replay,
-    /// Inside the clinical limits.
+    /// The same under parameter uncertainty.
+    pub monte_carlo: MonteCarlo,
+    /// Converged and inside the clinical limits, nominally and in every sample.
     pub safe: bool,
+}
+
+/// Solve the leg with equation-(7) torques, read off the law and check it.
+fn cosine_schedule(
+    setup: &RehabSetup,
+    file: &Path,
+    free: &OcpSpec,
+    omega: f64,
+    clinical: &crate::ocp::spec::Bounds,
+) -> Result<CosineReport, AppError> {
+    let (plan, chain, u) = (&setup.plan, &setup.chain, &setup.spec.uncertainty);
+    let mut ocp = free.clone();
+    ocp.harmonic_torques = Some(omega);
+    // from the problem's own guess: the free optimum is far outside the
+    // harmonic subspace, and starting there failed more often than not
+    let t = transcribe(&ocp, file, chain.clone())?;
+    let r = solve(&t);
+    let table = schedule(&t.nlp, t.scheme.as_ref(), &r.x);
+    // the torques lie in span{1, cos, sin}: the weighted fit is exact
+    let cos = fit_mean_and_first_harmonic(&t.nlp.times, &t.nlp.weights, &table.values, omega);
+    let x0 = state_at(&r.x, 0);
+    let law = TorqueLaw::Cosine(cos.clone());
+    let nominal =
+        replay(chain, &law, x0, plan.period, u.cycles, clinical).map_err(AppError::Failed)?;
+    let mc = monte_carlo(chain, &law, x0, plan.period, u, clinical);
+    let converged = r.status == SqpStatus::Converged;
+    Ok(CosineReport {
+        status: r.status.as_str().to_string(),
+        iterations: r.iterations,
+        objective: r.objective,
+        mean_thrust: t.nlp.mean_thrust(&r.x),
+        amplitude: cos.amplitude.into(),
+        delay: cos.delay.into(),
+        offset: cos.offset.into(),
+        omega,
+        safe: converged && nominal.max_crossing <= 0.0 && mc.safe,
+        nominal,
+        monte_carlo: mc,
+    })
 }
 
 /// Solve one leg (with robust back-off rounds), verify it, replay it and
@@ -180,19 +232,8 @@ pub fn solve_leg(
         }
         let nominal =
             replay(chain, &law, x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
-        let times = &t.nlp.times;
-        let tau: Vec<_> = (0..t.nlp.num_points()).map(|p| table.values[p]).collect();
         let omega = 2.0 * std::f64::consts::PI / plan.period;
-        let cos = fit_mean_and_first_harmonic(times, &t.nlp.weights, &tau, omega);
-        let cos_replay = replay(
-            chain,
-            &TorqueLaw::Cosine(cos.clone()),
-            x0,
-            plan.period,
-            u.cycles,
-            &clinical,
-        )
-        .map_err(AppError::Failed)?;
+        let cosine = cosine_schedule(setup, file, &ocp, omega, &clinical)?;
         let peak: [f64; NSEG] = std::array::from_fn(|i| {
             sol.torque
                 .iter()
@@ -248,14 +289,7 @@ pub fn solve_leg(
             reason: reasons.join("; "),
             nominal,
             monte_carlo: mc,
-            cosine: CosineReport {
-                amplitude: cos.amplitude.into(),
-                delay: cos.delay.into(),
-                offset: cos.offset.into(),
-                omega,
-                safe: cos_replay.max_crossing <= 0.0,
-                nominal: cos_replay,
-            },
+            cosine,
         };
         return Ok((report, ocp, sol));
     }
@@ -446,14 +480,14 @@ pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> Str
             mc.samples - mc.unsafe_samples, mc.samples, mc.thrust_range[0], mc.thrust_range[1],
             l.cosine.offset[0], l.cosine.amplitude[0], l.cosine.offset[1], l.cosine.amplitude[1],
             if l.cosine.safe {
-                "inside the limits".to_string()
+                format!("{}, inside the limits nominally and in every sample", l.cosine.status)
             } else {
-                format!("crosses a limit by {:.1} deg", l.cosine.nominal.max_crossing.to_degrees())
+                format!("{}, worst crossing {:.1} deg", l.cosine.status, l.cosine.monte_carlo.worst_crossing.max(l.cosine.nominal.max_crossing).to_degrees())
             },
             l.cosine.nominal.mean_thrust_last_cycle
         ));
     }
-    m.push_str("\nThe eq. (7) schedule (mean plus first harmonic of the optimal torques, the form a person or a device can follow) is re-simulated the same way; it keeps only the first harmonic, so its thrust and range differ from the optimal schedule's.\n");
+    m.push_str("\nThe eq. (7) schedule is the same leg problem solved with every active torque restricted to b + A cos(omega t - tau) (a form a person or a device can follow), replayed as that closed-form law for the same cycles and Monte Carlo; its effort is higher than the free optimum's.\n");
     m.push_str(&format!("\nUncertainty: every segment's mass and length and the water's density, C_d and C_a drawn independently within +/-{:.0}% ({} samples, seed {}, {} cycles each).\n\n", 100.0 * s.uncertainty.relative, s.uncertainty.samples, s.uncertainty.seed, s.uncertainty.cycles));
     m.push_str("What would make it unsafe:\n\n");
     for l in &r.legs {

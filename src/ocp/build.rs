@@ -198,6 +198,15 @@ pub fn transcribe(
             max_mean_power: c.max_mean_power,
         }
     });
+    let nlp = match spec.harmonic_torques {
+        Some(w) => {
+            // joints whose torque is not held at zero by its bounds
+            let active: [bool; NSEG] =
+                std::array::from_fn(|i| !(torque.lower[i] == 0.0 && torque.upper[i] == 0.0));
+            nlp.with_harmonic_torques(w, active)
+        }
+        None => nlp,
+    };
     let x0 = initial_guess(spec, file, &nlp, &b0, &b1, reference.as_deref())?;
     let settings = SqpSettings {
         max_iterations: spec.solver.max_iterations,

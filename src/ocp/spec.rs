@@ -235,6 +235,11 @@ pub struct OcpSpec {
     /// Constraints on the horizon's mean thrust and power.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cycle: Option<CycleSpec>,
+    /// Restrict every torque that is not held at zero to `b + A cos(omega t -
+    /// tau)` (equation (7) with an offset) at this angular frequency (rad/s):
+    /// a schedule a person or a device can follow.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub harmonic_torques: Option<f64>,
     /// Initial guess.
     #[serde(default)]
     pub initial_guess: GuessSpec,
@@ -378,6 +383,9 @@ impl OcpSpec {
     pub fn validate(&self, file: &Path, chain: &PlanarChain<NSEG>) -> Result<(), InputError> {
         positive(file, "optimize.duration", self.duration)?;
         finite(file, "optimize.objective.thrust", self.objective.thrust)?;
+        if let Some(w) = self.harmonic_torques {
+            positive(file, "optimize.harmonic_torques", w)?;
+        }
         finite(file, "optimize.objective.power", self.objective.power)?;
         let c = self.cycle.clone().unwrap_or_default();
         if let Some(v) = c.min_mean_thrust {

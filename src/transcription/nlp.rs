@@ -329,6 +329,57 @@ impl CollocationNlp {
         .with_cycle(CycleTerms::default())
     }
 
+    /// The same NLP with the torques of `joints` restricted to
+    /// `b + A cos(omega t - tau)` (equation (7) with an offset) at every
+    /// point. Points are equally spaced (`dt`), and a sequence
+    /// `x_k = b + a cos(omega t_k) + c sin(omega t_k)` is exactly a solution
+    /// of the linear recurrence
+    /// `x_{k+2} - (1 + 2 cos(omega dt)) (x_{k+1} - x_k) - x_{k-1} = 0`
+    /// (its characteristic roots are 1 and `exp(+-i omega dt)`), so the
+    /// restriction is `n - 3` sparse linear rows per joint.
+    pub fn with_harmonic_torques(mut self, omega: f64, joints: [bool; N]) -> Self {
+        let cycle = self.cycle;
+        let keep = self.n_dyn + self.linear.len();
+        self.lower.truncate(keep);
+        self.upper.truncate(keep);
+        let lin_entries: usize = self.linear.iter().map(|t| t.len()).sum();
+        let first = self
+            .linear_offset
+            .first()
+            .copied()
+            .unwrap_or(self.cycle_offset);
+        self.jac_pattern.truncate(first + lin_entries);
+        let np = self.num_points();
+        let dt = self.times[1] - self.times[0];
+        debug_assert!(self
+            .times
+            .windows(2)
+            .all(|w| ((w[1] - w[0]) - dt).abs() < 1e-9 * dt));
+        let c = 1.0 + 2.0 * (omega * dt).cos();
+        for (i, &on) in joints.iter().enumerate() {
+            if !on {
+                continue;
+            }
+            for k in 1..np.saturating_sub(2) {
+                let terms = vec![
+                    (var(k + 2, TAU, i), 1.0),
+                    (var(k + 1, TAU, i), -c),
+                    (var(k, TAU, i), c),
+                    (var(k - 1, TAU, i), -1.0),
+                ];
+                self.linear_offset.push(self.jac_pattern.len());
+                let row = self.n_dyn + self.linear.len();
+                for &(col, _) in &terms {
+                    self.jac_pattern.push((row, col));
+                }
+                self.linear.push(terms);
+                self.lower.push(0.0);
+                self.upper.push(0.0);
+            }
+        }
+        self.with_cycle(cycle)
+    }
+
     /// The same NLP with mean-thrust and mean-power terms (replacing any).
     pub fn with_cycle(mut self, cycle: CycleTerms) -> Self {
         let n_lin = self.linear.len();
