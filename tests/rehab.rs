@@ -285,3 +285,45 @@ fn harmonic_torque_rows_give_an_exact_equation_7_schedule() {
         "half of rehab_knee's 4 N"
     );
 }
+
+/// On the command line an impossible protocol exits 1, and solution.json's
+/// contract verdict (`verification.safe`) is false with the reason.
+#[test]
+fn an_impossible_protocol_exits_1_and_is_never_safe_in_solution_json() {
+    let mut v: serde_json::Value =
+        serde_json::from_str(include_str!("../problems/rehab_knee.json")).unwrap();
+    v["rehab"]["target_thrust"] = 40.0.into();
+    v["rehab"]["extra_limits"] =
+        serde_json::json!({"hip_flexion": [-5, 5], "knee_flexion": [0, 20]});
+    v["rehab"]["uncertainty"]["samples"] = 2.into();
+    let dir = std::env::temp_dir().join(format!("swimleg_rehab_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("p.json");
+    std::fs::write(&file, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .arg("--problem")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let sol: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    assert_eq!(sol["status"], "infeasible");
+    assert_eq!(sol["verification"]["safe"], false);
+    assert!(sol["verification"]["reason"]
+        .as_str()
+        .unwrap()
+        .contains("infeasible"));
+    assert!(std::fs::read_to_string(out.join("summary.md"))
+        .unwrap()
+        .contains("NOT SAFE"));
+    std::fs::remove_dir_all(&dir).ok();
+}

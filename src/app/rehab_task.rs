@@ -394,11 +394,30 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
         safe: legs.iter().all(|l| l.safe),
         legs,
     };
+    // the contract's verdict is the whole verdict: both legs, the replays
+    // and the Monte Carlo, never just the operated leg's own verification
+    let mut top = sols[0].clone();
+    top.verification.safe = report.safe;
+    if !report.safe {
+        let reasons: Vec<String> = report
+            .legs
+            .iter()
+            .filter(|l| !l.safe)
+            .map(|l| {
+                format!(
+                    "{} leg: {}",
+                    format!("{:?}", l.role).to_lowercase(),
+                    l.reason
+                )
+            })
+            .collect();
+        top.verification.reason = reasons.join("; ");
+    }
     let sol_path = out.join("solution.json");
     write_json(
         &sol_path,
         &RehabSolution {
-            operated: &sols[0],
+            operated: &top,
             rehab: &report,
         },
     )
