@@ -207,7 +207,12 @@ pub fn solve_leg(
         if let Some(x) = previous.take() {
             t.x0 = x;
         }
-        let r = solve(&t);
+        let mut r = solve(&t);
+        if spec.scenarios > 0 && r.status == SqpStatus::Converged {
+            let (rs, n) = solve_scenarios(setup, file, &ocp, &r.x)?;
+            iterations += n;
+            r = rs;
+        }
         iterations += r.iterations;
         seconds += r.seconds;
         let sol = solution_record(&t, &r, ocp.verification.tolerance);
@@ -332,6 +337,46 @@ fn binding_limits(
     } else {
         hit.join(" and ")
     }
+}
+
+/// Solve the leg across the nominal and `spec.scenarios` perturbed legs at
+/// once from the nominal solution `x_nominal`; the result's `x` is the
+/// nominal scenario's (its torques are the shared schedule).
+fn solve_scenarios(
+    setup: &RehabSetup,
+    file: &Path,
+    ocp: &OcpSpec,
+    x_nominal: &[f64],
+) -> Result<(crate::sqp::SqpResult, usize), AppError> {
+    use crate::rehab::robust::perturbed;
+    use crate::rehab::scenarios::MultiScenarioNlp;
+    use rand::SeedableRng;
+    let (spec, chain) = (&setup.spec, &setup.chain);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.uncertainty.seed.wrapping_add(1));
+    // the schedule's effort, shared by all, counted once: 1/(K+1) in each
+    let mut scaled = ocp.clone();
+    scaled.objective.effort /= (spec.scenarios + 1) as f64;
+    let nominal = transcribe(&scaled, file, chain.clone())?;
+    let settings = nominal.settings.clone();
+    let mut parts = vec![nominal.nlp];
+    let mut other = scaled.clone();
+    other.initial_state = Default::default();
+    for _ in 0..spec.scenarios {
+        let c = perturbed(chain, spec.uncertainty.relative, &mut rng);
+        parts.push(transcribe(&other, file, c)?.nlp);
+    }
+    let multi = MultiScenarioNlp::new(parts);
+    let mut r = crate::sqp::solve(&multi, multi.stacked(x_nominal), &settings);
+    let n = r.iterations;
+    r.x = multi.part_x(&r.x, 0).to_vec();
+    r.lambda.clear();
+    r.message = format!(
+        "{} scenarios at once{}{}",
+        spec.scenarios + 1,
+        if r.message.is_empty() { "" } else { ": " },
+        r.message
+    );
+    Ok((r, n))
 }
 
 /// The rehab section of solution.json.

@@ -5,4 +5,5 @@
 pub mod cosine;
 pub mod protocol;
 pub mod robust;
+pub mod scenarios;
 pub mod spec;

@@ -142,6 +142,11 @@ pub struct RehabSpec {
     /// Carlo crossing and re-solve, until every sample is inside (default true).
     #[serde(default = "yes")]
     pub robust: bool,
+    /// Robust design over this many perturbed legs at once besides the
+    /// nominal one (drawn like the Monte Carlo's, from seed + 1): one schedule
+    /// that meets every scenario's limits and thrust (default 0: nominal only).
+    #[serde(default)]
+    pub scenarios: usize,
     /// Mesh intervals per kick cycle (default 50).
     #[serde(default = "d_intervals")]
     pub intervals: usize,
