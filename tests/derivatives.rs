@@ -605,6 +605,49 @@ fn check_hessian_pattern(nlp: &CollocationNlp, case: &str) {
     }
 }
 
+/// Every Hessian entry outside a model's support (what the SQP puts in
+/// the QP) is zero under that model, and the support holds every diagonal.
+#[test]
+fn hessian_support_holds_every_nonzero_of_its_model() {
+    for case in cases() {
+        let nlp = &case.t.nlp;
+        let pat = nlp.hessian_pattern();
+        let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 7);
+        let x = random_x(nlp, &mut rng);
+        let lambda: Vec<f64> = (0..num_constraints(nlp))
+            .map(|_| uniform(&mut rng, -50.0, 50.0))
+            .collect();
+        for model in [
+            HessianModel::GaussNewton,
+            HessianModel::Exact,
+            HessianModel::ExactConvexified,
+        ] {
+            let support = nlp.hessian_support(model);
+            let mut inside = vec![false; pat.len()];
+            for &k in &support {
+                inside[k] = true;
+            }
+            for i in 0..nlp.num_vars() {
+                assert!(
+                    pat.iter().zip(&inside).any(|(&e, &s)| s && e == (i, i)),
+                    "[{}] {model:?} support lacks diagonal ({i}, {i})",
+                    case.name
+                );
+            }
+            let mut vals = vec![f64::NAN; pat.len()];
+            nlp.hessian_values(&x, &lambda, model, &mut vals);
+            for (k, &v) in vals.iter().enumerate() {
+                assert!(
+                    inside[k] || v == 0.0,
+                    "[{}] {model:?} entry {:?} = {v:e} outside its support",
+                    case.name,
+                    pat[k]
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn gauss_newton_hessian_is_the_objective_hessian() {
     // Gauss-Newton keeps the least-squares (quadratic) objective terms only,

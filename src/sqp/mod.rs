@@ -205,9 +205,11 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             }
         };
     let mut augmented = (s.hessian == HessianModel::Exact).then(|| AugmentedHessian::new(nlp));
+    // the entries the model can fill (all, for the augmented Hessian)
+    let support = nlp.hessian_support(s.hessian);
     let qp_pattern: Vec<(usize, usize)> = match &augmented {
         Some(a) => a.pattern.clone(),
-        None => nlp.hessian_pattern().to_vec(),
+        None => support.iter().map(|&k| nlp.hessian_pattern()[k]).collect(),
     };
     let mut qp_hess = vec![0.0; qp_pattern.len()];
     let mut qp = match QpSubproblem::new(nlp, &qp_pattern, false, 0.0) {
@@ -240,7 +242,11 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                     return finish(x, lambda, SqpStatus::Failed, msg, it - 1, &e, history, dual);
                 }
             }
-            None => qp_hess.copy_from_slice(&hess),
+            None => {
+                for (v, &k) in qp_hess.iter_mut().zip(&support) {
+                    *v = hess[k];
+                }
+            }
         }
         let (v1, _) = violation(&e.c, &l, &u);
         let mut used_elastic = false;

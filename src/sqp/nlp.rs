@@ -37,6 +37,14 @@ pub trait Nlp {
     fn hessian_pattern(&self) -> &[(usize, usize)];
     /// Hessian-of-the-Lagrangian values (`L = f + lambda^T c`) in pattern order.
     fn hessian_values(&self, x: &[f64], lambda: &[f64], model: HessianModel, v: &mut [f64]);
+    /// Indices into [`Self::hessian_pattern`] of the entries that `model`
+    /// can make nonzero (every diagonal entry included); the others are
+    /// always zero under that model and are left out of the QP's pattern,
+    /// which keeps Clarabel's KKT matrix small. Default: all of them.
+    fn hessian_support(&self, model: HessianModel) -> Vec<usize> {
+        let _ = model;
+        (0..self.hessian_pattern().len()).collect()
+    }
     /// Whether constraint row `i` is linear in `x` (its linearisation is exact).
     fn is_linear_row(&self, i: usize) -> bool;
 }

@@ -747,6 +747,22 @@ impl Nlp for CollocationNlp {
     fn is_linear_row(&self, i: usize) -> bool {
         i >= self.n_dyn && i < self.cycle_start
     }
+    fn hessian_support(&self, model: HessianModel) -> Vec<usize> {
+        match model {
+            // the objective's Hessian: diagonal (tracking on phi, effort on
+            // tau); the thrust and power terms enter only the exact models
+            HessianModel::GaussNewton => self
+                .hess_pattern
+                .iter()
+                .enumerate()
+                .filter(|(_, &(r, c))| r == c)
+                .map(|(k, _)| k)
+                .collect(),
+            HessianModel::Exact | HessianModel::ExactConvexified => {
+                (0..self.hess_pattern.len()).collect()
+            }
+        }
+    }
 }
 
 /// The nearest positive semidefinite matrix (eigenvalues clipped at zero).
