@@ -233,6 +233,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
     // cuts steps short (the Hessian model misses curvature), shrinks back to
     // the floor once full steps are taken, so the local rate is unchanged
     let mut reg = s.regularization;
+    let mut tight_qps = false;
     for it in 1..=s.max_iterations {
         nlp.hessian_values(&x, &lambda, s.hessian, &mut hess);
         match augmented.as_mut() {
@@ -250,6 +251,12 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         }
         let (v1, _) = violation(&e.c, &l, &u);
         let mut used_elastic = false;
+        let gap_tol = if tight_qps {
+            qp::GAP_TOL_TIGHT
+        } else {
+            qp::GAP_TOL_DEFAULT
+        };
+        qp.set_gap_tolerance(gap_tol);
         let mut outcome = qp.solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
         if outcome == QpOutcome::Infeasible {
             used_elastic = true;
@@ -271,10 +278,9 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                     }
                 }
             }
-            outcome = elastic_qp
-                .as_mut()
-                .expect("built")
-                .solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
+            let eqp = elastic_qp.as_mut().expect("built");
+            eqp.set_gap_tolerance(gap_tol);
+            outcome = eqp.solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
         }
         let (d, lam_qp, qp_iters, slack) = match outcome {
             QpOutcome::Solved {
@@ -379,6 +385,13 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             }
         }
         let Some((xn, en, alpha, step_norm)) = accepted else {
+            if gap_tol > qp::GAP_TOL_TIGHT {
+                // an inexact QP step can fail where an exact one would not
+                // (near the solution the merit changes by little more than
+                // the QP's error): stay at x and solve tightly from now on
+                tight_qps = true;
+                continue;
+            }
             let dual = dual_residual(nlp, &e, &lambda);
             let (_, vmax) = violation(&e.c, &l, &u);
             let (status, msg) = if vmax > s.tol_primal && used_elastic {

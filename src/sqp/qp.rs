@@ -65,7 +65,27 @@ pub struct QpSubproblem {
     p_vals: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    /// Clarabel's duality-gap tolerance (absolute and relative) for the
+    /// next solve.
+    gap_tol: f64,
+    /// The gap tolerance the solver's settings hold.
+    applied_gap_tol: f64,
 }
+
+/// The tight duality-gap tolerance of a QP (absolute and relative), the
+/// default of [`qp_settings`].
+pub const GAP_TOL_TIGHT: f64 = 1e-10;
+
+/// The duality-gap tolerance the SQP asks for until a line search fails.
+///
+/// Late in the SQP the QP's optimal value is tiny (-3e-5 on B1), so
+/// Clarabel's relative gap is an absolute one, and its last two decades,
+/// 1e-8 to 1e-10, cost 20 of the 54 interior-point iterations of each late
+/// QP on B1 Hermite-Simpson N = 400 (34 with 1e-8), with steps cut short by
+/// round-off, while the step moves by less than the SQP's tolerances: on
+/// the bench (B1, B2, both schemes, N = 25..400) no SQP iteration count
+/// changed. The feasibility tolerance stays 1e-10.
+pub const GAP_TOL_DEFAULT: f64 = 1e-8;
 
 /// Clarabel settings for SQP subproblems.
 pub fn qp_settings() -> DefaultSettings<f64> {
@@ -74,8 +94,8 @@ pub fn qp_settings() -> DefaultSettings<f64> {
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .direct_solve_method("faer".to_string())
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
+        .tol_gap_abs(GAP_TOL_TIGHT)
+        .tol_gap_rel(GAP_TOL_TIGHT)
         .tol_feas(1e-10)
         .max_iter(100)
         .max_threads(1)
@@ -198,6 +218,8 @@ impl QpSubproblem {
             elastic_rho,
             q,
             b,
+            gap_tol: GAP_TOL_TIGHT,
+            applied_gap_tol: GAP_TOL_TIGHT,
         })
     }
 
@@ -242,6 +264,15 @@ impl QpSubproblem {
             *v = 0.0;
         }
         if let Some(solver) = self.solver.as_mut() {
+            if self.gap_tol != self.applied_gap_tol {
+                let mut st = solver.settings().clone();
+                st.tol_gap_abs = self.gap_tol;
+                st.tol_gap_rel = self.gap_tol;
+                if let Err(e) = solver.update_settings(st) {
+                    return QpOutcome::Failed(format!("Clarabel settings update: {e}"));
+                }
+                self.applied_gap_tol = self.gap_tol;
+            }
             let upd = solver
                 .update_P(&self.p_vals)
                 .and_then(|_| solver.update_A(&self.a_vals))
@@ -253,13 +284,17 @@ impl QpSubproblem {
         } else {
             self.a_pattern.nzval.copy_from_slice(&self.a_vals);
             self.p_pattern.nzval.copy_from_slice(&self.p_vals);
+            let mut st = qp_settings();
+            st.tol_gap_abs = self.gap_tol;
+            st.tol_gap_rel = self.gap_tol;
+            self.applied_gap_tol = self.gap_tol;
             match DefaultSolver::new(
                 &self.p_pattern,
                 &self.q,
                 &self.a_pattern,
                 &self.b,
                 &self.cones,
-                qp_settings(),
+                st,
             ) {
                 Ok(s) => self.solver = Some(s),
                 Err(e) => return QpOutcome::Failed(format!("Clarabel setup: {e}")),
@@ -290,6 +325,12 @@ impl QpSubproblem {
             }
             s => QpOutcome::Failed(format!("Clarabel status {s:?}")),
         }
+    }
+
+    /// Duality-gap tolerance (Clarabel's `tol_gap_abs` and `tol_gap_rel`)
+    /// for the following solves; the feasibility tolerance stays tight.
+    pub fn set_gap_tolerance(&mut self, tol: f64) {
+        self.gap_tol = tol;
     }
 
     /// Number of elastic rows (0 for the plain QP).
