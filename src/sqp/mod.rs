@@ -212,7 +212,9 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         None => support.iter().map(|&k| nlp.hessian_pattern()[k]).collect(),
     };
     let mut qp_hess = vec![0.0; qp_pattern.len()];
-    let mut qp = match QpSubproblem::new(nlp, &qp_pattern, false, 0.0) {
+    // rows far from their bounds at x0 stay out of the QP until a step
+    // reaches them (the QP's solution is the same)
+    let mut qp = match QpSubproblem::relaxed(nlp, &qp_pattern, &e.c) {
         Ok(q) => q,
         Err(msg) => {
             return finish(

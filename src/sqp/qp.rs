@@ -6,6 +6,9 @@
 //! `-J d <= c - l` for the finite one-sided bounds (nonnegative cone).
 //! An elastic variant relaxes every nonlinear row with slacks `p, n >= 0`
 //! penalised by `rho sum (p + n)`: it is always feasible.
+//! A relaxed QP ([`QpSubproblem::relaxed`], the SQP's plain QP) leaves out
+//! the linear inequality rows that are far from both bounds, and puts back
+//! any that a step reaches: a smaller KKT system, the same solution.
 
 use super::nlp::Nlp;
 use clarabel::algebra::CscMatrix;
@@ -70,7 +73,15 @@ pub struct QpSubproblem {
     gap_tol: f64,
     /// The gap tolerance the solver's settings hold.
     applied_gap_tol: f64,
+    /// Which NLP inequality rows the QP holds (all but the relaxed ones).
+    keep: Vec<bool>,
+    /// Relaxed rows: `(NLP row, [(Jacobian entry, column)])`.
+    relaxed: Vec<(usize, Vec<(usize, usize)>)>,
 }
+
+/// Margin, as a fraction of a two-sided row's range `u - l`, that a linear
+/// inequality row must keep from both bounds to be left out of the QP.
+pub const RELAX_MARGIN: f64 = 0.25;
 
 /// The tight duality-gap tolerance of a QP (absolute and relative), the
 /// default of [`qp_settings`].
@@ -103,6 +114,13 @@ pub fn qp_settings() -> DefaultSettings<f64> {
         .iterative_refinement_enable(false)
         .build()
         .expect("valid Clarabel settings")
+}
+
+/// Whether `v` keeps [`RELAX_MARGIN`] of the finite range `[l, u]` from
+/// both bounds.
+fn clear_of_bounds(v: f64, l: f64, u: f64) -> bool {
+    let m = RELAX_MARGIN * (u - l);
+    l.is_finite() && u.is_finite() && l < u && v >= l + m && v <= u - m
 }
 
 /// Build a CSC matrix from triplets `(row, col, source)`; returns the
@@ -139,8 +157,51 @@ impl QpSubproblem {
         elastic: bool,
         elastic_rho: f64,
     ) -> Result<Self, String> {
+        let keep = vec![true; nlp.constraint_bounds().0.len()];
+        Self::build(nlp, hess_pattern, elastic, elastic_rho, keep)
+    }
+
+    /// The plain QP without the linear two-sided inequality rows whose
+    /// values `c` keep [`RELAX_MARGIN`] of their range from both bounds (on
+    /// B1: the torque bounds and the hip's limits). A relaxed QP's solution
+    /// that satisfies the left-out rows solves the full QP (it is convex);
+    /// [`Self::solve`] checks that, and when a row is broken puts it back
+    /// (with every left-out row its step brings near a bound) and solves
+    /// again, so the result is always the full QP's.
+    pub fn relaxed(
+        nlp: &dyn Nlp,
+        hess_pattern: &[(usize, usize)],
+        c: &[f64],
+    ) -> Result<Self, String> {
+        let (l, u) = nlp.constraint_bounds();
+        let keep = (0..l.len())
+            .map(|i| !(nlp.is_linear_row(i) && clear_of_bounds(c[i], l[i], u[i])))
+            .collect();
+        Self::build(nlp, hess_pattern, false, 0.0, keep)
+    }
+
+    fn build(
+        nlp: &dyn Nlp,
+        hess_pattern: &[(usize, usize)],
+        elastic: bool,
+        elastic_rho: f64,
+        keep: Vec<bool>,
+    ) -> Result<Self, String> {
         let n = nlp.num_vars();
         let (l, u) = nlp.constraint_bounds();
+        let mut relaxed: Vec<(usize, Vec<(usize, usize)>)> = Vec::new();
+        let mut relaxed_of = vec![usize::MAX; l.len()];
+        for i in 0..l.len() {
+            if !keep[i] && l[i] != u[i] {
+                relaxed_of[i] = relaxed.len();
+                relaxed.push((i, Vec::new()));
+            }
+        }
+        for (k, &(r, c)) in nlp.jacobian_pattern().iter().enumerate() {
+            if relaxed_of[r] != usize::MAX {
+                relaxed[relaxed_of[r]].1.push((k, c));
+            }
+        }
         let mut rows = Vec::new();
         let mut elastic_rows = Vec::new();
         for i in 0..l.len() {
@@ -153,7 +214,7 @@ impl QpSubproblem {
         }
         let n_eq = rows.len();
         for i in 0..l.len() {
-            if l[i] != u[i] {
+            if l[i] != u[i] && keep[i] {
                 if u[i].is_finite() {
                     rows.push(RowKind::Upper(i));
                 }
@@ -220,6 +281,8 @@ impl QpSubproblem {
             b,
             gap_tol: GAP_TOL_TIGHT,
             applied_gap_tol: GAP_TOL_TIGHT,
+            keep,
+            relaxed,
         })
     }
 
@@ -227,7 +290,77 @@ impl QpSubproblem {
     /// with Jacobian values `jac` and Hessian values `hess` (in the
     /// pattern given to [`Self::new`]).
     /// `reg` is added to the Hessian diagonal (proximal regularisation).
+    /// For a [`Self::relaxed`] QP the result is the full QP's: rows its
+    /// step breaks are put back and the QP solved again.
     pub fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        g: &[f64],
+        c: &[f64],
+        jac: &[f64],
+        hess: &[f64],
+        reg: f64,
+    ) -> QpOutcome {
+        let mut spent = 0;
+        loop {
+            let out = self.solve_held_rows(nlp, g, c, jac, hess, reg);
+            if self.relaxed.is_empty() {
+                return out;
+            }
+            let (l, u) = nlp.constraint_bounds();
+            let mut broken = false;
+            let mut back = Vec::new();
+            match &out {
+                QpOutcome::Solved { d, iterations, .. } => {
+                    spent += *iterations;
+                    for (i, entries) in &self.relaxed {
+                        let v =
+                            c[*i] + entries.iter().map(|&(k, col)| jac[k] * d[col]).sum::<f64>();
+                        broken |= v < l[*i] || v > u[*i];
+                        if !clear_of_bounds(v, l[*i], u[*i]) {
+                            back.push(*i);
+                        }
+                    }
+                }
+                // a relaxation's infeasibility is the full QP's
+                QpOutcome::Infeasible => return out,
+                QpOutcome::Failed(_) => {
+                    broken = true;
+                    back = self.relaxed.iter().map(|r| r.0).collect();
+                }
+            }
+            if !broken {
+                if let QpOutcome::Solved {
+                    d,
+                    lambda,
+                    elastic_slack,
+                    ..
+                } = out
+                {
+                    return QpOutcome::Solved {
+                        d,
+                        lambda,
+                        iterations: spent,
+                        elastic_slack,
+                    };
+                }
+                return out;
+            }
+            let mut keep = std::mem::take(&mut self.keep);
+            for i in back {
+                keep[i] = true;
+            }
+            let gap_tol = self.gap_tol;
+            match Self::build(nlp, &self.hess_pattern, false, 0.0, keep) {
+                Ok(q) => *self = q,
+                Err(e) => return QpOutcome::Failed(e),
+            }
+            self.gap_tol = gap_tol;
+        }
+    }
+
+    /// One Clarabel solve of the rows held.
+    fn solve_held_rows(
         &mut self,
         nlp: &dyn Nlp,
         g: &[f64],
@@ -331,6 +464,11 @@ impl QpSubproblem {
     /// for the following solves; the feasibility tolerance stays tight.
     pub fn set_gap_tolerance(&mut self, tol: f64) {
         self.gap_tol = tol;
+    }
+
+    /// Number of NLP rows left out of the QP (0 unless [`Self::relaxed`]).
+    pub fn relaxed_rows(&self) -> usize {
+        self.relaxed.len()
     }
 
     /// Number of elastic rows (0 for the plain QP).
