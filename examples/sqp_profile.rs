@@ -1,0 +1,77 @@
+//! Solve one benchmark problem and print the SQP history (Clarabel
+//! iterations per SQP iteration) and the solve time, the best of `repeats`:
+//! `cargo run --release --example sqp_profile -- B1 trapezoidal 400 [repeats]`
+//! (`B1`/`B2`, `trapezoidal`/`hs`). For profiling (`perf record`) and for
+//! trying settings: `HESSIAN=exact` (a `solver.hessian` value) and
+//! `REG=1e-6` (the proximal regularisation) override the problem's.
+
+use std::path::Path;
+use swimleg::io::problem::parse;
+use swimleg::ocp::build::transcribe;
+use swimleg::ocp::spec::Scheme;
+use swimleg::sqp;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let bench = args.get(1).map(String::as_str).unwrap_or("B1");
+    let scheme = match args.get(2).map(String::as_str).unwrap_or("trapezoidal") {
+        "hermite-simpson" | "hs" => Scheme::HermiteSimpson,
+        _ => Scheme::Trapezoidal,
+    };
+    let n: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(100);
+    let repeats: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let (text, file) = match bench {
+        "B2" => (
+            include_str!("../problems/bench_b2.json"),
+            "problems/bench_b2.json",
+        ),
+        _ => (
+            include_str!("../problems/bench_b1.json"),
+            "problems/bench_b1.json",
+        ),
+    };
+    let file = Path::new(file);
+    let p = parse(file, text).expect("bench problem parses");
+    let mut spec = p.optimize.clone().expect("an optimize problem");
+    spec.intervals = n;
+    spec.transcription = scheme;
+    if let Ok(h) = std::env::var("HESSIAN") {
+        spec.solver.hessian = serde_json::from_str(&format!("\"{h}\"")).expect("hessian kind");
+    }
+    let mut t = transcribe(&spec, file, p.chain(file).expect("chain")).expect("transcribes");
+    if let Some(r) = std::env::var("REG").ok().and_then(|v| v.parse().ok()) {
+        t.settings.regularization = r;
+    }
+    let mut best = f64::INFINITY;
+    for rep in 0..repeats {
+        let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
+        best = best.min(r.seconds);
+        if rep == 0 {
+            for h in &r.history {
+                println!(
+                    "{:>3} J {:>16.10} viol {:>9.2e} dual {:>9.2e} alpha {:>6.3} |d| {:>9.2e} qp_it {:>3}{}",
+                    h.iteration,
+                    h.objective,
+                    h.violation,
+                    h.dual_residual,
+                    h.step,
+                    h.step_norm,
+                    h.qp_iterations,
+                    if h.elastic { " elastic" } else { "" }
+                );
+            }
+            let qp_total: u32 = r.history.iter().map(|h| h.qp_iterations).sum();
+            println!(
+                "{bench} {} N={n}: {:?} J={:.10} it={} qp_it={} viol={:.2e}",
+                scheme.name(),
+                r.status,
+                r.objective,
+                r.iterations,
+                qp_total,
+                r.violation
+            );
+        }
+        println!("  solve {:.4} s", r.seconds);
+    }
+    println!("best {best:.4} s");
+}
