@@ -20,6 +20,10 @@ use qp::{QpOutcome, QpSubproblem};
 use serde::Serialize;
 use std::time::Instant;
 
+/// Largest constraint violation (max norm) at which the QPs are solved to
+/// [`qp::GAP_TOL_DEFAULT`]; above it, to [`qp::GAP_TOL_FAR`].
+pub const FAR_VIOLATION: f64 = 1e-4;
+
 /// SQP settings.
 #[derive(Debug, Clone, Copy)]
 pub struct SqpSettings {
@@ -253,8 +257,13 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         }
         let (v1, _) = violation(&e.c, &l, &u);
         let mut used_elastic = false;
+        // while the constraints are violated by more than FAR_VIOLATION the
+        // step is a rough one anyway (the line search cuts it): ask the QP
+        // for a rough optimum too
         let gap_tol = if tight_qps {
             qp::GAP_TOL_TIGHT
+        } else if violation(&e.c, &l, &u).1 > FAR_VIOLATION {
+            qp::GAP_TOL_FAR
         } else {
             qp::GAP_TOL_DEFAULT
         };

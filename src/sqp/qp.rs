@@ -87,7 +87,8 @@ pub const RELAX_MARGIN: f64 = 0.25;
 /// default of [`qp_settings`].
 pub const GAP_TOL_TIGHT: f64 = 1e-10;
 
-/// The duality-gap tolerance the SQP asks for until a line search fails.
+/// The duality-gap tolerance the SQP asks for near feasibility, until a
+/// line search fails.
 ///
 /// Late in the SQP the QP's optimal value is tiny (-3e-5 on B1), so
 /// Clarabel's relative gap is an absolute one, and its last two decades,
@@ -97,6 +98,13 @@ pub const GAP_TOL_TIGHT: f64 = 1e-10;
 /// the bench (B1, B2, both schemes, N = 25..400) no SQP iteration count
 /// changed. The feasibility tolerance stays 1e-10.
 pub const GAP_TOL_DEFAULT: f64 = 1e-8;
+
+/// The duality-gap tolerance far from feasibility (constraint violation
+/// above [`super::FAR_VIOLATION`]): those steps are cut by the line search
+/// and only need to point the right way; on the bench this saved 4-15 % of
+/// Clarabel's iterations and changed no SQP iteration count and no final J
+/// in its first ten digits.
+pub const GAP_TOL_FAR: f64 = 1e-4;
 
 /// Clarabel settings for SQP subproblems.
 pub fn qp_settings() -> DefaultSettings<f64> {
