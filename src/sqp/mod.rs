@@ -20,6 +20,10 @@ use qp::{QpOutcome, QpSubproblem};
 use serde::Serialize;
 use std::time::Instant;
 
+/// Largest constraint violation (max norm) at which the QPs are solved to
+/// [`qp::GAP_TOL_DEFAULT`]; above it, to [`qp::GAP_TOL_FAR`].
+pub const FAR_VIOLATION: f64 = 1e-4;
+
 /// SQP settings.
 #[derive(Debug, Clone, Copy)]
 pub struct SqpSettings {
@@ -208,12 +212,16 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             }
         };
     let mut augmented = (s.hessian == HessianModel::Exact).then(|| AugmentedHessian::new(nlp));
+    // the entries the model can fill (all, for the augmented Hessian)
+    let support = nlp.hessian_support(s.hessian);
     let qp_pattern: Vec<(usize, usize)> = match &augmented {
         Some(a) => a.pattern.clone(),
-        None => nlp.hessian_pattern().to_vec(),
+        None => support.iter().map(|&k| nlp.hessian_pattern()[k]).collect(),
     };
     let mut qp_hess = vec![0.0; qp_pattern.len()];
-    let mut qp = match QpSubproblem::new(nlp, &qp_pattern, false, 0.0) {
+    // rows far from their bounds at x0 stay out of the QP until a step
+    // reaches them (the QP's solution is the same)
+    let mut qp = match QpSubproblem::relaxed(nlp, &qp_pattern, &e.c) {
         Ok(q) => q,
         Err(msg) => {
             return finish(
@@ -236,6 +244,7 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
     let mut reg = s.regularization;
     let mut recent: Vec<(f64, f64)> = Vec::new();
     let mut elastic_run: Vec<f64> = Vec::new();
+    let mut tight_qps = false;
     for it in 1..=s.max_iterations {
         nlp.hessian_values(&x, &lambda, s.hessian, &mut hess);
         match augmented.as_mut() {
@@ -245,10 +254,25 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                     return finish(x, lambda, SqpStatus::Failed, msg, it - 1, &e, history, dual);
                 }
             }
-            None => qp_hess.copy_from_slice(&hess),
+            None => {
+                for (v, &k) in qp_hess.iter_mut().zip(&support) {
+                    *v = hess[k];
+                }
+            }
         }
         let (v1, _) = violation(&e.c, &l, &u);
         let mut used_elastic = false;
+        // while the constraints are violated by more than FAR_VIOLATION the
+        // step is a rough one anyway (the line search cuts it): ask the QP
+        // for a rough optimum too
+        let gap_tol = if tight_qps {
+            qp::GAP_TOL_TIGHT
+        } else if violation(&e.c, &l, &u).1 > FAR_VIOLATION {
+            qp::GAP_TOL_FAR
+        } else {
+            qp::GAP_TOL_DEFAULT
+        };
+        qp.set_gap_tolerance(gap_tol);
         let mut outcome = qp.solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
         // an infeasible QP, or one Clarabel could not finish (it may stall
         // on an infeasible one), is retried in elastic mode
@@ -272,10 +296,9 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                     }
                 }
             }
-            outcome = elastic_qp
-                .as_mut()
-                .expect("built")
-                .solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
+            let eqp = elastic_qp.as_mut().expect("built");
+            eqp.set_gap_tolerance(gap_tol);
+            outcome = eqp.solve(nlp, &e.g, &e.c, &e.jac, &qp_hess, reg);
         }
         let (d, lam_qp, qp_iters, slack) = match outcome {
             QpOutcome::Solved {
@@ -388,6 +411,13 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
             }
         }
         let Some((xn, en, alpha, step_norm)) = accepted else {
+            if gap_tol > qp::GAP_TOL_TIGHT {
+                // an inexact QP step can fail where an exact one would not
+                // (near the solution the merit changes by little more than
+                // the QP's error): stay at x and solve tightly from now on
+                tight_qps = true;
+                continue;
+            }
             let dual = dual_residual(nlp, &e, &lambda);
             let (_, vmax) = violation(&e.c, &l, &u);
             let (status, msg) = if vmax > s.tol_primal && used_elastic {
