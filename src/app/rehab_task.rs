@@ -357,7 +357,7 @@ fn solve_scenarios(
     let mut scaled = ocp.clone();
     scaled.objective.effort /= (spec.scenarios + 1) as f64;
     let nominal = transcribe(&scaled, file, chain.clone())?;
-    let settings = nominal.settings.clone();
+    let settings = nominal.settings;
     let mut parts = vec![nominal.nlp];
     let mut other = scaled.clone();
     other.initial_state = Default::default();

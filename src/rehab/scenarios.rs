@@ -55,10 +55,10 @@ impl MultiScenarioNlp {
         }
         // tau^s_p - tau^0_p = 0
         let mut n_link = 0;
-        for s in 1..parts.len() {
+        for &off in &x_off[1..] {
             for pt in 0..np {
                 for i in 0..4 {
-                    jac.push((nc + n_link, x_off[s] + var(pt, TAU, i)));
+                    jac.push((nc + n_link, off + var(pt, TAU, i)));
                     jac.push((nc + n_link, var(pt, TAU, i)));
                     lower.push(0.0);
                     upper.push(0.0);
