@@ -327,3 +327,63 @@ fn an_impossible_protocol_exits_1_and_is_never_safe_in_solution_json() {
         .contains("NOT SAFE"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The multi-scenario NLP (robust design): its Jacobian matches central
+/// differences of its constraints, its objective is the parts' sum, and the
+/// linking rows vanish exactly when the scenarios share their torques.
+#[test]
+fn scenario_nlp_derivatives_and_linking_rows() {
+    use rand::SeedableRng;
+    use swimleg::ocp::build::transcribe;
+    use swimleg::rehab::robust::perturbed;
+    use swimleg::rehab::scenarios::MultiScenarioNlp;
+    use swimleg::sqp::nlp::Nlp;
+    let (p, file) = knee_problem();
+    let s = setup(&p, file).unwrap();
+    let mut spec = s.spec.leg_ocp(&s.plan, Role::Operated, 0.0);
+    spec.intervals = 3;
+    let t0 = transcribe(&spec, file, s.chain.clone()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let t1 = transcribe(&spec, file, perturbed(&s.chain, 0.1, &mut rng)).unwrap();
+    let (f0, x0) = (t0.nlp.objective(&t0.x0), t0.x0.clone());
+    let multi = MultiScenarioNlp::new(vec![t0.nlp, t1.nlp]);
+    let x = multi.stacked(&x0);
+    assert!((multi.objective(&x) - 2.0 * f0).abs() < 1e-12 * f0.abs().max(1.0));
+    let m = multi.constraint_bounds().0.len();
+    let mut c = vec![0.0; m];
+    multi.constraints(&x, &mut c);
+    let n_link = 4 * multi.parts[0].num_points();
+    assert!(
+        c[m - n_link..].iter().all(|&v| v == 0.0),
+        "shared torques: links vanish"
+    );
+    // perturb and compare the Jacobian with central differences
+    let mut xr = x.clone();
+    for (k, v) in xr.iter_mut().enumerate() {
+        *v += 1e-3 * ((k * 7919 % 13) as f64 - 6.0);
+    }
+    let pat = multi.jacobian_pattern().to_vec();
+    let mut vals = vec![0.0; pat.len()];
+    multi.jacobian_values(&xr, &mut vals);
+    let mut dense = std::collections::HashMap::new();
+    for (&(r, col), &v) in pat.iter().zip(&vals) {
+        *dense.entry((r, col)).or_insert(0.0) += v;
+    }
+    let h = 1e-6;
+    for col in (0..xr.len()).step_by(7) {
+        let (mut xp, mut xm) = (xr.clone(), xr.clone());
+        xp[col] += h;
+        xm[col] -= h;
+        let (mut cp, mut cm) = (vec![0.0; m], vec![0.0; m]);
+        multi.constraints(&xp, &mut cp);
+        multi.constraints(&xm, &mut cm);
+        for r in 0..m {
+            let fd = (cp[r] - cm[r]) / (2.0 * h);
+            let an = dense.get(&(r, col)).copied().unwrap_or(0.0);
+            assert!(
+                (fd - an).abs() <= 1e-5 * (1.0 + fd.abs()),
+                "d c{r}/d x{col}: {an} vs {fd}"
+            );
+        }
+    }
+}
