@@ -6,13 +6,13 @@ use super::build::{build, couplings_from_frequency, Segment3d};
 use super::dynamics::{Model3d, PelvisRoll, SEGMENTS};
 use super::integrate::stable_step;
 use crate::io::error::{finite, non_negative, positive, InputError};
-use crate::io::problem::{per_joint, resolve, IntegratorKind, ModelSpec, PerJoint, Problem};
+use crate::io::problem::{per_joint, IntegratorKind, ModelSpec, PerJoint, Problem};
 use crate::model::presets::{self, Sex};
 use crate::model::TorqueConvention;
 use crate::torque::TorqueLaw;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The 3D model of equations (1)-(9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -277,24 +277,8 @@ pub fn build_model(
     // off-sagittal moments: (longitudinal, antero-posterior) per segment
     let mut off = [(0.0, 0.0); SEGMENTS];
     if let ModelSpec::Adult { sex, table, .. } = &spec.segments {
-        let (text, tfile) = match table {
-            None => (
-                presets::DELEVA_TABLE.to_string(),
-                PathBuf::from("data/anthropometry_deleva1996.csv"),
-            ),
-            Some(t) => {
-                let full = resolve(file, t);
-                let text = std::fs::read_to_string(&full).map_err(|e| {
-                    InputError::new(
-                        file,
-                        "model.segments.table",
-                        format!("cannot read {} ({e})", full.display()),
-                        "fix the path",
-                    )
-                })?;
-                (text, full)
-            }
-        };
+        let (text, tfile) =
+            crate::io::problem::deleva_table(file, "model.segments.table", table.as_deref())?;
         let r = deleva_off_sagittal(&text, *sex, &tfile)?;
         for (i, s) in chain.segments.iter().enumerate() {
             let (sag, tr, lo) = if i < 3 {

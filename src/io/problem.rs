@@ -317,6 +317,31 @@ pub fn per_joint(file: &Path, field: &str, v: &PerJoint) -> Result<SVector<f64, 
     }
 }
 
+/// The de Leva table's text and its path: the shipped one, or `table`
+/// (relative to the problem file) read from disk; `field` names it in errors.
+pub fn deleva_table(
+    file: &Path,
+    field: &str,
+    table: Option<&Path>,
+) -> Result<(String, PathBuf), InputError> {
+    let Some(t) = table else {
+        return Ok((
+            presets::DELEVA_TABLE.to_string(),
+            PathBuf::from("data/anthropometry_deleva1996.csv"),
+        ));
+    };
+    let full = resolve(file, t);
+    let text = std::fs::read_to_string(&full).map_err(|e| {
+        InputError::new(
+            file,
+            field,
+            format!("cannot read data file {} ({e})", full.display()),
+            "fix the path (relative to the problem file) or remove `table` to use the shipped de Leva table",
+        )
+    })?;
+    Ok((text, full))
+}
+
 /// A vector of exactly `NSEG` finite numbers.
 pub fn vector(file: &Path, field: &str, xs: &[f64]) -> Result<SVector<f64, NSEG>, InputError> {
     if xs.len() != NSEG {
@@ -350,24 +375,7 @@ impl Problem {
                 positive(file, "model.body_mass", *body_mass)?;
                 positive(file, "model.height", *height)?;
                 non_negative(file, "model.gravity", *gravity)?;
-                let (text, tfile) = match table {
-                    None => (
-                        presets::DELEVA_TABLE.to_string(),
-                        PathBuf::from("data/anthropometry_deleva1996.csv"),
-                    ),
-                    Some(t) => {
-                        let full = resolve(file, t);
-                        let text = std::fs::read_to_string(&full).map_err(|e| {
-                            InputError::new(
-                                file,
-                                "model.table",
-                                format!("cannot read data file {} ({e})", full.display()),
-                                "fix the path (relative to the problem file) or remove `table` to use the shipped de Leva table",
-                            )
-                        })?;
-                        (text, full)
-                    }
-                };
+                let (text, tfile) = deleva_table(file, "model.table", table.as_deref())?;
                 let fr = presets::deleva_fractions(&text, *sex).map_err(|e| {
                     InputError::new(&tfile, "", e.to_string(), "use a table in de Leva's format")
                 })?;
