@@ -113,23 +113,13 @@ pub fn parse_recording(
             return Err(e);
         }
         for (slot, &c) in index.iter().enumerate() {
-            let cell = &cells[c];
-            let v: f64 = cell.parse().map_err(|_| {
-                InputError::new(
-                    path,
-                    format!("{} (line {})", h[c], i + 1),
-                    format!("`{cell}` is not a number"),
-                    "write a decimal number",
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(InputError::new(
-                    path,
-                    format!("{} (line {})", h[c], i + 1),
-                    format!("is {v}"),
-                    "replace missing or non-finite samples (gap-fill them) or drop the row",
-                ));
-            }
+            let v = crate::io::results::parse_cell(
+                path,
+                &h[c],
+                i + 1,
+                &cells[c],
+                "replace missing or non-finite samples (gap-fill them) or drop the row",
+            )?;
             if slot == 0 {
                 if let Some(&prev) = time.last() {
                     if v <= prev {

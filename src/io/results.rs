@@ -14,6 +14,35 @@ pub struct Table {
     pub rows: Vec<Vec<f64>>,
 }
 
+/// One CSV cell as a finite number; errors name `column (line n)`, and a
+/// non-finite value gets `nonfinite_hint`.
+pub fn parse_cell(
+    path: &Path,
+    column: &str,
+    line: usize,
+    cell: &str,
+    nonfinite_hint: &str,
+) -> Result<f64, InputError> {
+    let field = || format!("{column} (line {line})");
+    let v: f64 = cell.parse().map_err(|_| {
+        InputError::new(
+            path,
+            field(),
+            format!("`{cell}` is not a number"),
+            "write a decimal number",
+        )
+    })?;
+    if !v.is_finite() {
+        return Err(InputError::new(
+            path,
+            field(),
+            format!("is {v}"),
+            nonfinite_hint,
+        ));
+    }
+    Ok(v)
+}
+
 /// Parse a CSV of numbers (lines starting with '#' are comments; the first
 /// other line is the header). Every error names the file, row and column.
 pub fn read_csv(path: &Path, text: &str) -> Result<Table, InputError> {
@@ -41,23 +70,13 @@ pub fn read_csv(path: &Path, text: &str) -> Result<Table, InputError> {
         }
         let mut row = Vec::with_capacity(cells.len());
         for (c, cell) in cells.iter().enumerate() {
-            let v: f64 = cell.parse().map_err(|_| {
-                InputError::new(
-                    path,
-                    format!("{} (line {})", h[c], i + 1),
-                    format!("`{cell}` is not a number"),
-                    "write a decimal number",
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(InputError::new(
-                    path,
-                    format!("{} (line {})", h[c], i + 1),
-                    format!("is {v}"),
-                    "replace NaN/inf with a finite value or drop the row",
-                ));
-            }
-            row.push(v);
+            row.push(parse_cell(
+                path,
+                &h[c],
+                i + 1,
+                cell,
+                "replace NaN/inf with a finite value or drop the row",
+            )?);
         }
         rows.push(row);
     }
