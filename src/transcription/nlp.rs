@@ -453,37 +453,23 @@ impl CollocationNlp {
         let v = self.point(x, p);
         let scale = self.weights[p] / self.horizon();
         std::array::from_fn(|c| {
-            let d: [Dual64; 8] =
-                std::array::from_fn(|i| Dual64::new(v.0[i], if i == c { 1.0 } else { 0.0 }));
-            let phi: [Dual64; N] = std::array::from_fn(|i| d[PHI + i]);
-            let w: [Dual64; N] = std::array::from_fn(|i| d[W + i]);
+            let d: [Dual64; 8] = seeded(v.0, c);
+            let (phi, w) = (block_of(&d, PHI), block_of(&d, W));
             scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps
         })
     }
 
     /// `d^2(w_p F_x / T) / d(phi_p, w_p)^2` at point `p`, by hyper-duals.
     fn thrust_hessian_at(&self, x: &[f64], p: usize) -> SMatrix<f64, 8, 8> {
-        let mut h = SMatrix::<f64, 8, 8>::zeros();
         let Some(water) = &self.chain.water else {
-            return h;
+            return SMatrix::zeros();
         };
         let v = self.point(x, p);
         let scale = self.weights[p] / self.horizon();
-        for c1 in 0..8 {
-            for c2 in c1..8 {
-                let d: [HyperDual64; 8] = std::array::from_fn(|i| {
-                    let e1 = if i == c1 { 1.0 } else { 0.0 };
-                    let e2 = if i == c2 { 1.0 } else { 0.0 };
-                    HyperDual64::new(v.0[i], e1, e2, 0.0)
-                });
-                let phi: [HyperDual64; N] = std::array::from_fn(|i| d[PHI + i]);
-                let w: [HyperDual64; N] = std::array::from_fn(|i| d[W + i]);
-                let val = scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps1eps2;
-                h[(c1, c2)] = val;
-                h[(c2, c1)] = val;
-            }
-        }
-        h
+        hyper_hessian(v.0, 8, |d: &[HyperDual64; 8]| {
+            let (phi, w) = (block_of(d, PHI), block_of(d, W));
+            scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps1eps2
+        })
     }
 
     /// `d(w_p Q . w_p / T)` w.r.t. `(w_p, tau_p)` at point `p` (8 entries).
@@ -574,9 +560,8 @@ impl CollocationNlp {
 fn water_jacobian(water: &Water<N>, lengths: &[f64; N], x: &[f64; 12]) -> SMatrix<f64, N, 12> {
     let mut jm = SMatrix::<f64, N, 12>::zeros();
     for c in 0..ACC {
-        let d: [Dual64; 12] =
-            std::array::from_fn(|i| Dual64::new(x[i], if i == c { 1.0 } else { 0.0 }));
-        let (phi, w, a) = blocks(&d);
+        let d: [Dual64; 12] = seeded(x, c);
+        let (phi, w, a) = (block_of(&d, PHI), block_of(&d, W), block_of(&d, ACC));
         let r = water_residual(water, lengths, &phi, &w, &a);
         for j in 0..N {
             jm[(j, c)] = r[j].eps;
@@ -600,32 +585,46 @@ fn water_hessian(
     v: &PointVars,
     lambda: &SVector<f64, N>,
 ) -> SMatrix<f64, 12, 12> {
-    let x: [f64; 12] = std::array::from_fn(|i| v.0[i]);
-    let mut hs = SMatrix::<f64, 12, 12>::zeros();
-    for c1 in 0..ACC {
-        for c2 in c1..12 {
-            let d: [HyperDual64; 12] = std::array::from_fn(|i| {
+    // the residual is linear in `a`: rows from the angles and rates only
+    hyper_hessian(&v.0[..12], ACC, |d: &[HyperDual64; 12]| {
+        let (phi, w, a) = (block_of(d, PHI), block_of(d, W), block_of(d, ACC));
+        let r = water_residual(water, lengths, &phi, &w, &a);
+        (0..N).map(|j| lambda[j] * r[j].eps1eps2).sum()
+    })
+}
+
+/// The first `K` entries of `x` as dual numbers seeded in direction `c`.
+fn seeded<const K: usize>(x: &[f64], c: usize) -> [Dual64; K] {
+    std::array::from_fn(|i| Dual64::new(x[i], if i == c { 1.0 } else { 0.0 }))
+}
+
+/// `f`'s symmetric Hessian in the first `K` entries of `x` by hyper-dual
+/// numbers (`f` returns the `eps1 eps2` part), for the entries `(c1, c2)`
+/// with `c1 < rows`, `c2 >= c1` and their mirror images; the rest is zero.
+fn hyper_hessian<const K: usize>(
+    x: &[f64],
+    rows: usize,
+    f: impl Fn(&[HyperDual64; K]) -> f64,
+) -> SMatrix<f64, K, K> {
+    let mut h = SMatrix::<f64, K, K>::zeros();
+    for c1 in 0..rows {
+        for c2 in c1..K {
+            let d: [HyperDual64; K] = std::array::from_fn(|i| {
                 let e1 = if i == c1 { 1.0 } else { 0.0 };
                 let e2 = if i == c2 { 1.0 } else { 0.0 };
                 HyperDual64::new(x[i], e1, e2, 0.0)
             });
-            let (phi, w, a) = blocks(&d);
-            let r = water_residual(water, lengths, &phi, &w, &a);
-            let h: f64 = (0..N).map(|j| lambda[j] * r[j].eps1eps2).sum();
-            hs[(c1, c2)] = h;
-            hs[(c2, c1)] = h;
+            let v = f(&d);
+            h[(c1, c2)] = v;
+            h[(c2, c1)] = v;
         }
     }
-    hs
+    h
 }
 
-/// `(phi, w, a)` blocks of a point's first 12 variables.
-fn blocks<T: Copy>(x: &[T; 12]) -> ([T; N], [T; N], [T; N]) {
-    (
-        std::array::from_fn(|i| x[PHI + i]),
-        std::array::from_fn(|i| x[W + i]),
-        std::array::from_fn(|i| x[ACC + i]),
-    )
+/// The 4-vector block at `off` of a point's variables.
+fn block_of<T: Copy>(x: &[T], off: usize) -> [T; N] {
+    std::array::from_fn(|i| x[off + i])
 }
 
 /// The 16 variables of one point.
