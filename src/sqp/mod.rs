@@ -260,14 +260,15 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
                 }
             }
         }
-        let (v1, _) = violation(&e.c, &l, &u);
+        // violation at the current point: l1 (merit) and max (tolerances)
+        let (v1, v_cur_max) = violation(&e.c, &l, &u);
         let mut used_elastic = false;
         // while the constraints are violated by more than FAR_VIOLATION the
         // step is a rough one anyway (the line search cuts it): ask the QP
         // for a rough optimum too
         let gap_tol = if tight_qps {
             qp::GAP_TOL_TIGHT
-        } else if violation(&e.c, &l, &u).1 > FAR_VIOLATION {
+        } else if v_cur_max > FAR_VIOLATION {
             qp::GAP_TOL_FAR
         } else {
             qp::GAP_TOL_DEFAULT
@@ -371,7 +372,6 @@ pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
         // feasible to tolerance and the objective not worse; this keeps the
         // QP's own feasibility error (~1e-10 per row, summed and multiplied
         // by mu) from blocking the last steps
-        let (_, v_cur_max) = violation(&e.c, &l, &u);
         let (_, v_t_max) = violation(&et.c, &l, &u);
         let feasible_ok =
             v_cur_max <= s.tol_primal && v_t_max <= s.tol_primal && et.f <= e.f + noise;
