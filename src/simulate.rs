@@ -74,13 +74,12 @@ impl<const N: usize, const D: usize> Ode<D> for LegOde<'_, N, D> {
     fn rhs(&self, t: f64, x: &V<f64, D>) -> V<f64, D> {
         let (phi, dphi) = split::<N, D>(x);
         let q = PlanarChain::<N>::generalized_force(&self.law.at(t), self.convention);
-        let acc = self
+        let (acc, f) = self
             .chain
-            .accelerations(&phi, &dphi, &q)
-            .unwrap_or_else(|| SVector::repeat(f64::NAN));
+            .accelerations_and_drag(&phi, &dphi, &q)
+            .unwrap_or_else(|| (SVector::repeat(f64::NAN), [f64::NAN; 2]));
         let mut dx = join::<N, D>(&dphi, &acc);
         if D == 2 * N + 3 {
-            let f = self.chain.drag(&phi, &dphi).1;
             dx[2 * N] = f[0];
             dx[2 * N + 1] = f[1];
             dx[2 * N + 2] = q.dot(&dphi);

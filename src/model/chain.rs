@@ -344,16 +344,32 @@ impl<const N: usize> PlanarChain<N> {
         dphi: &SVector<f64, N>,
         q_applied: &SVector<f64, N>,
     ) -> Option<SVector<f64, N>> {
+        self.accelerations_and_drag(phi, dphi, q_applied)
+            .map(|(a, _)| a)
+    }
+
+    /// [`Self::accelerations`] together with the drag force `(F_x, F_y)` on
+    /// the leg that went into them (zero when dry), computed once.
+    #[inline]
+    pub fn accelerations_and_drag(
+        &self,
+        phi: &SVector<f64, N>,
+        dphi: &SVector<f64, N>,
+        q_applied: &SVector<f64, N>,
+    ) -> Option<(SVector<f64, N>, [f64; 2])> {
         let k = Kinematics::new(phi);
         let mut rhs = q_applied - self.coriolis_k(&k, dphi) - self.gravity_k(&k);
         if self.has_passive_joints() {
             rhs += self.passive_force(phi, dphi);
         }
+        let mut force = [0.0; 2];
         if self.water.is_some() {
-            rhs += self.drag_k(&k, dphi).0;
+            let (q_drag, f) = self.drag_k(&k, dphi);
+            rhs += q_drag;
+            force = f;
         }
         let chol = self.mass_matrix_k(&k).cholesky()?;
-        Some(chol.solve(&rhs))
+        Some((chol.solve(&rhs), force))
     }
 
     /// Inverse dynamics residual `M a + C + G - Q_passive - Q_drag - Q`.
