@@ -134,7 +134,7 @@ fn monte_carlo_is_reproducible_with_its_seed() {
 
 fn operated(p: &Problem, file: &Path) -> swimleg::app::rehab_task::LegReport {
     let s: RehabSetup = setup(p, file).unwrap();
-    solve_leg(&s, file, Role::Operated).unwrap().0
+    solve_leg(&s, file, Role::Operated).unwrap().report
 }
 
 /// Tightening the operated knee to 30 deg of flexion changes the schedule

@@ -184,13 +184,22 @@ fn cosine_schedule(
     })
 }
 
+/// One solved leg: its report, its final optimal-control problem, the
+/// solution record and the transcription it was solved on.
+pub struct SolvedLeg {
+    /// What summary.md and solution.json say of it.
+    pub report: LegReport,
+    /// The last round's problem (limits with any back-off).
+    pub ocp: OcpSpec,
+    /// The solution record (contract fields).
+    pub solution: Solution,
+    /// The transcription of `ocp`, for the leg's output files.
+    pub transcribed: crate::ocp::build::Transcribed,
+}
+
 /// Solve one leg (with robust back-off rounds), verify it, replay it and
 /// its equation-(7) schedule, and run the Monte Carlo.
-pub fn solve_leg(
-    setup: &RehabSetup,
-    file: &Path,
-    role: Role,
-) -> Result<(LegReport, OcpSpec, Solution), AppError> {
+pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<SolvedLeg, AppError> {
     let (spec, plan, chain) = (&setup.spec, &setup.plan, &setup.chain);
     let range = match role {
         Role::Operated => plan.ranges[0],
@@ -296,7 +305,12 @@ pub fn solve_leg(
             monte_carlo: mc,
             cosine,
         };
-        return Ok((report, ocp, sol));
+        return Ok(SolvedLeg {
+            report,
+            ocp,
+            solution: sol,
+            transcribed: t,
+        });
     }
 }
 
@@ -417,15 +431,19 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
     let mut legs = Vec::new();
     let mut sols = Vec::new();
     for (role, dir) in [(Role::Operated, "operated"), (Role::Healthy, "healthy")] {
-        let (rep, ocp, sol) = solve_leg(&setup, file, role)?;
+        let leg = solve_leg(&setup, file, role)?;
         let mut leg_problem = problem.clone();
         leg_problem.rehab = None;
         leg_problem.posture = Some(setup.plan.posture);
-        leg_problem.optimize = Some(ocp.clone());
-        let t = transcribe(&ocp, file, setup.chain.clone())?;
-        write_outputs(&leg_problem, &t, &sol, &out.join(dir))?;
-        legs.push(rep);
-        sols.push(sol);
+        leg_problem.optimize = Some(leg.ocp);
+        write_outputs(
+            &leg_problem,
+            &leg.transcribed,
+            &leg.solution,
+            &out.join(dir),
+        )?;
+        legs.push(leg.report);
+        sols.push(leg.solution);
     }
     let p = &setup.plan;
     let report = RehabReport {
