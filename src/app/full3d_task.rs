@@ -356,22 +356,14 @@ fn write_plots(
         .iter()
         .map(|n| format!("{n}: absolute sagittal angle (pelvis angle + hinge angles)"))
         .collect();
-    let panels: Vec<Panel> = data
-        .iter()
-        .zip(&titles)
-        .map(|(v, ti)| Panel {
-            title: ti,
-            y_label: "angle phi from horizontal (rad)",
-            series: v
-                .iter()
-                .map(|(n, y)| Series { name: n, x: &t, y })
-                .collect(),
-            bands: vec![],
-        })
-        .collect();
-    let p = out.join("angles.svg");
-    plot::panel_plot(&p, &format!("{title}: hinge angles"), "time t (s)", &panels)
-        .map_err(plot_err(&p))?;
+    time_panels(
+        &out.join("angles.svg"),
+        &format!("{title}: hinge angles"),
+        "angle phi from horizontal (rad)",
+        &t,
+        &titles,
+        &data,
+    )?;
     // translations, one panel per joint
     let joints = ["hip", "knee", "ankle", "toes"];
     let mut data: Vec<Vec<(String, Vec<f64>)>> = Vec::new();
@@ -393,27 +385,14 @@ fn write_plots(
             format!("{n}: joint translation in the parent's axes (x along the parent segment)")
         })
         .collect();
-    let panels: Vec<Panel> = data
-        .iter()
-        .zip(&titles)
-        .map(|(v, ti)| Panel {
-            title: ti,
-            y_label: "translation (m; model units for Model P)",
-            series: v
-                .iter()
-                .map(|(n, y)| Series { name: n, x: &t, y })
-                .collect(),
-            bands: vec![],
-        })
-        .collect();
-    let p = out.join("translations.svg");
-    plot::panel_plot(
-        &p,
+    time_panels(
+        &out.join("translations.svg"),
         &format!("{title}: microscopic joint translations"),
-        "time t (s)",
-        &panels,
-    )
-    .map_err(plot_err(&p))?;
+        "translation (m; model units for Model P)",
+        &t,
+        &titles,
+        &data,
+    )?;
     // off-plane angles, one panel per segment
     let mut data: Vec<Vec<(String, Vec<f64>)>> = Vec::new();
     for i in 1..=SEGMENTS {
@@ -432,26 +411,35 @@ fn write_plots(
         .iter()
         .map(|n| format!("{n}: long-axis tilt out of the sagittal plane and roll"))
         .collect();
+    time_panels(
+        &out.join("off_plane.svg"),
+        &format!("{title}: off-plane segment angles"),
+        "angle (rad)",
+        &t,
+        &titles,
+        &data,
+    )?;
+    Ok(())
+}
+
+/// One panel per title, each with its named series against time `t`.
+fn time_panels(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    t: &[f64],
+    titles: &[String],
+    data: &[Vec<(String, Vec<f64>)>],
+) -> Result<(), AppError> {
     let panels: Vec<Panel> = data
         .iter()
-        .zip(&titles)
+        .zip(titles)
         .map(|(v, ti)| Panel {
             title: ti,
-            y_label: "angle (rad)",
-            series: v
-                .iter()
-                .map(|(n, y)| Series { name: n, x: &t, y })
-                .collect(),
+            y_label,
+            series: v.iter().map(|(n, y)| Series { name: n, x: t, y }).collect(),
             bands: vec![],
         })
         .collect();
-    let p = out.join("off_plane.svg");
-    plot::panel_plot(
-        &p,
-        &format!("{title}: off-plane segment angles"),
-        "time t (s)",
-        &panels,
-    )
-    .map_err(plot_err(&p))?;
-    Ok(())
+    plot::panel_plot(path, title, "time t (s)", &panels).map_err(plot_err(path))
 }
