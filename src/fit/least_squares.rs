@@ -356,6 +356,17 @@ impl<I: State<Float = f64>> Observe<I> for HistoryObserver {
 /// A progress callback: `(iteration, cost)`.
 pub type Progress = Arc<dyn Fn(u64, f64) + Send + Sync>;
 
+/// The best parameters of a finished argmin run (else its last), its
+/// iteration count and why it stopped.
+fn best_of<S: State<Param = DVector<f64>>>(st: &S) -> (Vec<f64>, u64, TerminationStatus) {
+    let p = st.get_best_param().or(st.get_param()).cloned();
+    (
+        p.map(|v| v.as_slice().to_vec()).unwrap_or_default(),
+        st.get_iter(),
+        st.get_termination_status().clone(),
+    )
+}
+
 /// Run one start with the setup's method.
 pub fn run_start(
     setup: &FitSetup,
@@ -388,17 +399,7 @@ pub fn run_start(
                 .add_observer(observer, ObserverMode::Always)
                 .timer(false)
                 .run()
-                .map(|res| {
-                    let st = res.state();
-                    let p = st.get_best_param().or(st.get_param()).cloned();
-                    let iters = st.get_iter();
-                    let status = st.get_termination_status().clone();
-                    (
-                        p.map(|v| v.as_slice().to_vec()).unwrap_or_default(),
-                        iters,
-                        status,
-                    )
-                }),
+                .map(|res| best_of(res.state())),
         }
     } else {
         // initial simplex: the start and one step per parameter
@@ -422,17 +423,7 @@ pub fn run_start(
                 .add_observer(observer, ObserverMode::Always)
                 .timer(false)
                 .run()
-                .map(|res| {
-                    let st = res.state();
-                    let p = st.get_best_param().or(st.get_param()).cloned();
-                    let iters = st.get_iter();
-                    let status = st.get_termination_status().clone();
-                    (
-                        p.map(|v| v.as_slice().to_vec()).unwrap_or_default(),
-                        iters,
-                        status,
-                    )
-                }),
+                .map(|res| best_of(res.state())),
         }
     };
     let hist: Vec<f64> = history.lock().map(|h| h.clone()).unwrap_or_default();
