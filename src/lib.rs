@@ -10,6 +10,7 @@ pub mod model;
 pub mod ocp;
 pub mod plot;
 pub mod rehab;
+pub mod report;
 pub mod safety;
 pub mod simulate;
 pub mod sqp;

@@ -137,6 +137,10 @@ pub struct CosineReport {
     pub offset: [f64; NSEG],
     /// Angular frequency (rad/s).
     pub omega: f64,
+    /// Its initial angles `phi` at `t = 0` (rad), where replays start.
+    pub initial_phi: [f64; NSEG],
+    /// Its initial rates `phi'` at `t = 0` (rad/s).
+    pub initial_dphi: [f64; NSEG],
     /// Its replay on the nominal leg against the clinical limits.
     pub nominal: Replay,
     /// The same under parameter uncertainty.
@@ -178,6 +182,8 @@ fn cosine_schedule(
         delay: cos.delay.into(),
         offset: cos.offset.into(),
         omega,
+        initial_phi: x0.0.into(),
+        initial_dphi: x0.1.into(),
         safe: converged && nominal.max_crossing <= 0.0 && mc.safe,
         nominal,
         monte_carlo: mc,
@@ -422,6 +428,7 @@ struct RehabSolution<'a> {
     #[serde(flatten)]
     operated: &'a Solution,
     rehab: &'a RehabReport,
+    prescription: &'a crate::report::prescription::Prescription,
 }
 
 /// Run, write `operated/` and `healthy/` (each a full optimize output),
@@ -476,16 +483,19 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
             .collect();
         top.verification.reason = reasons.join("; ");
     }
+    let (prescription, prescription_md) =
+        super::rehab_report::write(problem, &setup, &report, out)?;
     let sol_path = out.join("solution.json");
     write_json(
         &sol_path,
         &RehabSolution {
             operated: &top,
             rehab: &report,
+            prescription: &prescription,
         },
     )
     .map_err(write_err(&sol_path))?;
-    let md = summary_md(problem, &setup, &report);
+    let md = summary_md(problem, &setup, &report) + &prescription_md;
     let md_path = out.join("summary.md");
     crate::io::write_atomic(&md_path, md.as_bytes()).map_err(write_err(&md_path))?;
     print!("{md}");

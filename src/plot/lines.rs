@@ -6,8 +6,9 @@ use plotters::prelude::*;
 
 use super::range::{drawable, log_drawable, Extent};
 use super::{
-    band_color, render_svg, series_color, tick_formatter, title_strip, Area, Band, Panel,
-    PlotError, Series, FONT, GRID_ALPHA, LIGHT_GRID_ALPHA, LINE_SIZE, TITLE_FONT, TITLE_STRIP,
+    band_color, render_svg, series_color, tick_formatter, title_strip, Area, Band, Envelope,
+    EnvelopePanel, Panel, PlotError, Series, FONT, GRID_ALPHA, LIGHT_GRID_ALPHA, LINE_SIZE,
+    TITLE_FONT, TITLE_STRIP,
 };
 
 /// Width of [`panel_plot`] figures in pixels.
@@ -72,11 +73,12 @@ fn extents<'s>(
 }
 
 /// Draws each series as a coloured line (isolated points as dots) with a
-/// legend entry.
+/// legend entry; series from index `dashed_from` on are dashed.
 fn draw_curves<'a, CT>(
     chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
     series: &[Series],
     keep: fn(f64, f64) -> bool,
+    dashed_from: usize,
 ) -> Result<(), PlotError>
 where
     CT: CoordTranslate<From = (f64, f64)>,
@@ -85,6 +87,14 @@ where
         let color = series_color(i);
         let style = color.stroke_width(2);
         let (lines, dots): (Vec<_>, Vec<_>) = runs(s, keep).into_iter().partition(|r| r.len() > 1);
+        if i >= dashed_from {
+            chart.draw_series(
+                lines
+                    .into_iter()
+                    .map(|r| plotters::element::DashedPathElement::new(r.into_iter(), 7, 5, style)),
+            )?;
+            continue;
+        }
         chart
             .draw_series(lines.into_iter().map(|r| PathElement::new(r, style)))?
             .label(s.name)
@@ -142,6 +152,30 @@ struct Layout<'s> {
     y_label: &'s str,
 }
 
+/// What an envelope panel adds to a plain chart.
+struct Extras<'e> {
+    /// Shaded areas between two curves.
+    envelopes: &'e [Envelope<'e>],
+    /// Bounds drawn as dashed lines in the colours of series 1, 2, ...
+    limit_lines: &'e [Band<'e>],
+    /// Draw the panel's own legend.
+    legend: bool,
+    /// Series from this index on are dashed.
+    dashed_from: usize,
+}
+
+impl Extras<'_> {
+    /// Nothing extra.
+    fn plain() -> Self {
+        Extras {
+            envelopes: &[],
+            limit_lines: &[],
+            legend: true,
+            dashed_from: usize::MAX,
+        }
+    }
+}
+
 /// Draws one linear chart of `series` over `x_range`, with `bands` shaded
 /// behind the curves. The y range covers the finite data and band bounds.
 fn linear_chart(
@@ -150,9 +184,19 @@ fn linear_chart(
     x_range: (f64, f64),
     series: &[Series],
     bands: &[Band],
+    extras: &Extras,
 ) -> Result<(), PlotError> {
     let bands = valid_bands(bands);
     let (_, mut ye) = extents(series, finite);
+    for b in valid_bands(extras.limit_lines) {
+        ye.add(b.lower);
+        ye.add(b.upper);
+    }
+    for e in extras.envelopes {
+        for v in e.lower.iter().chain(e.upper) {
+            ye.add(*v);
+        }
+    }
     for b in &bands {
         ye.add(b.lower);
         ye.add(b.upper);
@@ -201,8 +245,25 @@ fn linear_chart(
                 .map(|v| PathElement::new(vec![(x0, v), (x1, v)], edge)),
         )?;
     }
-    draw_curves(&mut chart, series, finite)?;
-    if series.len() > 1 || !bands.is_empty() {
+    for (k, b) in valid_bands(extras.limit_lines).iter().enumerate() {
+        let style = series_color(k + 1).stroke_width(2);
+        chart.draw_series(
+            [b.lower, b.upper]
+                .into_iter()
+                .filter(|v| v.is_finite())
+                .map(|v| {
+                    plotters::element::DashedPathElement::new(
+                        vec![(x0, v), (x1, v)].into_iter(),
+                        3,
+                        3,
+                        style,
+                    )
+                }),
+        )?;
+    }
+    draw_envelopes(&mut chart, extras.envelopes)?;
+    draw_curves(&mut chart, series, finite, extras.dashed_from)?;
+    if extras.legend && (series.len() > 1 || !bands.is_empty()) {
         draw_legend(&mut chart)?;
     }
     Ok(())
@@ -235,7 +296,7 @@ pub fn line_plot(
         y_label,
     };
     render_svg(path, LINE_SIZE, |root| {
-        linear_chart(root, &layout, x_range, series, bands)
+        linear_chart(root, &layout, x_range, series, bands, &Extras::plain())
     })
 }
 
@@ -259,28 +320,74 @@ pub fn panel_plot(
     x_label: &str,
     panels: &[Panel],
 ) -> Result<(), PlotError> {
-    let placeholder = [Panel {
-        title: "(no panels)",
-        y_label: "",
-        series: Vec::new(),
-        bands: Vec::new(),
+    let panels: Vec<EnvelopePanel> = panels
+        .iter()
+        .map(|p| EnvelopePanel {
+            panel: p.clone(),
+            envelopes: Vec::new(),
+            limit_lines: Vec::new(),
+        })
+        .collect();
+    envelope_panel_plot(path, title, x_label, &panels)
+}
+
+/// [`panel_plot`] whose panels may also hold envelopes: shaded areas
+/// between a lower and an upper curve (e.g. the range over Monte Carlo
+/// samples), each in the colour of the series of the same index, drawn
+/// between the bands and the curves.
+///
+/// # Errors
+///
+/// As [`panel_plot`].
+pub fn envelope_panel_plot(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[EnvelopePanel],
+) -> Result<(), PlotError> {
+    let placeholder = [EnvelopePanel {
+        panel: Panel {
+            title: "(no panels)",
+            y_label: "",
+            series: Vec::new(),
+            bands: Vec::new(),
+        },
+        envelopes: Vec::new(),
+        limit_lines: Vec::new(),
     }];
     let panels = if panels.is_empty() {
         &placeholder[..]
     } else {
         panels
     };
-    let x_range = extents(panels.iter().flat_map(|p| &p.series), finite)
+    let x_range = extents(panels.iter().flat_map(|p| &p.panel.series), finite)
         .0
         .linear(0.0);
     let n = u32::try_from(panels.len()).unwrap_or(u32::MAX);
+    // panels with envelopes or limit lines share one legend above them
+    let strip = panels
+        .iter()
+        .any(|p| !p.envelopes.is_empty() || !p.limit_lines.is_empty());
+    let entries = if strip {
+        legend_entries(panels)
+    } else {
+        Vec::new()
+    };
+    let strip_h = legend_height(entries.len());
     let height = TITLE_STRIP
+        .saturating_add(strip_h)
         .saturating_add(PANEL_HEIGHT.saturating_mul(n))
         .saturating_add(X_AXIS_AREA - TICK_AREA);
 
     render_svg(path, (PANEL_WIDTH, height), |root| {
         let mut rest = title_strip(root, title)?;
-        for (i, panel) in panels.iter().enumerate() {
+        if strip {
+            let (top, below) = rest.split_vertically(strip_h);
+            draw_legend_strip(&top, &entries)?;
+            rest = below;
+        }
+        for (i, ep) in panels.iter().enumerate() {
+            let panel = &ep.panel;
             let last = i + 1 == panels.len();
             let area = if last {
                 rest.clone()
@@ -294,10 +401,132 @@ pub fn panel_plot(
                 x_label: last.then_some(x_label),
                 y_label: panel.y_label,
             };
-            linear_chart(&area, &layout, x_range, &panel.series, &panel.bands)?;
+            let extras = Extras {
+                envelopes: &ep.envelopes,
+                limit_lines: &ep.limit_lines,
+                legend: !strip,
+                dashed_from: if strip { 1 } else { usize::MAX },
+            };
+            linear_chart(
+                &area,
+                &layout,
+                x_range,
+                &panel.series,
+                &panel.bands,
+                &extras,
+            )?;
         }
         Ok(())
     })
+}
+
+/// How a legend entry is drawn.
+#[derive(Clone, Copy)]
+enum Swatch {
+    /// A line, dashed or solid.
+    Line(RGBColor, bool),
+    /// A filled box of this opacity.
+    Fill(RGBColor, f64),
+}
+
+/// Rows of two entries each in the legend strip, 18 px a row.
+fn legend_height(entries: usize) -> u32 {
+    if entries == 0 {
+        0
+    } else {
+        u32::try_from(entries.div_ceil(2)).unwrap_or(20) * 18 + 10
+    }
+}
+
+/// The legend entries of all panels, first occurrence of each name.
+fn legend_entries<'p>(panels: &'p [EnvelopePanel]) -> Vec<(&'p str, Swatch)> {
+    let mut out: Vec<(&str, Swatch)> = Vec::new();
+    let mut add = |name: &'p str, sw: Swatch| {
+        if !out.iter().any(|(n, _)| *n == name) {
+            out.push((name, sw));
+        }
+    };
+    for p in panels {
+        for (i, s) in p.panel.series.iter().enumerate() {
+            add(s.name, Swatch::Line(series_color(i), i >= 1));
+        }
+        for (i, e) in p.envelopes.iter().enumerate() {
+            add(e.name, Swatch::Fill(series_color(i), 0.2));
+        }
+        for (i, b) in p.panel.bands.iter().enumerate() {
+            add(b.name, Swatch::Fill(band_color(i), BAND_ALPHA));
+        }
+        for (k, b) in p.limit_lines.iter().enumerate() {
+            add(b.name, Swatch::Line(series_color(k + 1), true));
+        }
+    }
+    out
+}
+
+/// Draws `entries` in two columns across `area`.
+fn draw_legend_strip(area: &Area<'_>, entries: &[(&str, Swatch)]) -> Result<(), PlotError> {
+    let (w, _) = area.dim_in_pixel();
+    let col = i32::try_from(w / 2).unwrap_or(450);
+    let style = TextStyle::from((FONT, 13).into_font()).color(&BLACK);
+    for (k, (name, sw)) in entries.iter().enumerate() {
+        let x = Y_AXIS_AREA as i32 + (k % 2) as i32 * (col - 40);
+        let y = 8 + (k / 2) as i32 * 18;
+        match *sw {
+            Swatch::Line(c, false) => area.draw(&PathElement::new(
+                vec![(x, y + 7), (x + 28, y + 7)],
+                c.stroke_width(2),
+            ))?,
+            Swatch::Line(c, true) => area.draw(&plotters::element::DashedPathElement::new(
+                vec![(x, y + 7), (x + 28, y + 7)].into_iter(),
+                6,
+                4,
+                c.stroke_width(2),
+            ))?,
+            Swatch::Fill(c, a) => area.draw(&Rectangle::new(
+                [(x, y + 1), (x + 28, y + 13)],
+                c.mix(a).filled(),
+            ))?,
+        }
+        area.draw_text(name, &style, (x + 36, y))?;
+    }
+    Ok(())
+}
+
+/// Draws each envelope as a translucent polygon between its edges, in the
+/// colour of the series of the same index, with a legend entry; runs of
+/// non-finite points break the area.
+fn draw_envelopes<'a, CT>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
+    envelopes: &[Envelope],
+) -> Result<(), PlotError>
+where
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    for (i, e) in envelopes.iter().enumerate() {
+        let fill = series_color(i).mix(0.2).filled();
+        let mut areas = Vec::new();
+        let mut cur: Vec<(f64, f64, f64)> = Vec::new();
+        for ((&x, &lo), &hi) in e.x.iter().zip(e.lower).zip(e.upper) {
+            if finite(x, lo) && finite(x, hi) {
+                cur.push((x, lo, hi));
+            } else if !cur.is_empty() {
+                areas.push(std::mem::take(&mut cur));
+            }
+        }
+        if !cur.is_empty() {
+            areas.push(cur);
+        }
+        let polygons = areas.into_iter().filter(|a| a.len() > 1).map(|a| {
+            let mut pts: Vec<(f64, f64)> = a.iter().map(|p| (p.0, p.2)).collect();
+            pts.extend(a.iter().rev().map(|p| (p.0, p.1)));
+            Polygon::new(pts, fill)
+        });
+        chart
+            .draw_series(polygons)?
+            .label(e.name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], fill));
+    }
+    Ok(())
 }
 
 /// Log-scale convergence plot: several named histories against iteration
@@ -339,7 +568,7 @@ pub fn log_history_plot(
             .axis_desc_style((FONT, 15))
             .label_style((FONT, 12))
             .draw()?;
-        draw_curves(&mut chart, series, positive)?;
+        draw_curves(&mut chart, series, positive, usize::MAX)?;
         if series.len() > 1 {
             draw_legend(&mut chart)?;
         }

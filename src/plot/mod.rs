@@ -22,7 +22,10 @@ mod lines;
 mod range;
 mod stick;
 
-pub use lines::{line_plot, log_history_plot, panel_plot};
+mod kick;
+
+pub use kick::{kick_figure, KickLeg};
+pub use lines::{envelope_panel_plot, line_plot, log_history_plot, panel_plot};
 pub use stick::stick_strip;
 
 /// One named curve: `y[i]` plotted against `x[i]`.
@@ -68,6 +71,35 @@ pub struct Panel<'a> {
     pub series: Vec<Series<'a>>,
     /// Shaded bands of this panel.
     pub bands: Vec<Band<'a>>,
+}
+
+/// A shaded area between `lower[i]` and `upper[i]` over `x[i]` (e.g. the
+/// range of a quantity over Monte Carlo samples), with a legend name.
+/// Points where any value is non-finite break the area.
+#[derive(Debug, Clone, Copy)]
+pub struct Envelope<'a> {
+    /// Legend name.
+    pub name: &'a str,
+    /// Abscissae.
+    pub x: &'a [f64],
+    /// Lower edge, paired with `x`.
+    pub lower: &'a [f64],
+    /// Upper edge, paired with `x`.
+    pub upper: &'a [f64],
+}
+
+/// A [`Panel`] with envelopes, for [`envelope_panel_plot`]. A figure with
+/// any envelope or limit line draws one legend above its panels and the
+/// series after the first dashed.
+#[derive(Debug, Clone)]
+pub struct EnvelopePanel<'a> {
+    /// The panel: title, y label, curves and bands.
+    pub panel: Panel<'a>,
+    /// Envelopes, coloured as the series of the same index.
+    pub envelopes: Vec<Envelope<'a>>,
+    /// Limits drawn as dashed lines (not shaded), in the colours of series
+    /// 1, 2, ... (e.g. a second leg's limits).
+    pub limit_lines: Vec<Band<'a>>,
 }
 
 /// One stick figure of a [`stick_strip`]: the time and the joint positions

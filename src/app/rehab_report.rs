@@ -1,0 +1,210 @@
+//! The clinician's outputs of a rehab run: the prescription (for summary.md
+//! and solution.json), the clinical figures and report.html, built from the
+//! solved legs' prescribed schedules (see `crate::report`).
+
+use super::rehab_task::{RehabReport, RehabSetup};
+use super::AppError;
+use crate::io::problem::Problem;
+use crate::io::water_spec::Posture;
+use crate::rehab::protocol::ClinicalLimits;
+use crate::report::{self, prescription::Prescription, PrescribedLeg, ReportInput, VerdictView};
+use crate::torque::CosineTorque;
+use nalgebra::SVector;
+use std::path::Path;
+
+/// A clinical range in words.
+fn range_words(r: Option<[f64; 2]>) -> String {
+    r.map_or("not limited".to_string(), |[a, b]| {
+        format!("{a:.0} to {b:.0} deg")
+    })
+}
+
+/// Limits as one line: "hip flexion ...; knee flexion ...".
+fn limits_words(l: &ClinicalLimits) -> String {
+    format!(
+        "hip flexion {}; knee flexion {}",
+        range_words(l.hip_flexion),
+        range_words(l.knee_flexion)
+    )
+}
+
+/// The inputs that shaped the result, for the report.
+fn inputs(setup: &RehabSetup, r: &RehabReport) -> Vec<(String, String)> {
+    let s = &setup.spec;
+    let u = &s.uncertainty;
+    let caps = &s.intensity.peak_torque;
+    let mut v = vec![
+        (
+            "protocol and week".into(),
+            format!("{} ({}), week {}", r.protocol, r.condition, r.week),
+        ),
+        (
+            "stage limits, operated leg".into(),
+            limits_words(&setup.plan.stage.limits),
+        ),
+        (
+            "surgeon's limits".into(),
+            s.extra_limits
+                .as_ref()
+                .map_or("none given".to_string(), limits_words),
+        ),
+        (
+            "operated leg, limits applied".into(),
+            limits_words(&setup.plan.ranges[0]),
+        ),
+        (
+            "healthy leg, limits applied".into(),
+            limits_words(&setup.plan.ranges[1]),
+        ),
+        (
+            "safety margin".into(),
+            format!("{} deg inside every limit", s.margin_deg),
+        ),
+        (
+            "kick".into(),
+            format!(
+                "{:?}, {} Hz per leg, legs in antiphase",
+                s.kick.style, s.kick.frequency
+            )
+            .to_lowercase(),
+        ),
+        (
+            "target thrust".into(),
+            format!(
+                "{} N for both legs ({} N per leg)",
+                s.target_thrust,
+                s.target_thrust / 2.0
+            ),
+        ),
+        (
+            "torque caps (hip, knee, ankle, toes)".into(),
+            format!(
+                "{} N m (0 = passive)",
+                caps.iter()
+                    .map(|c| format!("{c}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ),
+    ];
+    if let Some(p) = s.intensity.max_mean_power {
+        v.push(("power cap".into(), format!("{p} W per leg")));
+    }
+    v.push((
+        "uncertainty".into(),
+        format!(
+            "every segment's mass and length and the water's density, C_d and C_a within +/-{:.0}%; {} samples, seed {}, {} cycles",
+            100.0 * u.relative, u.samples, u.seed, u.cycles
+        ),
+    ));
+    v
+}
+
+/// The sources the report cites.
+fn sources(setup: &RehabSetup) -> Vec<String> {
+    let p = &setup.plan;
+    let mut s = vec![
+        format!(
+            "Stage limits ({}, {}): {}",
+            p.protocol.id, p.stage.quality, p.stage.source
+        ),
+        format!("Pool entry: {}", p.protocol.pool_entry_source),
+        format!(
+            "Healthy leg: {}",
+            crate::rehab::protocol::shipped().healthy.source
+        ),
+    ];
+    for b in crate::report::prescription::bases() {
+        s.push(format!(
+            "Intensity basis ({}, {}): {}",
+            b.protocol, b.joint, b.source
+        ));
+    }
+    s.push("Leg model: Model W (../shared/benchmarks.md): segment data of a 75 kg adult, cylinders in still water (buoyancy, added mass, quadratic drag)".into());
+    s
+}
+
+/// The report's view of the run, with each leg's prescribed schedule.
+pub fn report_input(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> ReportInput {
+    let s = &setup.spec;
+    let caps: [f64; 4] =
+        std::array::from_fn(|j| s.intensity.peak_torque.get(j).copied().unwrap_or(0.0));
+    let legs = r
+        .legs
+        .iter()
+        .map(|l| PrescribedLeg {
+            role: l.role,
+            law: CosineTorque {
+                amplitude: l.cosine.amplitude.into(),
+                omega: SVector::repeat(l.cosine.omega),
+                delay: l.cosine.delay.into(),
+                offset: l.cosine.offset.into(),
+            },
+            x0: (l.cosine.initial_phi.into(), l.cosine.initial_dphi.into()),
+            allowed: l.allowed,
+            margin_deg: l.margin_deg,
+            caps,
+        })
+        .collect();
+    let reasons = r
+        .legs
+        .iter()
+        .filter(|l| !l.safe)
+        .map(|l| {
+            format!(
+                "{} leg: {}",
+                format!("{:?}", l.role).to_lowercase(),
+                l.reason
+            )
+        })
+        .collect();
+    ReportInput {
+        name: problem.name.clone(),
+        heading: format!(
+            "{} kick after {}, week {}",
+            format!("{:?}", s.kick.style).to_lowercase(),
+            r.condition,
+            r.week
+        ),
+        protocol: r.protocol.clone(),
+        week: r.week,
+        stage_source: r.source.clone(),
+        precautions: r.precautions.clone(),
+        verdict: VerdictView {
+            safe: r.safe,
+            headline: if r.safe {
+                "SAFE (nominal and under uncertainty)".into()
+            } else {
+                "NOT SAFE".into()
+            },
+            reasons,
+        },
+        inputs: inputs(setup, r),
+        sources: sources(setup),
+        chain: setup.chain.clone(),
+        period: setup.plan.period,
+        up: if setup.plan.posture == Posture::Supine {
+            -1.0
+        } else {
+            1.0
+        },
+        operated_side: format!("{:?}", s.operated_side).to_lowercase(),
+        uncertainty: s.uncertainty.clone(),
+        legs,
+    }
+}
+
+/// Compute the prescription and write the figures and report.html into
+/// `out`; returns the prescription and its summary.md section.
+pub fn write(
+    problem: &Problem,
+    setup: &RehabSetup,
+    r: &RehabReport,
+    out: &Path,
+) -> Result<(Prescription, String), AppError> {
+    let input = report_input(problem, setup, r);
+    let p = report::prescribe(&input).map_err(AppError::Failed)?;
+    report::write(out, &input, &p).map_err(AppError::Failed)?;
+    let md = report::markdown(&p.prescription, &input.operated_side);
+    Ok((p.prescription, md))
+}

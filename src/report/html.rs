@@ -1,0 +1,164 @@
+//! report.html: one self-contained printable page (inline CSS and SVG, no
+//! network, an A4 print stylesheet) with the verdict, the prescription, the
+//! inputs, the figures and the sources.
+
+use super::prescription::Prescription;
+use super::{leg_name, rows, ReportInput};
+use std::path::PathBuf;
+
+/// The page's style sheet: screen and A4 print.
+const CSS: &str = "
+body { font-family: 'DejaVu Sans', Arial, sans-serif; color: #111; max-width: 190mm; margin: 1.5em auto; padding: 0 1em; font-size: 11pt; line-height: 1.35; }
+h1 { font-size: 17pt; margin: 0 0 .3em; } h2 { font-size: 13pt; margin: 1.1em 0 .4em; border-bottom: 1px solid #bbb; }
+.verdict { font-size: 14pt; font-weight: bold; padding: .5em .8em; border-radius: 4px; margin: .6em 0; }
+.safe { background: #e3f4e3; border: 2px solid #2c8c2c; } .unsafe { background: #fbe4e4; border: 2px solid #c62828; }
+table { border-collapse: collapse; width: 100%; margin: .3em 0; font-size: 10pt; }
+th, td { border: 1px solid #ccc; padding: 3px 6px; text-align: left; vertical-align: top; } th { background: #f2f2f2; }
+td.num { text-align: right; white-space: nowrap; }
+figure { margin: .8em 0; page-break-inside: avoid; break-inside: avoid; } figure svg { width: 100%; height: auto; display: block; }
+figcaption { font-size: 9.5pt; color: #333; margin-top: .2em; }
+.note { font-size: 9.5pt; color: #444; } ul { margin: .2em 0 .4em 1.2em; padding: 0; }
+@page { size: A4; margin: 12mm; }
+@media print { body { margin: 0; max-width: none; font-size: 10pt; } h2 { page-break-after: avoid; break-after: avoid; } .pagebreak { page-break-before: always; break-before: page; } }
+";
+
+/// Escape text for HTML.
+pub fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// A figure's SVG document for inlining (the XML declaration dropped).
+fn inline_svg(path: &PathBuf) -> Result<String, String> {
+    let s = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let start = s.find("<svg").unwrap_or(0);
+    Ok(s[start..].to_string())
+}
+
+/// The verdict block.
+fn verdict(input: &ReportInput) -> String {
+    let v = &input.verdict;
+    let class = if v.safe { "safe" } else { "unsafe" };
+    let mut h = format!(
+        "<div id=\"verdict\" class=\"verdict {class}\">Verdict: {}</div>\n",
+        esc(&v.headline)
+    );
+    if !v.reasons.is_empty() {
+        h.push_str("<ul id=\"verdict-reasons\">");
+        for r in &v.reasons {
+            h.push_str(&format!("<li>{}</li>", esc(r)));
+        }
+        h.push_str("</ul>\n");
+    }
+    h
+}
+
+/// The prescription section: the table, the cues and the intensity notes.
+fn prescription(p: &Prescription, side: &str) -> String {
+    let n: Vec<String> = p.legs.iter().map(|l| leg_name(l.role, side)).collect();
+    let mut h = String::from("<section id=\"prescription\"><h2>Prescription</h2>\n");
+    h.push_str(&format!(
+        "<p class=\"note\">The prescribed schedule ({}), re-simulated for {} kick cycles on each leg.</p>\n",
+        esc(&p.schedule),
+        p.cycles
+    ));
+    h.push_str("<h3>What to do</h3><ul id=\"cues\">");
+    for c in &p.cues {
+        h.push_str(&format!("<li>{}</li>", esc(c)));
+    }
+    h.push_str("</ul>\n<table id=\"prescription-table\"><tr><th></th>");
+    h.push_str(&format!(
+        "<th>{}</th><th>{}</th><th>operated as % of healthy</th></tr>\n",
+        esc(&n[0]),
+        esc(&n[n.len() - 1])
+    ));
+    for r in rows(p) {
+        h.push_str(&format!(
+            "<tr><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>\n",
+            esc(&r[0]),
+            esc(&r[1]),
+            esc(&r[2]),
+            esc(&r[3])
+        ));
+    }
+    h.push_str("</table>\n<h3>Intensity</h3><ul id=\"intensity\">");
+    for i in &p.intensity {
+        h.push_str(&format!(
+            "<li>{} <span class=\"note\">Basis: {}.</span></li>",
+            esc(&i.text),
+            esc(&i.basis)
+        ));
+    }
+    h.push_str("</ul></section>\n");
+    h
+}
+
+/// The inputs table.
+fn inputs(input: &ReportInput) -> String {
+    let mut h = String::from("<section id=\"inputs\"><h2>Inputs</h2><table>\n");
+    for (k, v) in &input.inputs {
+        h.push_str(&format!(
+            "<tr><th>{}</th><td>{}</td></tr>\n",
+            esc(k),
+            esc(v)
+        ));
+    }
+    h.push_str("</table></section>\n");
+    h
+}
+
+/// The figures with captions.
+fn figures(paths: &[PathBuf]) -> Result<String, String> {
+    let captions = [
+        ("fig-joint-angles", "Joint angles in clinical degrees, both legs: the nominal prescribed kick (lines), the range over the Monte Carlo legs (shaded in the leg's colour), the allowed range (grey band) and inside it the range less the safety margin (green band); the healthy leg's allowed range is the third band."),
+        ("fig-torques", "Joint torques of the prescribed schedule (N m): positive hip torque flexes the hip, positive knee torque extends the knee. The ankle and toes are passive."),
+        ("fig-kick", "The kick over the last cycle: nine stick figures from light (early) to dark (late), the toe tip's path dashed, the hip as a red square. The model's pool has no surface or floor: the lines mark their directions."),
+    ];
+    let mut h = String::from("<section id=\"figures\" class=\"pagebreak\"><h2>Figures</h2>\n");
+    for (p, (id, cap)) in paths.iter().zip(captions) {
+        h.push_str(&format!(
+            "<figure id=\"{id}\">{}<figcaption>{}</figcaption></figure>\n",
+            inline_svg(p)?,
+            esc(cap)
+        ));
+    }
+    h.push_str("</section>\n");
+    Ok(h)
+}
+
+/// The whole page.
+pub fn page(input: &ReportInput, p: &Prescription, figs: &[PathBuf]) -> Result<String, String> {
+    let mut h = String::from("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n");
+    h.push_str(&format!(
+        "<title>{}: {}</title>\n<style>{CSS}</style></head><body>\n",
+        esc(&input.name),
+        esc(&input.heading)
+    ));
+    h.push_str(&format!(
+        "<h1>{}</h1>\n<p class=\"note\">Problem <code>{}</code>. Protocol <code>{}</code>, week {}: {}</p>\n",
+        esc(&input.heading),
+        esc(&input.name),
+        esc(&input.protocol),
+        input.week,
+        esc(&input.stage_source)
+    ));
+    h.push_str(&verdict(input));
+    if !input.precautions.is_empty() {
+        h.push_str(&format!(
+            "<p><b>Precautions not modelled in the sagittal plane:</b> {}.</p>\n",
+            esc(&input.precautions.join("; "))
+        ));
+    }
+    h.push_str(&prescription(p, &input.operated_side));
+    h.push_str(&inputs(input));
+    h.push_str(&figures(figs)?);
+    h.push_str("<section id=\"sources\"><h2>Sources</h2><ul>");
+    for s in &input.sources {
+        h.push_str(&format!("<li>{}</li>", esc(s)));
+    }
+    h.push_str("</ul><p class=\"note\">Protocols vary by surgeon: always defer to the treating surgeon. Computed by swimleg from a planar model of the leg in water; the verdict covers the prescribed schedule only.</p></section>\n</body></html>\n");
+    Ok(h)
+}

@@ -1,0 +1,195 @@
+//! The prescribed schedule re-simulated for the clinician: clinical joint
+//! angles, the toe tip's path, torques and power, sampled over the replayed
+//! kick cycles; and the Monte Carlo envelope of the clinical angles.
+//!
+//! Clinical angles (README, Conventions), in degrees: hip flexion `= q_1`,
+//! knee flexion `= -q_2`, ankle plantarflexion `= 90 - q_3` (`q_3 = 0` is
+//! the foot in line with the shank), toe extension `= q_4`.
+
+use crate::integrate::Dopri5Settings;
+use crate::io::problem::NSEG;
+use crate::model::{PlanarChain, TorqueConvention};
+use crate::rehab::robust::{perturbed, SAMPLES_PER_CYCLE};
+use crate::rehab::spec::UncertaintySpec;
+use crate::simulate::{output_times, simulate, Method};
+use crate::torque::TorqueLaw;
+use nalgebra::SVector;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// Clinical names of the four joint angles, in the order of [`clinical_deg`].
+pub const CLINICAL_NAMES: [&str; NSEG] = [
+    "hip flexion",
+    "knee flexion",
+    "ankle plantarflexion",
+    "toe extension",
+];
+
+/// Clinical angles (deg) of relative angles `q` (rad): hip flexion, knee
+/// flexion, ankle plantarflexion, toe extension.
+pub fn clinical_deg(q: &SVector<f64, NSEG>) -> [f64; NSEG] {
+    [
+        q[0].to_degrees(),
+        -q[1].to_degrees(),
+        90.0 - q[2].to_degrees(),
+        q[3].to_degrees(),
+    ]
+}
+
+/// A schedule replayed on one leg.
+#[derive(Debug, Clone)]
+pub struct Trace {
+    /// Sample times (s).
+    pub t: Vec<f64>,
+    /// Clinical angles per joint (deg), one vector per joint.
+    pub clinical: [Vec<f64>; NSEG],
+    /// Joint positions per sample (m, hip first, toe tip last), in the
+    /// model's frame.
+    pub joints: Vec<Vec<(f64, f64)>>,
+    /// Joint torques per sample (N m), one vector per joint.
+    pub torque: [Vec<f64>; NSEG],
+    /// Mean thrust over the last cycle (N).
+    pub mean_thrust: f64,
+    /// Mean mechanical power of the torques over the last cycle (W).
+    pub mean_power: f64,
+    /// Mean power per joint over the last cycle, `tau_j q_j'` (W).
+    pub joint_power: [f64; NSEG],
+}
+
+/// Integrator settings of every replay (as the safety check's).
+fn settings() -> Method {
+    Method::Adaptive(Dopri5Settings {
+        rtol: 1e-9,
+        atol: 1e-9,
+        ..Default::default()
+    })
+}
+
+/// Replay joint torques `law` for `cycles` periods from `x0` on `chain`.
+pub fn replay_trace(
+    chain: &PlanarChain<NSEG>,
+    law: &TorqueLaw<NSEG>,
+    x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+    period: f64,
+    cycles: usize,
+) -> Result<Trace, String> {
+    let t_end = period * cycles as f64;
+    let t = output_times(0.0, t_end, period / SAMPLES_PER_CYCLE as f64);
+    let tr = simulate::<NSEG, { 2 * NSEG + 3 }>(
+        chain,
+        law,
+        TorqueConvention::Joint,
+        0.0,
+        x0.0,
+        x0.1,
+        &t,
+        settings(),
+    )
+    .map_err(|e| e.to_string())?;
+    let mut clinical: [Vec<f64>; NSEG] = Default::default();
+    let mut torque: [Vec<f64>; NSEG] = Default::default();
+    let mut joints = Vec::with_capacity(t.len());
+    let (mut work, mut n) = ([0.0; NSEG], 0usize);
+    let last_start = t_end - period;
+    for k in 0..t.len() {
+        let phi = SVector::from(tr.phi[k]);
+        let c = clinical_deg(&chain.relative_angles(&phi));
+        let dq = PlanarChain::<NSEG>::relative_rates(&SVector::from(tr.dphi[k]));
+        for j in 0..NSEG {
+            clinical[j].push(c[j]);
+            torque[j].push(tr.torque[k][j]);
+            // the last cycle's samples, its end excluded (one period exactly)
+            if t[k] >= last_start - 1e-12 && k + 1 < t.len() {
+                work[j] += tr.torque[k][j] * dq[j];
+            }
+        }
+        if t[k] >= last_start - 1e-12 && k + 1 < t.len() {
+            n += 1;
+        }
+        joints.push(chain.joint_positions(&phi));
+    }
+    let last = tr.window_means(last_start, t_end).unwrap_or([f64::NAN; 3]);
+    Ok(Trace {
+        t,
+        clinical,
+        joints,
+        torque,
+        mean_thrust: last[0],
+        mean_power: last[2],
+        joint_power: work.map(|w| w / n.max(1) as f64),
+    })
+}
+
+/// Smallest and largest of `v` (`[inf, -inf]` when empty).
+pub fn min_max(v: &[f64]) -> [f64; 2] {
+    v.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |a, &x| {
+        [a[0].min(x), a[1].max(x)]
+    })
+}
+
+/// Vertical excursion of the toe tip (m): highest minus lowest point.
+pub fn toe_excursion(tr: &Trace) -> f64 {
+    let y: Vec<f64> = tr
+        .joints
+        .iter()
+        .filter_map(|p| p.last().map(|q| q.1))
+        .collect();
+    let [lo, hi] = min_max(&y);
+    hi - lo
+}
+
+/// The Monte Carlo envelope: per joint and sample time, the smallest and
+/// largest clinical angle (deg) over the perturbed legs.
+#[derive(Debug, Clone)]
+pub struct Envelope {
+    /// Sample times (s), as the nominal trace's.
+    pub t: Vec<f64>,
+    /// Lower edge per joint (deg).
+    pub lower: [Vec<f64>; NSEG],
+    /// Upper edge per joint (deg).
+    pub upper: [Vec<f64>; NSEG],
+    /// Samples that integrated (the others are left out of the envelope).
+    pub samples: usize,
+}
+
+/// Replay `law` on `spec.samples` perturbed legs, drawn as the safety
+/// check's Monte Carlo draws them (ChaCha8 from `spec.seed`, one
+/// `perturbed` leg after another), in parallel, and take the envelope.
+pub fn envelope(
+    chain: &PlanarChain<NSEG>,
+    law: &TorqueLaw<NSEG>,
+    x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+    period: f64,
+    spec: &UncertaintySpec,
+) -> Envelope {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let legs: Vec<PlanarChain<NSEG>> = (0..spec.samples)
+        .map(|_| perturbed(chain, spec.relative, &mut rng))
+        .collect();
+    let traces: Vec<Trace> = legs
+        .par_iter()
+        .filter_map(|c| replay_trace(c, law, x0, period, spec.cycles).ok())
+        .collect();
+    let t = output_times(
+        0.0,
+        period * spec.cycles as f64,
+        period / SAMPLES_PER_CYCLE as f64,
+    );
+    let mut lower: [Vec<f64>; NSEG] = std::array::from_fn(|_| vec![f64::INFINITY; t.len()]);
+    let mut upper: [Vec<f64>; NSEG] = std::array::from_fn(|_| vec![f64::NEG_INFINITY; t.len()]);
+    for tr in &traces {
+        for j in 0..NSEG {
+            for (k, &v) in tr.clinical[j].iter().enumerate().take(t.len()) {
+                lower[j][k] = lower[j][k].min(v);
+                upper[j][k] = upper[j][k].max(v);
+            }
+        }
+    }
+    Envelope {
+        t,
+        lower,
+        upper,
+        samples: traces.len(),
+    }
+}
