@@ -1,0 +1,188 @@
+//! The clinician's outputs of `optimize --problem problems/rehab_knee.json`:
+//! the prescription's numbers against the prescribed schedule re-simulated
+//! here (fixed-step RK4, angles and the toe tip computed from the README's
+//! conventions, not by the report's code), and the figures' text (degrees,
+//! clinical names, the pool).
+
+use nalgebra::SVector;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use swimleg::io::problem::load;
+use swimleg::io::water_spec::Posture;
+use swimleg::model::TorqueConvention;
+use swimleg::simulate::{output_times, simulate, Method};
+use swimleg::torque::{CosineTorque, TorqueLaw};
+
+type V4 = SVector<f64, 4>;
+
+/// Run the shipped knee problem into a fresh folder.
+fn run_knee() -> PathBuf {
+    let out = std::env::temp_dir().join(format!("swimleg_report_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/problems/rehab_knee.json");
+    let st = Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args(["--problem", problem, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.code() == Some(0),
+        "rehab_knee: {}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    out
+}
+
+fn arr(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn v4(v: &Value) -> V4 {
+    V4::from_column_slice(&arr(v))
+}
+
+/// Smallest and largest.
+fn span(v: &[f64]) -> [f64; 2] {
+    [
+        v.iter().copied().fold(f64::INFINITY, f64::min),
+        v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    ]
+}
+
+/// Check one leg's prescription against its schedule re-simulated here.
+fn check_leg(sol: &Value, leg: usize, cycles: usize) {
+    let path = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/rehab_knee.json"
+    ));
+    let mut problem = load(path).unwrap();
+    problem.posture = Some(Posture::Prone);
+    let chain = problem.chain(path).unwrap();
+    let c = &sol["rehab"]["legs"][leg]["cosine"];
+    let omega = c["omega"].as_f64().unwrap();
+    let law = CosineTorque {
+        amplitude: v4(&c["amplitude"]),
+        omega: V4::repeat(omega),
+        delay: v4(&c["delay"]),
+        offset: v4(&c["offset"]),
+    };
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let t = output_times(0.0, cycles as f64 * period, period / 2000.0);
+    let tr = simulate::<4, 8>(
+        &chain,
+        &TorqueLaw::Cosine(law.clone()),
+        TorqueConvention::Joint,
+        0.0,
+        v4(&c["initial_phi"]),
+        v4(&c["initial_dphi"]),
+        &t,
+        Method::Rk4 {
+            step: period / 4000.0,
+        },
+    )
+    .unwrap();
+    // README, Conventions: prone pelvis at pi; hip flexion = q1, knee
+    // flexion = -q2, ankle dorsiflexion = q3 - 90 deg, toe extension = q4
+    let (mut hip, mut knee, mut ankle_pf, mut toe, mut tip_y) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    for phi in &tr.phi {
+        let d = |x: f64| x.to_degrees();
+        hip.push(d(phi[0] - std::f64::consts::PI));
+        knee.push(-d(phi[1] - phi[0]));
+        ankle_pf.push(90.0 - d(phi[2] - phi[1]));
+        toe.push(d(phi[3] - phi[2]));
+        tip_y.push(
+            (0..4)
+                .map(|i| chain.segments[i].length * phi[i].sin())
+                .sum::<f64>(),
+        );
+    }
+    let p = &sol["prescription"]["legs"][leg];
+    for (name, mine) in [
+        ("hip_flexion_deg", &hip),
+        ("knee_flexion_deg", &knee),
+        ("ankle_plantarflexion_deg", &ankle_pf),
+        ("toe_extension_deg", &toe),
+    ] {
+        let got = arr(&p[name]);
+        let want = span(mine);
+        for k in 0..2 {
+            assert!(
+                (got[k] - want[k]).abs() < 0.5,
+                "leg {leg} {name}: prescription {got:?}, re-simulated {want:?}"
+            );
+        }
+    }
+    let [lo, hi] = span(&tip_y);
+    let cm = 100.0 * (hi - lo);
+    let got = p["toe_excursion_cm"].as_f64().unwrap();
+    assert!((got - cm).abs() < 0.5, "toe excursion {got} cm vs {cm} cm");
+    // peak torque of b + A cos: |b| + A, against the law sampled densely
+    let peak = arr(&p["peak_torque_nm"]);
+    for j in 0..4 {
+        let sampled = t.iter().map(|&s| law.at(s)[j].abs()).fold(0.0, f64::max);
+        assert!((peak[j] - sampled).abs() < 1e-3 * (1.0 + sampled));
+    }
+}
+
+#[test]
+fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_figures() {
+    let out = run_knee();
+    let sol: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
+    let pr = &sol["prescription"];
+    let hz = pr["kick_hz"].as_f64().unwrap();
+    assert!((hz - 1.6).abs() < 1e-12);
+    assert!((pr["kicks_per_minute"].as_f64().unwrap() - 96.0).abs() < 1e-9);
+    let cycles = pr["cycles"].as_u64().unwrap() as usize;
+    assert!(cycles >= 3);
+    for leg in 0..2 {
+        check_leg(&sol, leg, cycles);
+    }
+    assert!(!pr["cues"].as_array().unwrap().is_empty());
+    let notes = pr["intensity"].as_array().unwrap();
+    assert!(notes
+        .iter()
+        .all(|n| !n["basis"].as_str().unwrap().is_empty()));
+
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## Prescription") && md.contains("kicks/min"));
+    assert!(md.contains("operated as % of healthy"));
+
+    // the figures speak degrees, clinical names and the pool
+    let angles = std::fs::read_to_string(out.join("joint_angles.svg")).unwrap();
+    for word in [
+        "Hip flexion",
+        "Knee flexion",
+        "Ankle plantarflexion",
+        "Toe extension",
+        "angle (deg)",
+        "Monte Carlo min-max",
+        "allowed less",
+    ] {
+        assert!(angles.contains(word), "joint_angles.svg lacks {word:?}");
+    }
+    for word in ["(rad)", "q2", "phi"] {
+        assert!(!angles.contains(word), "joint_angles.svg has {word:?}");
+    }
+    let torques = std::fs::read_to_string(out.join("torques.svg")).unwrap();
+    assert!(torques.contains("torque (N m)") && torques.contains("Knee: extension torque"));
+    assert!(!torques.contains("model units"));
+    let kick = std::fs::read_to_string(out.join("kick.svg")).unwrap();
+    for word in ["water surface", "pool floor", "swimming direction"] {
+        assert!(kick.contains(word), "kick.svg lacks {word:?}");
+    }
+    assert!(!kick.contains("frames shifted"));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    // self-contained: nothing loaded from elsewhere
+    for tag in ["<link", "<script", "<img", "src=", "@import"] {
+        assert!(!html.contains(tag), "report.html has {tag:?}");
+    }
+    assert!(html.contains("@page") && html.contains("A4"));
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -1,0 +1,123 @@
+//! report.html in a real browser: headless Chromium renders the knee run's
+//! report to a screenshot and its DOM; the verdict, the prescription and
+//! every figure must be there. Chromium is Debian's `chromium` package
+//! (.ci/run installs it); without it this test fails unless
+//! `SWIMLEG_SKIP_BROWSER=1` says to skip it.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn chromium() -> Option<PathBuf> {
+    ["chromium", "chromium-browser"].iter().find_map(|name| {
+        let out = Command::new("sh")
+            .args(["-c", &format!("command -v {name}")])
+            .output()
+            .ok()?;
+        let p = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        (!p.is_empty()).then(|| PathBuf::from(p))
+    })
+}
+
+/// Run headless Chromium on `page` with `extra` arguments.
+fn headless(browser: &Path, page: &Path, profile: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(extra)
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("chromium runs")
+}
+
+/// Width and height of a PNG file (from its IHDR chunk).
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    (be(16), be(20))
+}
+
+#[test]
+fn report_html_renders_with_verdict_prescription_and_every_figure() {
+    let Some(browser) = chromium() else {
+        if std::env::var("SWIMLEG_SKIP_BROWSER").as_deref() == Ok("1") {
+            eprintln!("skipped: no chromium and SWIMLEG_SKIP_BROWSER=1");
+            return;
+        }
+        panic!("headless Chromium is needed: apt-get install -y chromium (or set SWIMLEG_SKIP_BROWSER=1)");
+    };
+    let out = std::env::temp_dir().join(format!("swimleg_browser_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/problems/rehab_knee.json");
+    let st = Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args(["--problem", problem, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(
+        st.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let page = out.join("report.html");
+    let profile = out.join("chromium-profile");
+    let shot = out.join("report.png");
+    let r = headless(
+        &browser,
+        &page,
+        &profile,
+        &[
+            "--window-size=1000,1400",
+            &format!("--screenshot={}", shot.display()),
+        ],
+    );
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (w, h) = png_size(&std::fs::read(&shot).expect("a screenshot"));
+    assert_eq!((w, h), (1000, 1400));
+    let r = headless(&browser, &page, &profile, &["--dump-dom"]);
+    assert!(r.status.success());
+    let dom = String::from_utf8_lossy(&r.stdout);
+    let section = |id: &str| -> String {
+        let start = dom
+            .find(&format!("id=\"{id}\""))
+            .unwrap_or_else(|| panic!("no #{id} in the rendered DOM"));
+        dom[start..].to_string()
+    };
+    assert!(section("verdict").contains("Verdict: SAFE"));
+    let table = section("prescription-table");
+    for row in [
+        "kicks/min",
+        "knee flexion arc",
+        "toe tip vertical excursion",
+        "peak knee torque",
+        "mean power per leg",
+        "thrust per leg",
+    ] {
+        assert!(table.contains(row), "prescription lacks {row:?}");
+    }
+    assert!(section("cues").contains("Let the ankle stay relaxed"));
+    assert!(section("inputs").contains("target thrust"));
+    assert!(section("sources").contains("rehab_rom_limits.csv"));
+    for (fig, word) in [
+        ("fig-joint-angles", "Knee flexion"),
+        ("fig-torques", "torque (N m)"),
+        ("fig-kick", "swimming direction"),
+    ] {
+        let f = section(fig);
+        let f = &f[..f.find("</figure>").expect("a closed figure")];
+        assert!(
+            f.contains("<svg") && f.contains(word),
+            "{fig} lacks its SVG or {word:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
