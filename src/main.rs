@@ -127,7 +127,16 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
                 ));
             };
             let mut p = load(&file)?;
-            if let Some(opt) = p.optimize.as_mut() {
+            let scheme = cli.transcription.as_deref().map(|t| {
+                if t == "trapezoidal" {
+                    swimleg::ocp::spec::Scheme::Trapezoidal
+                } else {
+                    swimleg::ocp::spec::Scheme::HermiteSimpson
+                }
+            });
+            if app::rehab_task::apply_overrides(&mut p, cli.intervals, scheme) {
+                // the rehab section checks them with its own fields
+            } else if let Some(opt) = p.optimize.as_mut() {
                 if let Some(n) = cli.intervals {
                     opt.intervals = n;
                 }
@@ -140,9 +149,9 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
                 }
             } else if cli.intervals.is_some() || cli.transcription.is_some() {
                 return Err(AppError::Failed(format!(
-                    "{}: --intervals/--transcription apply to optimize problems only; this one is `{:?}`",
+                    "{}: --intervals/--transcription apply to optimize problems (an `optimize` or `rehab` section) only; this one is a `{}` problem",
                     file.display(),
-                    p.task
+                    format!("{:?}", p.task).to_lowercase()
                 )));
             }
             let out = cli

@@ -1,25 +1,36 @@
 //! `optimize` with a `rehab` section: a safe kick for the operated and the
-//! healthy leg, verified, checked under uncertainty, with an equation-(7)
-//! schedule, a clinician-readable summary.md and plots with limit bands.
+//! healthy leg. Per leg the prescribed schedule (equation (7), `b + A
+//! cos(omega t - tau)` per joint: what a person or a device can follow) is
+//! designed (robustly in scenario mode, with back-off rounds), verified by
+//! re-simulation and a Monte Carlo; the free optimum is solved as the
+//! reference. The verdict (`rehab::verdict`) is the prescribed schedule's.
 
 use super::optimize_task::{solution_record, solve, write_outputs, Solution};
 use super::{write_err, AppError};
-use crate::io::problem::{Problem, NSEG};
+use crate::io::problem::{JointsSpec, Problem, NSEG};
 use crate::io::results::write_json;
 use crate::io::InputError;
 use crate::model::PlanarChain;
-use crate::ocp::build::transcribe;
-use crate::ocp::spec::OcpSpec;
+use crate::ocp::build::{transcribe, Transcribed};
+use crate::ocp::spec::{Bounds, OcpSpec};
+use crate::rehab::anatomy;
 use crate::rehab::cosine::fit_mean_and_first_harmonic;
+use crate::rehab::robust::{monte_carlo_with_progress, repeat_table, replay};
 use crate::rehab::protocol::ClinicalLimits;
-use crate::rehab::robust::{monte_carlo, repeat_table, replay, MonteCarlo, Replay};
-use crate::rehab::spec::{clinical_bounds, RehabPlan, RehabSpec, Role};
+use crate::rehab::robust::MonteCarlo;
+use crate::rehab::spec::{clinical_bounds, Backoff, RehabPlan, RehabSpec, Role, Side};
+use crate::rehab::verdict::{
+    joint_checks, role_name, CosineLaw, LegReport, ScheduleReport, Verdict, PRESCRIBED, REFERENCE,
+};
 use crate::safety::{schedule, state_at};
-use crate::sqp::SqpStatus;
+use crate::sqp::{SqpResult, SqpStatus};
 use crate::torque::TorqueLaw;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
+use std::io::IsTerminal;
 use std::path::Path;
 use std::process::ExitCode;
+use std::time::{Duration, Instant};
 
 /// A checked rehab problem, ready to solve.
 pub struct RehabSetup {
@@ -27,7 +38,8 @@ pub struct RehabSetup {
     pub spec: RehabSpec,
     /// What it resolves to.
     pub plan: RehabPlan,
-    /// The leg in the kick's posture, in water.
+    /// The leg in the kick's posture, in water, its springs at the
+    /// anatomical rest (`anatomy::rest_angles`).
     pub chain: PlanarChain<NSEG>,
 }
 
@@ -65,189 +77,237 @@ pub fn setup(problem: &Problem, file: &Path) -> Result<RehabSetup, InputError> {
             "use the model_w preset or add a `water` section",
         ));
     }
+    let names = ["hip", "knee", "ankle", "toes"];
+    for i in 0..NSEG {
+        if spec.intensity.peak_torque[i] == 0.0 && chain.joints.stiffness[i] <= 0.0 {
+            return Err(InputError::new(
+                file,
+                "joints.stiffness",
+                format!(
+                    "the {} is passive (rehab.intensity.peak_torque[{i}] = 0) and has no stiffness, so it would flap freely in the water",
+                    names[i]
+                ),
+                "give `joints` stiffness and damping (Model W's: 30, 20, 10, 2 N m/rad and 1, 0.5, 0.2, 0.05 N m s/rad) or a peak torque for it",
+            ));
+        }
+    }
+    // anatomical rest unless the file gives its own
+    let mut joints = chain.joints;
+    if problem.joints.as_ref().is_none_or(|j| j.rest.is_none()) {
+        joints.rest = anatomy::rest_angles().into();
+    }
+    let chain = chain.with_joints(joints);
     for role in [Role::Operated, Role::Healthy] {
-        transcribe(&spec.leg_ocp(&plan, role, 0.0), file, chain.clone())?;
+        transcribe(&spec.leg_ocp(&plan, role, &[[0.0; 2]; NSEG]), file, chain.clone())?;
     }
     Ok(RehabSetup { spec, plan, chain })
 }
 
-/// One leg's outcome.
-#[derive(Debug, Clone, Serialize)]
-pub struct LegReport {
-    /// Operated or healthy.
-    pub role: Role,
-    /// Allowed ranges (clinical degrees).
-    pub allowed: ClinicalLimits,
-    /// Margin used, including any robust back-off (deg).
-    pub margin_deg: f64,
-    /// Robust rounds run (back off the limits by the worst Monte Carlo
-    /// crossing plus 0.5 deg, re-solve).
-    pub robust_rounds: usize,
-    /// Solver status.
-    pub status: String,
-    /// Effort J.
-    pub objective: f64,
-    /// SQP iterations over all rounds.
-    pub iterations: usize,
-    /// Solve time over all rounds (s).
-    pub solve_seconds: f64,
-    /// Peak |torque| per joint (N m).
-    pub peak_torque: [f64; NSEG],
-    /// Mean mechanical power of the torques (W).
-    pub mean_power: f64,
-    /// Mean thrust on the mesh (N).
-    pub mean_thrust: f64,
-    /// The optimiser's own verification (limits with margin, one cycle).
-    pub verification_safe: bool,
-    /// Why not, if not.
-    pub verification_reason: String,
-    /// The schedule repeated for several cycles on the nominal leg, against
-    /// the clinical limits.
-    pub nominal: Replay,
-    /// The same under parameter uncertainty.
-    pub monte_carlo: MonteCarlo,
-    /// The equation-(7) schedule fitted to the optimal one.
-    pub cosine: CosineReport,
-    /// Converged, verified, and inside the clinical limits nominally and in
-    /// every Monte Carlo sample.
-    pub safe: bool,
-    /// Why not safe (empty if safe).
-    pub reason: String,
+/// A spinner on stderr, shown only on a terminal and once a run passes 2 s.
+pub struct Progress {
+    bar: ProgressBar,
+    start: Instant,
+    shown: bool,
 }
 
-/// The equation-(7) schedule and its check: the same leg problem with the
-/// torques restricted to `b + A cos(omega t - tau)` (linear rows, see
-/// `CollocationNlp::with_harmonic_torques`), solved from the free optimum,
-/// then replayed as a closed-form law and under uncertainty.
-#[derive(Debug, Clone, Serialize)]
-pub struct CosineReport {
-    /// Solver status of the restricted problem.
-    pub status: String,
-    /// Its SQP iterations.
-    pub iterations: usize,
-    /// Its effort J (against the free optimum's).
-    pub objective: f64,
-    /// Its mean thrust on the mesh (N).
-    pub mean_thrust: f64,
-    /// Amplitudes per joint (N m).
-    pub amplitude: [f64; NSEG],
-    /// Delays per joint (s), `T = b + A cos(omega (t - d))`.
-    pub delay: [f64; NSEG],
-    /// Constant offsets `b` per joint (N m).
-    pub offset: [f64; NSEG],
-    /// Angular frequency (rad/s).
-    pub omega: f64,
-    /// Its replay on the nominal leg against the clinical limits.
-    pub nominal: Replay,
-    /// The same under parameter uncertainty.
-    pub monte_carlo: MonteCarlo,
-    /// Converged and inside the clinical limits, nominally and in every sample.
-    pub safe: bool,
+impl Progress {
+    /// Hidden until [`Progress::say`] finds the run long and stderr a terminal.
+    pub fn new() -> Self {
+        let bar = ProgressBar::hidden();
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} rehab {elapsed}: {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        Self {
+            bar,
+            start: Instant::now(),
+            shown: false,
+        }
+    }
+
+    /// Report what the run is doing.
+    pub fn say(&mut self, msg: impl Into<String>) {
+        if !self.shown
+            && self.start.elapsed() > Duration::from_secs(2)
+            && std::io::stderr().is_terminal()
+        {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.bar.enable_steady_tick(Duration::from_millis(200));
+            self.shown = true;
+        }
+        self.bar.set_message(msg.into());
+    }
+
+    /// Clear the line.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
 }
 
-/// Solve the leg with equation-(7) torques, read off the law and check it.
-fn cosine_schedule(
-    setup: &RehabSetup,
-    file: &Path,
-    free: &OcpSpec,
-    omega: f64,
-    clinical: &crate::ocp::spec::Bounds,
-) -> Result<CosineReport, AppError> {
-    let (plan, chain, u) = (&setup.plan, &setup.chain, &setup.spec.uncertainty);
-    let mut ocp = free.clone();
-    ocp.harmonic_torques = Some(omega);
-    // from the problem's own guess: the free optimum is far outside the
-    // harmonic subspace, and starting there failed more often than not
-    let t = transcribe(&ocp, file, chain.clone())?;
-    let r = solve(&t);
-    let table = schedule(&t.nlp, t.scheme.as_ref(), &r.x);
-    // the torques lie in span{1, cos, sin}: the weighted fit is exact
-    let cos = fit_mean_and_first_harmonic(&t.nlp.times, &t.nlp.weights, &table.values, omega);
-    let x0 = state_at(&r.x, 0);
-    let law = TorqueLaw::Cosine(cos.clone());
-    let nominal =
-        replay(chain, &law, x0, plan.period, u.cycles, clinical).map_err(AppError::Failed)?;
-    let mc = monte_carlo(chain, &law, x0, plan.period, u, clinical);
-    let converged = r.status == SqpStatus::Converged;
-    Ok(CosineReport {
-        status: r.status.as_str().to_string(),
-        iterations: r.iterations,
-        objective: r.objective,
-        mean_thrust: t.nlp.mean_thrust(&r.x),
-        amplitude: cos.amplitude.into(),
-        delay: cos.delay.into(),
-        offset: cos.offset.into(),
-        omega,
-        safe: converged && nominal.max_crossing <= 0.0 && mc.safe,
-        nominal,
-        monte_carlo: mc,
-    })
+impl Default for Progress {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
-/// One solved leg: its report, its final optimal-control problem, the
+/// Which schedule to design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// Torques restricted to equation (7): the prescribed schedule.
+    Cosine,
+    /// Free torques: the reference.
+    Free,
+}
+
+/// One solved schedule: its report, its final optimal-control problem, the
 /// solution record and the transcription it was solved on.
-pub struct SolvedLeg {
+pub struct SolvedSchedule {
     /// What summary.md and solution.json say of it.
-    pub report: LegReport,
+    pub report: ScheduleReport,
     /// The last round's problem (limits with any back-off).
     pub ocp: OcpSpec,
     /// The solution record (contract fields).
     pub solution: Solution,
-    /// The transcription of `ocp`, for the leg's output files.
-    pub transcribed: crate::ocp::build::Transcribed,
+    /// The transcription of `ocp`, for the output files.
+    pub transcribed: Transcribed,
 }
 
-/// Solve one leg (with robust back-off rounds), verify it, replay it and
-/// its equation-(7) schedule, and run the Monte Carlo.
+/// One solved leg: the prescribed schedule and the reference.
+pub struct SolvedLeg {
+    /// The leg's verdict and both schedules' reports.
+    pub report: LegReport,
+    /// The prescribed schedule.
+    pub prescribed: SolvedSchedule,
+    /// The free optimum.
+    pub reference: SolvedSchedule,
+}
+
+/// The operated side and the other one.
+fn side_of(spec: &RehabSpec, role: Role) -> Side {
+    match (role, spec.operated_side) {
+        (Role::Operated, s) => s,
+        (Role::Healthy, Side::Left) => Side::Right,
+        (Role::Healthy, Side::Right) => Side::Left,
+    }
+}
+
+/// Solve one leg: the prescribed schedule, then the reference; the leg's
+/// verdict is the prescribed schedule's.
 pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<SolvedLeg, AppError> {
-    let (spec, plan, chain) = (&setup.spec, &setup.plan, &setup.chain);
-    let range = match role {
-        Role::Operated => plan.ranges[0],
-        Role::Healthy => plan.ranges[1],
+    solve_leg_with(setup, file, role, &mut Progress::new())
+}
+
+/// [`solve_leg`] reporting to `progress`.
+pub fn solve_leg_with(
+    setup: &RehabSetup,
+    file: &Path,
+    role: Role,
+    progress: &mut Progress,
+) -> Result<SolvedLeg, AppError> {
+    let prescribed = solve_schedule(setup, file, role, Kind::Cosine, progress)?;
+    let reference = solve_schedule(setup, file, role, Kind::Free, progress)?;
+    let i = match role {
+        Role::Operated => 0,
+        Role::Healthy => 1,
     };
+    let report = LegReport {
+        role,
+        side: side_of(&setup.spec, role),
+        allowed: setup.plan.ranges[i],
+        limit_sources: setup.plan.limit_sources[i].clone(),
+        safe: prescribed.report.safe,
+        reason: prescribed.report.reasons.join("; "),
+        prescribed: prescribed.report.clone(),
+        reference: reference.report.clone(),
+    };
+    Ok(SolvedLeg {
+        report,
+        prescribed,
+        reference,
+    })
+}
+
+/// Design one schedule of one leg (with robust back-off rounds for the
+/// prescribed one), then replay it and run the Monte Carlo.
+fn solve_schedule(
+    setup: &RehabSetup,
+    file: &Path,
+    role: Role,
+    kind: Kind,
+    progress: &mut Progress,
+) -> Result<SolvedSchedule, AppError> {
+    let (spec, plan, chain) = (&setup.spec, &setup.plan, &setup.chain);
+    let i = match role {
+        Role::Operated => 0,
+        Role::Healthy => 1,
+    };
+    let range = plan.ranges[i];
     let clinical = clinical_bounds(&range);
     let u = &spec.uncertainty;
-    let (mut backoff, mut rounds, mut iterations, mut seconds) = (0.0f64, 0usize, 0usize, 0.0f64);
+    let omega = 2.0 * std::f64::consts::PI / plan.period;
+    let label = if kind == Kind::Cosine {
+        PRESCRIBED
+    } else {
+        REFERENCE
+    };
+    let mut backoff: Backoff = [[0.0; 2]; NSEG];
+    let (mut rounds, mut iterations, mut seconds) = (0usize, 0usize, 0.0f64);
     let mut previous: Option<Vec<f64>> = None;
     loop {
-        let ocp = spec.leg_ocp(plan, role, backoff);
+        let mut ocp = spec.leg_ocp(plan, role, &backoff);
+        if kind == Kind::Cosine {
+            ocp.harmonic_torques = Some(omega);
+        }
+        let what = format!("{} leg, {label}", role_name(role));
+        progress.say(format!("{what}: solving (round {})", rounds + 1));
         let mut t = transcribe(&ocp, file, chain.clone())?;
-        // a robust round starts from the previous round's solution
+        // the first cosine round starts from the problem's own guess (the
+        // free optimum is far outside the harmonic subspace); a robust
+        // round from the previous round's solution
         if let Some(x) = previous.take() {
             t.x0 = x;
         }
         let mut r = solve(&t);
-        if spec.scenarios > 0 && r.status == SqpStatus::Converged {
-            let (rs, n) = solve_scenarios(setup, file, &ocp, &r.x)?;
-            iterations += n;
-            r = rs;
-        }
         iterations += r.iterations;
         seconds += r.seconds;
+        if spec.scenarios > 0 && r.status == SqpStatus::Converged {
+            progress.say(format!("{what}: {} scenarios at once", spec.scenarios + 1));
+            let (rs, n) = solve_scenarios(setup, file, &ocp, &r.x)?;
+            iterations += n;
+            seconds += rs.seconds;
+            r = rs;
+        }
         let sol = solution_record(&t, &r, ocp.verification.tolerance);
         let x0 = state_at(&r.x, 0);
         let table = schedule(&t.nlp, t.scheme.as_ref(), &r.x);
-        let law = TorqueLaw::Table(repeat_table(&table, plan.period, u.cycles));
-        let mc = monte_carlo(chain, &law, x0, plan.period, u, &clinical);
+        let cosine = (kind == Kind::Cosine).then(|| {
+            // the torques lie in span{1, cos, sin}: the weighted fit is exact
+            fit_mean_and_first_harmonic(&t.nlp.times, &t.nlp.weights, &table.values, omega)
+        });
+        let law = match &cosine {
+            Some(c) => TorqueLaw::Cosine(c.clone()),
+            None => TorqueLaw::Table(repeat_table(&table, plan.period, u.cycles)),
+        };
+        let mc = monte_carlo_with_progress(chain, &law, x0, plan.period, u, &clinical, &mut |k| {
+            progress.say(format!("{what}: Monte Carlo {k}/{}", u.samples))
+        });
         let converged = r.status == SqpStatus::Converged;
-        let room = backoff + spec.margin_deg + mc.worst_crossing.to_degrees() + 0.5;
-        let can_back_off = range.to_bounds(room).is_ok();
-        if spec.robust
+        let more = more_backoff(&range, &mc, &backoff);
+        if kind == Kind::Cosine
+            && spec.robust
             && converged
             && !mc.safe
             && rounds < 4
-            && mc.worst_crossing.is_finite()
-            && can_back_off
+            && mc.failed_samples == 0
+            && more.is_some_and(|b| range.shrunk(&b).to_bounds(spec.margin_deg).is_ok())
         {
-            backoff += mc.worst_crossing.to_degrees() + 0.5;
+            backoff = more.expect("checked");
             rounds += 1;
             previous = Some(r.x.clone());
             continue;
         }
         let nominal =
             replay(chain, &law, x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
-        let omega = 2.0 * std::f64::consts::PI / plan.period;
-        let cosine = cosine_schedule(setup, file, &ocp, omega, &clinical)?;
         let peak: [f64; NSEG] = std::array::from_fn(|i| {
             sol.torque
                 .iter()
@@ -255,57 +315,45 @@ pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<SolvedLe
                 .fold(0.0, f64::max)
         });
         let v = &sol.verification;
-        let mut reasons = Vec::new();
-        if !converged {
-            reasons.push(match r.status {
-                SqpStatus::Infeasible => format!(
-                    "infeasible: no kick meets the limits at {:.2} N thrust per leg; the closest the solver got gives {:.2} N with {} reached ({})",
-                    spec.target_thrust / 2.0,
-                    sol.mean_thrust.unwrap_or(0.0),
-                    binding_limits(chain, &t.limits.relative, &sol.phi),
-                    r.message
-                ),
-                _ => format!("the solver did not converge ({}: {})", r.status.as_str(), r.message),
-            });
-        } else if !v.safe {
-            reasons.push(format!("verification: {}", v.reason));
-        }
-        if nominal.max_crossing > 0.0 {
-            reasons.push(format!(
-                "the repeated schedule crosses a clinical limit by {:.2} deg",
-                nominal.max_crossing.to_degrees()
-            ));
-        }
-        if !mc.safe {
-            reasons.push(format!(
-                "{} of {} perturbed legs (+/-{:.0}%) cross a clinical limit, worst by {:.2} deg",
-                mc.unsafe_samples,
-                mc.samples,
-                100.0 * mc.relative,
-                mc.worst_crossing.to_degrees()
-            ));
-        }
-        let report = LegReport {
-            role,
-            allowed: range,
-            margin_deg: spec.margin_deg + backoff,
-            robust_rounds: rounds,
+        let mut report = ScheduleReport {
+            label: label.to_string(),
             status: r.status.as_str().to_string(),
-            objective: r.objective,
+            message: r.message.clone(),
             iterations,
             solve_seconds: seconds,
+            objective: r.objective,
+            robust_rounds: rounds,
+            margin_deg: spec.margin_deg,
+            backoff_deg: backoff,
             peak_torque: peak,
             mean_power: sol.mean_power,
             mean_thrust: sol.mean_thrust.unwrap_or(0.0),
             verification_safe: v.safe,
             verification_reason: v.reason.clone(),
-            safe: reasons.is_empty(),
-            reason: reasons.join("; "),
+            joints: joint_checks(&range, &plan.limit_sources[i], &nominal, &mc),
             nominal,
             monte_carlo: mc,
-            cosine,
+            cosine: cosine.map(|c| CosineLaw {
+                amplitude: c.amplitude.into(),
+                delay: c.delay.into(),
+                offset: c.offset.into(),
+                omega,
+            }),
+            safe: false,
+            reasons: vec![],
         };
-        return Ok(SolvedLeg {
+        report.reasons = report.find_reasons();
+        if r.status == SqpStatus::Infeasible {
+            report.reasons[0] = format!(
+                "infeasible: no kick meets the limits at {:.2} N thrust per leg; the closest the solver got gives {:.2} N with {} reached ({})",
+                spec.target_thrust / 2.0,
+                sol.mean_thrust.unwrap_or(0.0),
+                binding_limits(chain, &t.limits.relative, &sol.phi),
+                r.message
+            );
+        }
+        report.safe = report.reasons.is_empty();
+        return Ok(SolvedSchedule {
             report,
             ocp,
             solution: sol,
@@ -314,15 +362,32 @@ pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<SolvedLe
     }
 }
 
+/// The back-off after a Monte Carlo: each floor or ceiling some sample
+/// crosses moves in by the crossing plus 0.5 deg; `None` if none is crossed.
+fn more_backoff(range: &ClinicalLimits, mc: &MonteCarlo, now: &Backoff) -> Option<Backoff> {
+    if mc.samples == 0 {
+        return None;
+    }
+    let mut b = *now;
+    let mut any = false;
+    for i in 0..NSEG {
+        let (Some([lo, hi]), r) = (range.get(i), mc.joints_deg[i]) else {
+            continue;
+        };
+        for (k, over) in [(0, lo - r[0]), (1, r[1] - hi)] {
+            if over > 0.0 {
+                b[i][k] += over + 0.5;
+                any = true;
+            }
+        }
+    }
+    any.then_some(b)
+}
+
 /// The joint limits a mesh solution touches (within 1e-4 rad), in words.
-fn binding_limits(
-    chain: &PlanarChain<NSEG>,
-    b: &crate::ocp::spec::Bounds,
-    phi: &[[f64; NSEG]],
-) -> String {
-    let names = ["hip flexion", "knee flexion", "ankle", "toes"];
+fn binding_limits(chain: &PlanarChain<NSEG>, b: &Bounds, phi: &[[f64; NSEG]]) -> String {
     let mut hit = Vec::new();
-    for (i, name) in names.iter().enumerate() {
+    for (i, name) in crate::rehab::protocol::MOTIONS.iter().enumerate() {
         let q: Vec<f64> = phi
             .iter()
             .map(|p| chain.relative_angles(&(*p).into())[i])
@@ -355,13 +420,15 @@ fn binding_limits(
 
 /// Solve the leg across the nominal and `spec.scenarios` perturbed legs at
 /// once from the nominal solution `x_nominal`; the result's `x` is the
-/// nominal scenario's (its torques are the shared schedule).
+/// nominal scenario's (its torques are the shared schedule). An
+/// equation-(7) restriction stays on the nominal part only: the linking
+/// rows carry it to the others.
 fn solve_scenarios(
     setup: &RehabSetup,
     file: &Path,
     ocp: &OcpSpec,
     x_nominal: &[f64],
-) -> Result<(crate::sqp::SqpResult, usize), AppError> {
+) -> Result<(SqpResult, usize), AppError> {
     use crate::rehab::robust::perturbed;
     use crate::rehab::scenarios::MultiScenarioNlp;
     use rand::SeedableRng;
@@ -375,6 +442,7 @@ fn solve_scenarios(
     let mut parts = vec![nominal.nlp];
     let mut other = scaled.clone();
     other.initial_state = Default::default();
+    other.harmonic_torques = None;
     for _ in 0..spec.scenarios {
         let c = perturbed(chain, spec.uncertainty.relative, &mut rng);
         parts.push(transcribe(&other, file, c)?.nlp);
@@ -393,10 +461,43 @@ fn solve_scenarios(
     Ok((r, n))
 }
 
+/// The inputs that shaped the result, as recorded in solution.json and summary.md.
+#[derive(Debug, Clone, Serialize)]
+pub struct RehabInputs {
+    /// Target mean thrust of both legs (N).
+    pub target_thrust: f64,
+    /// Peak torque caps per joint (N m; 0 = passive).
+    pub peak_torque: Vec<f64>,
+    /// Mean power cap per leg (W), if any.
+    pub max_mean_power: Option<f64>,
+    /// Safety margin (deg).
+    pub margin_deg: f64,
+    /// The surgeon's limits, if given (clinical deg).
+    pub extra_limits: Option<crate::rehab::protocol::ClinicalLimits>,
+    /// Their source.
+    pub extra_limits_source: Option<String>,
+    /// Source and quality of the healthy leg's ranges.
+    pub healthy_source: String,
+    /// See `healthy_source`.
+    pub healthy_quality: String,
+    /// Source of the anatomical limits on every joint.
+    pub anatomical_source: String,
+    /// The passive springs' rest angles (clinical deg per joint).
+    pub rest_deg: [f64; NSEG],
+    /// The uncertainty of the Monte Carlo.
+    pub uncertainty: crate::rehab::spec::UncertaintySpec,
+    /// Robust-design scenarios besides the nominal leg.
+    pub scenarios: usize,
+    /// Back-off rounds allowed.
+    pub robust: bool,
+    /// Mesh intervals per cycle.
+    pub intervals: usize,
+}
+
 /// The rehab section of solution.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct RehabReport {
-    /// Protocol id, condition and the stage's source.
+    /// Protocol id.
     pub protocol: String,
     /// The operation.
     pub condition: String,
@@ -404,19 +505,72 @@ pub struct RehabReport {
     pub week: f64,
     /// Source of the stage's limits.
     pub source: String,
+    /// How the week relates to the protocol's stages, when past its end.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stage_note: Option<String>,
     /// Precautions the sagittal model cannot enforce.
     pub precautions: Vec<String>,
     /// Kick frequency (Hz).
     pub frequency: f64,
-    /// Both legs' mean thrust (N).
+    /// The inputs that shaped the result.
+    pub inputs: RehabInputs,
+    /// Both legs' mean thrust with the prescribed schedule (N).
     pub total_mean_thrust: f64,
-    /// Both legs safe, nominally and under uncertainty.
+    /// The verdict (the prescribed schedule's, both legs).
+    pub verdict: Verdict,
+    /// `verdict.safe`.
     pub safe: bool,
     /// Operated leg first.
     pub legs: Vec<LegReport>,
 }
 
-/// solution.json of a rehab run: the operated leg's contract fields, then the rehab report.
+impl RehabReport {
+    /// The report of a run from its setup and both legs.
+    pub fn new(setup: &RehabSetup, legs: Vec<LegReport>) -> Self {
+        let (p, s) = (&setup.plan, &setup.spec);
+        let table = crate::rehab::protocol::shipped();
+        let verdict = Verdict::of(&legs, s.uncertainty.samples);
+        let rest = setup.chain.joints.rest;
+        RehabReport {
+            protocol: p.protocol.id.clone(),
+            condition: p.protocol.condition.clone(),
+            week: p.week,
+            source: p.stage.source.clone(),
+            stage_note: p.stage_note.clone(),
+            precautions: p.protocol.precautions.clone(),
+            frequency: s.kick.frequency,
+            inputs: RehabInputs {
+                target_thrust: s.target_thrust,
+                peak_torque: s.intensity.peak_torque.clone(),
+                max_mean_power: s.intensity.max_mean_power,
+                margin_deg: s.margin_deg,
+                extra_limits: s.extra_limits,
+                extra_limits_source: s.extra_limits.map(|_| {
+                    s.extra_limits_source
+                        .clone()
+                        .unwrap_or_else(|| "not stated in the problem file".into())
+                }),
+                healthy_source: table.healthy.source.clone(),
+                healthy_quality: table.healthy.quality.clone(),
+                anatomical_source: anatomy::SOURCE.to_string(),
+                rest_deg: std::array::from_fn(|i| {
+                    crate::rehab::protocol::clinical_deg(i, rest[i])
+                }),
+                uncertainty: s.uncertainty.clone(),
+                scenarios: s.scenarios,
+                robust: s.robust,
+                intervals: s.intervals,
+            },
+            total_mean_thrust: legs.iter().map(|l| l.prescribed.mean_thrust).sum(),
+            safe: verdict.safe,
+            verdict,
+            legs,
+        }
+    }
+}
+
+/// solution.json of a rehab run: the operated leg's prescribed schedule's
+/// contract fields, then the rehab report.
 #[derive(Serialize)]
 struct RehabSolution<'a> {
     #[serde(flatten)]
@@ -424,58 +578,64 @@ struct RehabSolution<'a> {
     rehab: &'a RehabReport,
 }
 
-/// Run, write `operated/` and `healthy/` (each a full optimize output),
-/// solution.json and summary.md; print the summary; exit 0 only if safe.
+/// The problem file of one schedule of one leg, runnable on its own: named
+/// `<name>_<leg>[_reference]` so that its results go to their own folder,
+/// with the rehab run's posture, springs (anatomical rest) and water.
+fn leg_problem(problem: &Problem, setup: &RehabSetup, ocp: &OcpSpec, tag: &str) -> Problem {
+    let mut p = problem.clone();
+    p.name = format!("{}_{tag}", problem.name);
+    p.description = Some(format!(
+        "{} of the rehab problem `{}`, written back by its run",
+        tag.replace('_', " "),
+        problem.name
+    ));
+    p.rehab = None;
+    p.posture = Some(setup.plan.posture);
+    let j = setup.chain.joints;
+    p.joints = Some(JointsSpec {
+        stiffness: Some(j.stiffness.iter().copied().collect()),
+        damping: Some(j.damping.iter().copied().collect()),
+        rest: Some(j.rest.iter().copied().collect()),
+    });
+    p.optimize = Some(ocp.clone());
+    p
+}
+
+/// Run, write `operated/` and `healthy/` (each the prescribed schedule's
+/// full optimize output, the reference in `reference/` inside it),
+/// problem.json, solution.json and summary.md; print the summary; exit 0
+/// only if the verdict is SAFE.
 pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
     let setup = setup(problem, file)?;
+    let mut progress = Progress::new();
     let mut legs = Vec::new();
-    let mut sols = Vec::new();
-    for (role, dir) in [(Role::Operated, "operated"), (Role::Healthy, "healthy")] {
-        let leg = solve_leg(&setup, file, role)?;
-        let mut leg_problem = problem.clone();
-        leg_problem.rehab = None;
-        leg_problem.posture = Some(setup.plan.posture);
-        leg_problem.optimize = Some(leg.ocp);
-        write_outputs(
-            &leg_problem,
-            &leg.transcribed,
-            &leg.solution,
-            &out.join(dir),
-        )?;
+    let mut top: Option<Solution> = None;
+    for role in [Role::Operated, Role::Healthy] {
+        let leg = solve_leg_with(&setup, file, role, &mut progress)?;
+        let dir = out.join(role_name(role));
+        for (s, sub, tag) in [
+            (&leg.prescribed, dir.clone(), role_name(role).to_string()),
+            (
+                &leg.reference,
+                dir.join("reference"),
+                format!("{}_reference", role_name(role)),
+            ),
+        ] {
+            let p = leg_problem(problem, &setup, &s.ocp, &tag);
+            write_outputs(&p, &s.transcribed, &s.solution, &sub)?;
+        }
+        top.get_or_insert(leg.prescribed.solution);
         legs.push(leg.report);
-        sols.push(leg.solution);
     }
-    let p = &setup.plan;
-    let report = RehabReport {
-        protocol: p.protocol.id.clone(),
-        condition: p.protocol.condition.clone(),
-        week: setup.spec.week,
-        source: p.stage.source.clone(),
-        precautions: p.protocol.precautions.clone(),
-        frequency: setup.spec.kick.frequency,
-        total_mean_thrust: legs.iter().map(|l| l.mean_thrust).sum(),
-        safe: legs.iter().all(|l| l.safe),
-        legs,
-    };
-    // the contract's verdict is the whole verdict: both legs, the replays
-    // and the Monte Carlo, never just the operated leg's own verification
-    let mut top = sols[0].clone();
+    progress.finish();
+    let report = RehabReport::new(&setup, legs);
+    // the contract's verdict is the whole verdict: both legs' prescribed
+    // schedules, their replays and Monte Carlo
+    let mut top = top.expect("two legs solved");
     top.verification.safe = report.safe;
-    if !report.safe {
-        let reasons: Vec<String> = report
-            .legs
-            .iter()
-            .filter(|l| !l.safe)
-            .map(|l| {
-                format!(
-                    "{} leg: {}",
-                    format!("{:?}", l.role).to_lowercase(),
-                    l.reason
-                )
-            })
-            .collect();
-        top.verification.reason = reasons.join("; ");
-    }
+    top.verification.reason = report.verdict.reasons.join("; ");
+    let p = out.join("problem.json");
+    write_json(&p, problem).map_err(write_err(&p))?;
     let sol_path = out.join("solution.json");
     write_json(
         &sol_path,
@@ -504,82 +664,222 @@ fn range_text(r: Option<[f64; 2]>) -> String {
     }
 }
 
+fn pair(r: [f64; 2]) -> String {
+    format!("{:.1} to {:.1}", r[0], r[1])
+}
+
+/// The joint table of both legs and both schedules.
+fn ranges_md(r: &RehabReport) -> String {
+    let mut m = String::from("| leg | schedule | joint | allowed (deg) | set by | nominal (deg) | Monte Carlo (deg) | worst vs limit (deg) |\n|---|---|---|---|---|---|---|---|\n");
+    for l in &r.legs {
+        for s in [&l.prescribed, &l.reference] {
+            for j in &s.joints {
+                let worst = match j.worst_limit_deg {
+                    Some(lim) if j.crosses() => {
+                        format!("**beyond {lim:.0} by {:.1}**", j.worst_excursion_deg)
+                    }
+                    Some(lim) => format!("{:.1} inside {lim:.0}", -j.worst_excursion_deg),
+                    None => "-".into(),
+                };
+                m.push_str(&format!(
+                    "| {} | {} | {} | {} | {} | {} | {} | {worst} |\n",
+                    role_name(l.role),
+                    s.label,
+                    j.joint,
+                    range_text(j.allowed_deg),
+                    j.limit_source,
+                    pair(j.nominal_deg),
+                    j.monte_carlo_deg.map_or("no samples".into(), pair),
+                ));
+            }
+        }
+    }
+    m
+}
+
+/// The margin and any robust back-off, in words.
+fn backoff_text(s: &ScheduleReport) -> String {
+    let mut parts = vec![format!("{:.1}", s.margin_deg)];
+    for (i, b) in s.backoff_deg.iter().enumerate() {
+        let name = crate::rehab::protocol::MOTIONS[i];
+        // knee flexion's floor is full extension
+        for (k, side) in [(0, "floor"), (1, "ceiling")] {
+            if b[k] > 0.0 {
+                parts.push(format!("{name} {side} {:.1}", b[k]));
+            }
+        }
+    }
+    parts.join(" + ")
+}
+
+/// The effort table of both legs and both schedules.
+fn effort_md(r: &RehabReport) -> String {
+    let mut m = String::from("| leg | schedule | status | margin + robust back-off (deg) | peak torque hip / knee / ankle / toes (N m) | mean power (W) | thrust, mesh / replay (N) | Monte Carlo |\n|---|---|---|---|---|---|---|---|\n");
+    for l in &r.legs {
+        for s in [&l.prescribed, &l.reference] {
+            let mc = &s.monte_carlo;
+            let mc_text = if mc.samples == 0 {
+                "no samples".to_string()
+            } else {
+                format!(
+                    "{} of {} inside, thrust {:.2}-{:.2} N",
+                    mc.samples - mc.unsafe_samples,
+                    mc.samples,
+                    mc.thrust_range[0],
+                    mc.thrust_range[1]
+                )
+            };
+            let t = s.peak_torque;
+            m.push_str(&format!(
+                "| {} | {} | {} ({} it, {:.1} s) | {} | {:.1} / {:.1} / {:.1} / {:.1} | {:.1} | {:.2} / {:.2} | {mc_text} |\n",
+                role_name(l.role),
+                s.label,
+                s.status,
+                s.iterations,
+                s.solve_seconds,
+                backoff_text(s),
+                t[0],
+                t[1],
+                t[2],
+                t[3],
+                s.mean_power,
+                s.mean_thrust,
+                s.nominal.mean_thrust_last_cycle
+            ));
+        }
+    }
+    m
+}
+
+/// The inputs that shaped the result, in words.
+fn inputs_md(r: &RehabReport) -> String {
+    let i = &r.inputs;
+    let mut m = format!(
+        "Inputs: target thrust {:.2} N (both legs); torque caps hip / knee / ankle / toes {} N m (0 = passive){}; margin {:.1} deg inside every limit.\n\n",
+        i.target_thrust,
+        i.peak_torque
+            .iter()
+            .map(|v| format!("{v:.0}"))
+            .collect::<Vec<_>>()
+            .join(" / "),
+        i.max_mean_power
+            .map_or(String::new(), |p| format!("; at most {p:.0} W mean power per leg")),
+        i.margin_deg
+    );
+    if let Some(x) = &i.extra_limits {
+        let given: Vec<String> = (0..NSEG)
+            .filter_map(|k| {
+                x.get(k).map(|v| {
+                    format!(
+                        "{} {}",
+                        crate::rehab::protocol::MOTIONS[k],
+                        range_text(Some(v))
+                    )
+                })
+            })
+            .collect();
+        m.push_str(&format!(
+            "Surgeon's limits (operated leg): {} deg; source: {}.\n\n",
+            given.join(", "),
+            i.extra_limits_source.as_deref().unwrap_or("not stated")
+        ));
+    }
+    m.push_str(&format!(
+        "Healthy-leg ranges: {} (quality: {}). Anatomical limits on every joint of both legs: {}. Passive springs at the anatomical rest (hip {:.0}, knee {:.0}, ankle dorsiflexion {:.0}, toe extension {:.0} deg).\n\n",
+        i.healthy_source, i.healthy_quality, i.anatomical_source, i.rest_deg[0], i.rest_deg[1], i.rest_deg[2], i.rest_deg[3]
+    ));
+    m
+}
+
 /// The clinician-readable summary.
 pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> String {
     let s = &setup.spec;
-    let mut m = String::new();
-    m.push_str(&format!(
+    let mut m = format!(
         "# {}: {} kick after {}, week {}\n\n",
         problem.name,
         format!("{:?}", s.kick.style).to_lowercase(),
         r.condition,
-        r.week
-    ));
+        crate::rehab::protocol::num(r.week)
+    );
+    m.push_str(&format!("**Verdict: {}**\n\n", r.verdict.headline()));
     m.push_str(&format!(
-        "**Verdict: {}**\n\n",
-        if r.safe {
-            "SAFE (nominal and under uncertainty)"
-        } else {
-            "NOT SAFE"
-        }
+        "The verdict is about the {} schedule, b + A cos(omega t - tau) per joint (what a person or a device can follow), re-simulated for {} cycles and checked on {} perturbed legs (SAFE needs at least {}: {}). The {} schedule is shown for comparison only.\n\n",
+        PRESCRIBED, s.uncertainty.cycles, r.verdict.samples, r.verdict.min_samples, r.verdict.min_samples_reason, REFERENCE
     ));
     m.push_str(&format!("Protocol `{}`: {}\n\n", r.protocol, r.source));
+    if let Some(n) = &r.stage_note {
+        m.push_str(&format!("Note: {n}.\n\n"));
+    }
     if !r.precautions.is_empty() {
         m.push_str(&format!(
             "Precautions not modelled in the sagittal plane: {}.\n\n",
             r.precautions.join("; ")
         ));
     }
-    m.push_str(&format!("Kick {:.2} Hz per leg, legs in antiphase, target thrust {:.2} N (both legs), achieved {:.2} N. Operated leg: {:?}.\n\n", s.kick.frequency, s.target_thrust, r.total_mean_thrust, s.operated_side));
-    m.push_str("| leg | joint | allowed (deg) | margin incl. robust back-off (deg) | achieved, nominal (deg) | worst case under uncertainty (deg) |\n|---|---|---|---|---|---|\n");
+    m.push_str(&format!(
+        "Kick {:.2} Hz per leg, legs in antiphase, target thrust {:.2} N (both legs), achieved {:.2} N with the prescribed schedule. Operated leg: {:?}.\n\n",
+        s.kick.frequency, s.target_thrust, r.total_mean_thrust, s.operated_side
+    ));
+    m.push_str(&inputs_md(r));
+    m.push_str(&ranges_md(r));
+    m.push('\n');
+    m.push_str(&effort_md(r));
+    m.push_str("\nPrescribed schedule per leg (N m, t in s):\n\n");
     for l in &r.legs {
-        let role = format!("{:?}", l.role).to_lowercase();
-        m.push_str(&format!(
-            "| {role} | hip flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n",
-            range_text(l.allowed.hip_flexion),
-            l.margin_deg,
-            l.nominal.hip_flexion_deg[0],
-            l.nominal.hip_flexion_deg[1],
-            l.monte_carlo.hip_flexion_deg[0],
-            l.monte_carlo.hip_flexion_deg[1]
-        ));
-        m.push_str(&format!(
-            "| {role} | knee flexion | {} | {:.1} | {:.1} to {:.1} | {:.1} to {:.1} |\n",
-            range_text(l.allowed.knee_flexion),
-            l.margin_deg,
-            l.nominal.knee_flexion_deg[0],
-            l.nominal.knee_flexion_deg[1],
-            l.monte_carlo.knee_flexion_deg[0],
-            l.monte_carlo.knee_flexion_deg[1]
-        ));
+        if let Some(c) = &l.prescribed.cosine {
+            let names = ["hip", "knee", "ankle", "toes"];
+            let terms: Vec<String> = (0..NSEG)
+                .filter(|&k| c.amplitude[k] != 0.0 || c.offset[k] != 0.0)
+                .map(|k| {
+                    format!(
+                        "{} {:.1} + {:.1} cos({:.2} (t - {:.3}))",
+                        names[k], c.offset[k], c.amplitude[k], c.omega, c.delay[k]
+                    )
+                })
+                .collect();
+            m.push_str(&format!(
+                "- {} leg: {}\n",
+                role_name(l.role),
+                terms.join("; ")
+            ));
+        }
     }
-    m.push_str("\n| leg | status | peak torque hip / knee (N m) | mean power (W) | thrust (N) | Monte Carlo | eq. (7) schedule |\n|---|---|---|---|---|---|---|\n");
-    for l in &r.legs {
-        let mc = &l.monte_carlo;
-        m.push_str(&format!(
-            "| {} | {} ({} it, {:.1} s) | {:.1} / {:.1} | {:.1} | {:.2} | {} of {} inside, thrust {:.2}-{:.2} N | hip {:.1} + {:.1} cos, knee {:.1} + {:.1} cos (N m): {}, thrust {:.2} N |\n",
-            format!("{:?}", l.role).to_lowercase(), l.status, l.iterations, l.solve_seconds, l.peak_torque[0], l.peak_torque[1], l.mean_power, l.mean_thrust,
-            mc.samples - mc.unsafe_samples, mc.samples, mc.thrust_range[0], mc.thrust_range[1],
-            l.cosine.offset[0], l.cosine.amplitude[0], l.cosine.offset[1], l.cosine.amplitude[1],
-            if l.cosine.safe {
-                format!("{}, inside the limits nominally and in every sample", l.cosine.status)
-            } else {
-                format!("{}, worst crossing {:.1} deg", l.cosine.status, l.cosine.monte_carlo.worst_crossing.max(l.cosine.nominal.max_crossing).to_degrees())
-            },
-            l.cosine.nominal.mean_thrust_last_cycle
-        ));
-    }
-    m.push_str("\nThe eq. (7) schedule is the same leg problem solved with every active torque restricted to b + A cos(omega t - tau) (a form a person or a device can follow), replayed as that closed-form law for the same cycles and Monte Carlo; its effort is higher than the free optimum's.\n");
-    m.push_str(&format!("\nUncertainty: every segment's mass and length and the water's density, C_d and C_a drawn independently within +/-{:.0}% ({} samples, seed {}, {} cycles each).\n\n", 100.0 * s.uncertainty.relative, s.uncertainty.samples, s.uncertainty.seed, s.uncertainty.cycles));
+    m.push_str(&format!("\nUncertainty: every segment's mass and length and the water's density, C_d and C_a drawn independently within +/-{:.0}% ({} samples, seed {}, {} cycles each; {} robust-design scenarios).\n\n", 100.0 * s.uncertainty.relative, s.uncertainty.samples, s.uncertainty.seed, s.uncertainty.cycles, s.scenarios));
     m.push_str("What would make it unsafe:\n\n");
     for l in &r.legs {
-        let role = format!("{:?}", l.role).to_lowercase();
+        let role = role_name(l.role);
         if !l.safe {
             m.push_str(&format!("- {role} leg: {}\n", l.reason));
+            continue;
         }
-        let spare = (-l.monte_carlo.worst_crossing).to_degrees();
-        m.push_str(&format!("- {role} leg: the closest approach to a clinical limit under uncertainty leaves {spare:.1} deg; larger parameter deviations, a higher thrust target or a stiffer joint than modelled eat into it.\n"));
+        let closest = l
+            .prescribed
+            .joints
+            .iter()
+            .max_by(|a, b| a.worst_excursion_deg.total_cmp(&b.worst_excursion_deg));
+        if let Some(j) = closest {
+            m.push_str(&format!("- {role} leg: the closest approach to a limit under uncertainty leaves {:.1} deg of {}; larger parameter deviations, a higher thrust target or a stiffer joint than modelled eat into it.\n", -j.worst_excursion_deg, j.joint));
+        }
     }
     m.push('\n');
     m
+}
+
+/// Whether a problem is a rehab one whose `--intervals` / `--transcription`
+/// overrides go to its `rehab` section.
+pub fn apply_overrides(
+    problem: &mut Problem,
+    intervals: Option<usize>,
+    transcription: Option<crate::ocp::spec::Scheme>,
+) -> bool {
+    let Some(r) = problem.rehab.as_mut() else {
+        return false;
+    };
+    if let Some(n) = intervals {
+        r.intervals = n;
+    }
+    if let Some(t) = transcription {
+        r.transcription = t;
+    }
+    true
 }

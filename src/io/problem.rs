@@ -128,6 +128,10 @@ pub struct JointsSpec {
     /// Damping (N m s/rad) on the relative rate.
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
+    /// Rest angles (relative, rad) the springs pull towards (default 0: the
+    /// leg straight; a rehab run writes the anatomical rest it used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest: Option<Vec<f64>>,
 }
 
 /// One value shared by every joint, or one per joint.
@@ -435,6 +439,19 @@ impl Problem {
                 joints.damping = vector(file, "joints.damping", c)?;
                 for i in 0..NSEG {
                     non_negative(file, &format!("joints.damping[{i}]"), joints.damping[i])?;
+                }
+            }
+            if let Some(r) = &j.rest {
+                joints.rest = vector(file, "joints.rest", r)?;
+                for i in 0..NSEG {
+                    if joints.rest[i].abs() > std::f64::consts::PI {
+                        return Err(InputError::new(
+                            file,
+                            format!("joints.rest[{i}]"),
+                            format!("{} rad is more than half a turn", joints.rest[i]),
+                            "give a relative angle within -pi..pi rad",
+                        ));
+                    }
                 }
             }
         }

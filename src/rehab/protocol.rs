@@ -15,6 +15,35 @@ use std::path::Path;
 /// The shipped protocol table, embedded at build time.
 pub const PROTOCOLS: &str = include_str!("../../data/protocols.json");
 
+/// The clinical motion measured at each joint, hip first.
+pub const MOTIONS: [&str; NSEG] = [
+    "hip flexion",
+    "knee flexion",
+    "ankle dorsiflexion",
+    "toe extension (MTP)",
+];
+
+/// The clinical angle (deg) of joint `i` at relative angle `q` (rad):
+/// hip flexion `= q_1`, knee flexion `= -q_2`, ankle dorsiflexion
+/// `= q_3 - 90 deg`, toe extension `= q_4`.
+pub fn clinical_deg(i: usize, q: f64) -> f64 {
+    match i {
+        0 => q.to_degrees(),
+        1 => -q.to_degrees(),
+        2 => q.to_degrees() - 90.0,
+        _ => q.to_degrees(),
+    }
+}
+
+/// The relative-angle interval (rad) of a clinical range `[lo, hi]` (deg) at joint `i`.
+pub fn relative_interval(i: usize, [lo, hi]: [f64; 2]) -> [f64; 2] {
+    match i {
+        1 => [(-hi).to_radians(), (-lo).to_radians()],
+        2 => [(lo + 90.0).to_radians(), (hi + 90.0).to_radians()],
+        _ => [lo.to_radians(), hi.to_radians()],
+    }
+}
+
 /// Sagittal joint ranges in clinical degrees (absent: not limited).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -25,9 +54,35 @@ pub struct ClinicalLimits {
     /// Knee flexion range (deg).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub knee_flexion: Option<[f64; 2]>,
+    /// Ankle dorsiflexion range (deg); plantarflexion is negative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ankle_dorsiflexion: Option<[f64; 2]>,
+    /// First-MTP (toe) extension range (deg); flexion is negative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub toe_extension: Option<[f64; 2]>,
 }
 
 impl ClinicalLimits {
+    /// The range of joint `i` (hip first).
+    pub fn get(&self, i: usize) -> Option<[f64; 2]> {
+        [
+            self.hip_flexion,
+            self.knee_flexion,
+            self.ankle_dorsiflexion,
+            self.toe_extension,
+        ][i]
+    }
+
+    /// The ranges from one entry per joint (hip first).
+    pub fn from_joints(r: [Option<[f64; 2]>; NSEG]) -> Self {
+        Self {
+            hip_flexion: r[0],
+            knee_flexion: r[1],
+            ankle_dorsiflexion: r[2],
+            toe_extension: r[3],
+        }
+    }
+
     /// The tighter of two sets of ranges, joint by joint.
     pub fn intersect(&self, other: &ClinicalLimits) -> ClinicalLimits {
         let both = |a: Option<[f64; 2]>, b: Option<[f64; 2]>| match (a, b) {
@@ -35,10 +90,14 @@ impl ClinicalLimits {
             (a, None) => a,
             (None, b) => b,
         };
-        ClinicalLimits {
-            hip_flexion: both(self.hip_flexion, other.hip_flexion),
-            knee_flexion: both(self.knee_flexion, other.knee_flexion),
-        }
+        Self::from_joints(std::array::from_fn(|i| both(self.get(i), other.get(i))))
+    }
+
+    /// Each joint's floor raised by `by[i][0]` and ceiling lowered by `by[i][1]` (deg).
+    pub fn shrunk(&self, by: &[[f64; 2]; NSEG]) -> ClinicalLimits {
+        Self::from_joints(std::array::from_fn(|i| {
+            self.get(i).map(|[lo, hi]| [lo + by[i][0], hi - by[i][1]])
+        }))
     }
 
     /// Relative-angle bounds (rad) with `margin_deg` taken off each side;
@@ -48,24 +107,20 @@ impl ClinicalLimits {
             lower: [f64::NEG_INFINITY; NSEG].into(),
             upper: [f64::INFINITY; NSEG].into(),
         };
-        if let Some([lo, hi]) = self.hip_flexion {
+        for i in 0..NSEG {
+            let Some([lo, hi]) = self.get(i) else {
+                continue;
+            };
             let (l, u) = (lo + margin_deg, hi - margin_deg);
             if l > u {
                 return Err(format!(
-                    "hip flexion [{lo}, {hi}] deg leaves nothing after the {margin_deg} deg margin"
+                    "{} [{lo}, {hi}] deg leaves nothing after the {margin_deg} deg margin",
+                    MOTIONS[i]
                 ));
             }
-            b.lower[0] = l.to_radians();
-            b.upper[0] = u.to_radians();
-        }
-        if let Some([lo, hi]) = self.knee_flexion {
-            let (l, u) = (lo + margin_deg, hi - margin_deg);
-            if l > u {
-                return Err(format!("knee flexion [{lo}, {hi}] deg leaves nothing after the {margin_deg} deg margin"));
-            }
-            // knee flexion = -q_2
-            b.lower[1] = (-u).to_radians();
-            b.upper[1] = (-l).to_radians();
+            let [ql, qu] = relative_interval(i, [l, u]);
+            b.lower[i] = ql;
+            b.upper[i] = qu;
         }
         Ok(b)
     }
@@ -105,6 +160,10 @@ pub struct Protocol {
     pub forbids_prone: bool,
     /// First week of pool work.
     pub pool_entry_week: f64,
+    /// First day of pool work, when the source gives a day (takes
+    /// precedence over `pool_entry_week`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pool_entry_day: Option<f64>,
     /// Where that comes from.
     pub pool_entry_source: String,
 }
@@ -138,14 +197,50 @@ pub fn shipped() -> ProtocolTable {
     serde_json::from_str(PROTOCOLS).expect("data/protocols.json parses (tested)")
 }
 
+impl Protocol {
+    /// First day of pool work after surgery.
+    pub fn pool_entry_days(&self) -> f64 {
+        self.pool_entry_day.unwrap_or(7.0 * self.pool_entry_week)
+    }
+
+    /// The week at which the last stage ends.
+    pub fn last_week(&self) -> f64 {
+        self.stages.iter().map(|s| s.weeks[1]).fold(0.0, f64::max)
+    }
+}
+
+/// A protocol's stage at a given week.
+#[derive(Debug, Clone, Copy)]
+pub struct StageAt<'a> {
+    /// The protocol.
+    pub protocol: &'a Protocol,
+    /// The stage containing the week, or the latest stage begun before it.
+    pub stage: &'a Stage,
+    /// The week is past the end of the protocol's last stage.
+    pub past_last_stage: bool,
+}
+
+/// A number for a message: plain with at most three decimals, or in
+/// scientific notation when very large or small.
+pub fn num(x: f64) -> String {
+    if !x.is_finite() || x.abs() >= 1e5 || (x != 0.0 && x.abs() < 1e-3) {
+        format!("{x:.3e}")
+    } else {
+        let s = format!("{x:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
 impl ProtocolTable {
-    /// The protocol `id` and its stage at `week`, or an error naming the field.
-    pub fn stage(
-        &self,
+    /// The protocol `id` and its stage at `week` (after pool entry), or an
+    /// error naming `field` (`rehab.week` or `rehab.day`).
+    pub fn stage<'a>(
+        &'a self,
         file: &Path,
+        field: &str,
         id: &str,
         week: f64,
-    ) -> Result<(&Protocol, &Stage), InputError> {
+    ) -> Result<StageAt<'a>, InputError> {
         let ids: Vec<&str> = self.protocols.iter().map(|p| p.id.as_str()).collect();
         let p = self.protocols.iter().find(|p| p.id == id).ok_or_else(|| {
             InputError::new(
@@ -155,37 +250,42 @@ impl ProtocolTable {
                 format!("use one of {} (data/protocols.json)", ids.join(", ")),
             )
         })?;
-        if !week.is_finite() || week < p.pool_entry_week {
+        let entry = p.pool_entry_days();
+        // within an hour: a week written with three decimals still counts
+        if !week.is_finite() || 7.0 * week < entry - 0.05 {
             return Err(InputError::new(
                 file,
-                "rehab.week",
+                field,
                 format!(
-                    "week {week} is before pool entry (week {}) for {}",
-                    p.pool_entry_week, p.condition
+                    "week {} (day {}) is before pool entry (day {}) for {}",
+                    num(week),
+                    num(7.0 * week),
+                    num(entry),
+                    p.condition
                 ),
                 format!(
-                    "use a week >= {} ({})",
-                    p.pool_entry_week, p.pool_entry_source
+                    "use rehab.day >= {} or rehab.week >= {} ({})",
+                    num(entry),
+                    num(entry / 7.0),
+                    p.pool_entry_source
                 ),
             ));
         }
-        let s = p
+        let stage = p
             .stages
             .iter()
             .find(|s| week >= s.weeks[0] && week < s.weeks[1])
-            .ok_or_else(|| {
-                let spans: Vec<String> = p
-                    .stages
+            .or_else(|| {
+                p.stages
                     .iter()
-                    .map(|s| format!("[{}, {})", s.weeks[0], s.weeks[1]))
-                    .collect();
-                InputError::new(
-                file,
-                "rehab.week",
-                format!("week {week} is in no stage of `{id}` (stages {})", spans.join(", ")),
-                "choose a week inside a stage, or give the surgeon's limits in rehab.extra_limits",
-            )
-            })?;
-        Ok((p, s))
+                    .filter(|s| s.weeks[0] <= week)
+                    .max_by(|a, b| a.weeks[0].total_cmp(&b.weeks[0]))
+            })
+            .expect("every protocol has a stage from week 0 (tested)");
+        Ok(StageAt {
+            protocol: p,
+            stage,
+            past_last_stage: week >= p.last_week(),
+        })
     }
 }

@@ -6,6 +6,7 @@ use crate::integrate::Dopri5Settings;
 use crate::io::problem::NSEG;
 use crate::model::water::Water;
 use crate::model::{PlanarChain, Segment, TorqueConvention};
+use super::protocol::clinical_deg;
 use crate::ocp::spec::Bounds;
 use crate::simulate::{output_times, simulate, Method};
 use crate::torque::{TableTorque, TorqueLaw};
@@ -36,10 +37,12 @@ pub struct Replay {
     /// Largest crossing of the given bounds by a relative joint angle (rad;
     /// <= 0: inside with that much to spare).
     pub max_crossing: f64,
-    /// Achieved hip flexion range (clinical deg).
-    pub hip_flexion_deg: [f64; 2],
-    /// Achieved knee flexion range (clinical deg).
-    pub knee_flexion_deg: [f64; 2],
+    /// Achieved clinical range per joint (deg; hip flexion, knee flexion,
+    /// ankle dorsiflexion, toe extension, see `protocol::clinical_deg`).
+    pub joints_deg: [[f64; 2]; NSEG],
+    /// Largest crossing of each joint's limits (deg; <= 0: inside with that
+    /// much to spare; -inf for a joint without limits).
+    pub crossing_deg: [f64; NSEG],
     /// Mean thrust over the last cycle (N).
     pub mean_thrust_last_cycle: f64,
     /// Mean active power over the last cycle (W).
@@ -74,32 +77,28 @@ pub fn replay(
         Method::Adaptive(settings),
     )
     .map_err(|e| e.to_string())?;
-    let mut crossing = f64::NEG_INFINITY;
-    let (mut hip, mut knee) = (
-        [f64::INFINITY, f64::NEG_INFINITY],
-        [f64::INFINITY, f64::NEG_INFINITY],
-    );
+    let mut crossing = [f64::NEG_INFINITY; NSEG];
+    let mut range = [[f64::INFINITY, f64::NEG_INFINITY]; NSEG];
     for phi in &tr.phi {
         let q = chain.relative_angles(&SVector::from(*phi));
         for i in 0..NSEG {
             if bounds.lower[i].is_finite() {
-                crossing = crossing.max(bounds.lower[i] - q[i]);
+                crossing[i] = crossing[i].max((bounds.lower[i] - q[i]).to_degrees());
             }
             if bounds.upper[i].is_finite() {
-                crossing = crossing.max(q[i] - bounds.upper[i]);
+                crossing[i] = crossing[i].max((q[i] - bounds.upper[i]).to_degrees());
             }
+            let c = clinical_deg(i, q[i]);
+            range[i] = [range[i][0].min(c), range[i][1].max(c)];
         }
-        let (h, k) = (q[0].to_degrees(), -q[1].to_degrees());
-        hip = [hip[0].min(h), hip[1].max(h)];
-        knee = [knee[0].min(k), knee[1].max(k)];
     }
     let last = tr
         .window_means(t_end - period, t_end)
         .unwrap_or([f64::NAN; 3]);
     Ok(Replay {
-        max_crossing: crossing,
-        hip_flexion_deg: hip,
-        knee_flexion_deg: knee,
+        max_crossing: crossing.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)).to_radians(),
+        joints_deg: range,
+        crossing_deg: crossing,
         mean_thrust_last_cycle: last[0],
         mean_power_last_cycle: last[2],
     })
@@ -145,19 +144,23 @@ pub struct MonteCarlo {
     pub relative: f64,
     /// Kick cycles replayed per sample.
     pub cycles: usize,
-    /// Worst crossing of the clinical limits over all samples (rad).
+    /// Worst crossing of the clinical limits over all samples (rad; -inf
+    /// without samples).
     pub worst_crossing: f64,
     /// Which sample was worst.
     pub worst_sample: usize,
     /// Samples that crossed a clinical limit (or failed to integrate).
     pub unsafe_samples: usize,
-    /// Smallest and largest last-cycle mean thrust (N).
+    /// Samples whose integration failed (counted in `unsafe_samples`).
+    pub failed_samples: usize,
+    /// Smallest and largest last-cycle mean thrust (N; null without samples).
     pub thrust_range: [f64; 2],
-    /// Widest achieved hip and knee flexion ranges over the samples (deg).
-    pub hip_flexion_deg: [f64; 2],
-    /// See `hip_flexion_deg`.
-    pub knee_flexion_deg: [f64; 2],
-    /// No sample crossed a clinical limit.
+    /// Widest achieved clinical range per joint over the samples (deg).
+    pub joints_deg: [[f64; 2]; NSEG],
+    /// Worst crossing of each joint's limits over the samples (deg; <= 0:
+    /// inside with that much to spare).
+    pub crossing_deg: [f64; NSEG],
+    /// Samples were drawn and none crossed a clinical limit.
     pub safe: bool,
 }
 
@@ -170,6 +173,19 @@ pub fn monte_carlo(
     spec: &UncertaintySpec,
     clinical: &Bounds,
 ) -> MonteCarlo {
+    monte_carlo_with_progress(chain, law, x0, period, spec, clinical, &mut |_| {})
+}
+
+/// [`monte_carlo`], calling `progress(k)` after the `k`-th sample.
+pub fn monte_carlo_with_progress(
+    chain: &PlanarChain<NSEG>,
+    law: &TorqueLaw<NSEG>,
+    x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+    period: f64,
+    spec: &UncertaintySpec,
+    clinical: &Bounds,
+    progress: &mut dyn FnMut(usize),
+) -> MonteCarlo {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let mut mc = MonteCarlo {
         samples: spec.samples,
@@ -179,10 +195,11 @@ pub fn monte_carlo(
         worst_crossing: f64::NEG_INFINITY,
         worst_sample: 0,
         unsafe_samples: 0,
+        failed_samples: 0,
         thrust_range: [f64::INFINITY, f64::NEG_INFINITY],
-        hip_flexion_deg: [f64::INFINITY, f64::NEG_INFINITY],
-        knee_flexion_deg: [f64::INFINITY, f64::NEG_INFINITY],
-        safe: true,
+        joints_deg: [[f64::INFINITY, f64::NEG_INFINITY]; NSEG],
+        crossing_deg: [f64::NEG_INFINITY; NSEG],
+        safe: false,
     };
     for s in 0..spec.samples {
         let c = perturbed(chain, spec.relative, &mut rng);
@@ -197,22 +214,21 @@ pub fn monte_carlo(
                 }
                 let t = r.mean_thrust_last_cycle;
                 mc.thrust_range = [mc.thrust_range[0].min(t), mc.thrust_range[1].max(t)];
-                mc.hip_flexion_deg = [
-                    mc.hip_flexion_deg[0].min(r.hip_flexion_deg[0]),
-                    mc.hip_flexion_deg[1].max(r.hip_flexion_deg[1]),
-                ];
-                mc.knee_flexion_deg = [
-                    mc.knee_flexion_deg[0].min(r.knee_flexion_deg[0]),
-                    mc.knee_flexion_deg[1].max(r.knee_flexion_deg[1]),
-                ];
+                for i in 0..NSEG {
+                    let (a, b) = (mc.joints_deg[i], r.joints_deg[i]);
+                    mc.joints_deg[i] = [a[0].min(b[0]), a[1].max(b[1])];
+                    mc.crossing_deg[i] = mc.crossing_deg[i].max(r.crossing_deg[i]);
+                }
             }
             Err(_) => {
                 mc.unsafe_samples += 1;
+                mc.failed_samples += 1;
                 mc.worst_crossing = f64::INFINITY;
                 mc.worst_sample = s;
             }
         }
+        progress(s + 1);
     }
-    mc.safe = mc.unsafe_samples == 0;
+    mc.safe = mc.samples > 0 && mc.unsafe_samples == 0;
     mc
 }

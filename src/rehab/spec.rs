@@ -2,8 +2,9 @@
 //! kick, an intensity cap, a goal, the safety margin and the uncertainty;
 //! and its translation into one collocation problem per leg.
 
-use super::protocol::{self, ClinicalLimits, Protocol, Stage};
-use crate::io::error::{finite, non_negative, positive, InputError};
+use super::anatomy;
+use super::protocol::{self, num, ClinicalLimits, Protocol, Stage, MOTIONS};
+use crate::io::error::InputError;
 use crate::io::problem::{vector, NSEG};
 use crate::io::water_spec::Posture;
 use crate::ocp::spec::{Bounds, OcpSpec};
@@ -75,7 +76,8 @@ pub struct UncertaintySpec {
     /// mass and length and of the water's density, C_d and C_a (default 0.1).
     #[serde(default = "d_rel")]
     pub relative: f64,
-    /// Monte Carlo samples (default 40).
+    /// Monte Carlo samples (default 40; SAFE needs at least
+    /// `verdict::MIN_MONTE_CARLO_SAMPLES`).
     #[serde(default = "d_samples")]
     pub samples: usize,
     /// Seed (ChaCha8), default 1.
@@ -116,8 +118,12 @@ impl Default for UncertaintySpec {
 pub struct RehabSpec {
     /// Protocol id in data/protocols.json.
     pub protocol: String,
-    /// Weeks since surgery.
-    pub week: f64,
+    /// Weeks since surgery (give this or `day`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub week: Option<f64>,
+    /// Days since surgery (instead of `week`, e.g. a pool entry on day 6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub day: Option<f64>,
     /// The operated side (the other leg follows the healthy ranges).
     pub operated_side: Side,
     /// The kick.
@@ -135,6 +141,10 @@ pub struct RehabSpec {
     /// with the protocol's for the operated leg.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub extra_limits: Option<ClinicalLimits>,
+    /// Where `extra_limits` come from (e.g. "Dr X, operation note of
+    /// 2026-03-02"); recorded in summary.md and solution.json.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extra_limits_source: Option<String>,
     /// Uncertainty for the robustness check.
     #[serde(default)]
     pub uncertainty: UncertaintySpec,
@@ -174,6 +184,9 @@ fn d_maxit() -> usize {
     800
 }
 
+/// Robust back-off per joint (floor, ceiling), clinical degrees.
+pub type Backoff = [[f64; 2]; NSEG];
+
 /// One leg's role.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -189,73 +202,205 @@ pub enum Role {
 pub struct RehabPlan {
     /// The protocol.
     pub protocol: Protocol,
-    /// Its stage at the week.
+    /// Its stage at the week (the last one past the protocol's end).
     pub stage: Stage,
-    /// Clinical ranges per leg (operated, healthy).
+    /// Weeks since surgery (from `week` or `day`).
+    pub week: f64,
+    /// How the week relates to the protocol's stages, when past its end.
+    pub stage_note: Option<String>,
+    /// Clinical ranges per leg (operated, healthy), anatomical limits included.
     pub ranges: [ClinicalLimits; 2],
+    /// Per leg and joint, which source sets the floor and the ceiling.
+    pub limit_sources: [[String; NSEG]; 2],
     /// Posture of the kick.
     pub posture: Posture,
     /// Kick period (s).
     pub period: f64,
 }
 
+/// Upper bounds of the section's counts and magnitudes (README, "Input
+/// limits"): each keeps a run within minutes and memory, and a magnitude
+/// within what a human leg can do.
+pub mod caps {
+    /// Weeks since surgery: two years.
+    pub const WEEK: f64 = 104.0;
+    /// Monte Carlo samples.
+    pub const SAMPLES: usize = 500;
+    /// Kick cycles per replay.
+    pub const CYCLES: usize = 20;
+    /// Robust-design scenarios besides the nominal leg.
+    pub const SCENARIOS: usize = 8;
+    /// Mesh intervals per cycle.
+    pub const INTERVALS: [usize; 2] = [4, 500];
+    /// SQP iterations per solve.
+    pub const MAX_ITERATIONS: usize = 5000;
+    /// Peak torque per joint (N m), generous bounds on adult joint strength
+    /// (hip, knee, ankle, toes), not clinical limits.
+    pub const PEAK_TORQUE: [f64; 4] = [300.0, 300.0, 150.0, 30.0];
+    /// Target thrust of both legs (N).
+    pub const THRUST: f64 = 100.0;
+    /// Mean power per leg (W).
+    pub const POWER: f64 = 500.0;
+    /// Safety margin (deg).
+    pub const MARGIN: f64 = 20.0;
+    /// Kick frequency (Hz).
+    pub const FREQUENCY: f64 = 5.0;
+}
+
+/// `v` within `[lo, hi]` (finite), else an error naming the field and range.
+pub fn in_range(
+    file: &Path,
+    field: &str,
+    v: f64,
+    [lo, hi]: [f64; 2],
+    unit: &str,
+    why: &str,
+) -> Result<f64, InputError> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        return Ok(v);
+    }
+    Err(InputError::new(
+        file,
+        field,
+        format!("{}{unit} is outside the allowed range {}-{}{unit}", num(v), num(lo), num(hi)),
+        why.to_string(),
+    ))
+}
+
+/// A count within `[lo, hi]`, else an error naming the field and range.
+pub fn count_in(
+    file: &Path,
+    field: &str,
+    n: usize,
+    [lo, hi]: [usize; 2],
+    why: &str,
+) -> Result<usize, InputError> {
+    if (lo..=hi).contains(&n) {
+        return Ok(n);
+    }
+    Err(InputError::new(
+        file,
+        field,
+        format!("{n} is outside the allowed range {lo}-{hi}"),
+        why.to_string(),
+    ))
+}
+
 impl RehabSpec {
-    /// Check the section against the protocol table.
-    pub fn plan(&self, file: &Path) -> Result<RehabPlan, InputError> {
-        let table = protocol::shipped();
-        let (p, s) = table.stage(file, &self.protocol, self.week)?;
-        positive(file, "rehab.kick.frequency", self.kick.frequency)?;
-        if self.kick.frequency > 5.0 {
+    /// Weeks since surgery from `week` or `day`, bounded.
+    pub fn weeks(&self, file: &Path) -> Result<(f64, &'static str), InputError> {
+        match (self.week, self.day) {
+            (Some(w), None) => Ok((
+                in_range(file, "rehab.week", w, [0.0, caps::WEEK], "", "give the weeks since surgery, 0-104")?,
+                "rehab.week",
+            )),
+            (None, Some(d)) => Ok((
+                in_range(file, "rehab.day", d, [0.0, 7.0 * caps::WEEK], "", "give the days since surgery, 0-728")? / 7.0,
+                "rehab.day",
+            )),
+            (Some(_), Some(_)) => Err(InputError::new(
+                file,
+                "rehab.day",
+                "is given together with rehab.week",
+                "give one of them",
+            )),
+            (None, None) => Err(InputError::new(
+                file,
+                "rehab.week",
+                "is missing",
+                "give the weeks (rehab.week) or days (rehab.day) since surgery",
+            )),
+        }
+    }
+
+    /// Every count and magnitude of the section within its allowed range.
+    fn check_ranges(&self, file: &Path) -> Result<(), InputError> {
+        let hz = self.kick.frequency;
+        if !(hz.is_finite() && hz > 0.0 && hz <= caps::FREQUENCY) {
             return Err(InputError::new(
                 file,
                 "rehab.kick.frequency",
-                format!("{} Hz is not a flutter kick", self.kick.frequency),
+                format!("{} Hz is not a flutter kick (allowed above 0, at most 5 Hz)", num(hz)),
                 "use 0.5-3 Hz (1.6 Hz is typical, ../shared/data/flutter_kick_parameters.csv)",
             ));
         }
-        non_negative(file, "rehab.target_thrust", self.target_thrust)?;
-        non_negative(file, "rehab.margin_deg", self.margin_deg)?;
-        let peak = vector(
-            file,
-            "rehab.intensity.peak_torque",
-            &self.intensity.peak_torque,
-        )?;
+        in_range(file, "rehab.target_thrust", self.target_thrust, [0.0, caps::THRUST], " N", "give the mean thrust of both legs, 0-100 N (4 N is a gentle tethered kick)")?;
+        in_range(file, "rehab.margin_deg", self.margin_deg, [0.0, caps::MARGIN], " deg", "use 0-20 deg (default 2)")?;
+        let peak = vector(file, "rehab.intensity.peak_torque", &self.intensity.peak_torque)?;
+        let names = ["hip", "knee", "ankle", "toes"];
         for i in 0..NSEG {
-            non_negative(file, &format!("rehab.intensity.peak_torque[{i}]"), peak[i])?;
+            let cap = caps::PEAK_TORQUE[i];
+            in_range(
+                file,
+                &format!("rehab.intensity.peak_torque[{i}]"),
+                peak[i],
+                [0.0, cap],
+                " N m",
+                &format!("the {} allows 0 (passive) to {} N m", names[i], num(cap)),
+            )?;
+        }
+        if peak[0] == 0.0 && peak[1] == 0.0 {
+            return Err(InputError::new(
+                file,
+                "rehab.intensity.peak_torque",
+                "caps the hip and the knee at 0 N m: no joint can drive the kick",
+                "give the hip or the knee a peak torque above 0 (default 60, 40, 0, 0)",
+            ));
         }
         if let Some(pw) = self.intensity.max_mean_power {
-            positive(file, "rehab.intensity.max_mean_power", pw)?;
+            if pw <= 0.0 {
+                return Err(InputError::new(file, "rehab.intensity.max_mean_power", format!("{} W leaves no power for a kick (allowed above 0, at most 500 W)", num(pw)), "give a positive power, or remove the field"));
+            }
+            in_range(file, "rehab.intensity.max_mean_power", pw, [0.0, caps::POWER], " W", "give at most 500 W per leg, or remove the field")?;
         }
         let u = &self.uncertainty;
-        non_negative(file, "rehab.uncertainty.relative", u.relative)?;
-        if u.relative >= 0.5 {
-            return Err(InputError::new(
-                file,
-                "rehab.uncertainty.relative",
-                format!(
-                    "{} is too wide for a perturbation of body and water parameters",
-                    u.relative
-                ),
-                "use a fraction below 0.5 (default 0.1)",
-            ));
+        in_range(file, "rehab.uncertainty.relative", u.relative, [0.0, 0.49], "", "use a fraction 0-0.49 (default 0.1)")?;
+        count_in(file, "rehab.uncertainty.samples", u.samples, [0, caps::SAMPLES], "use 0-500 samples (default 40; SAFE needs at least 20)")?;
+        count_in(file, "rehab.uncertainty.cycles", u.cycles, [1, caps::CYCLES], "re-simulate 1-20 cycles (default 3)")?;
+        count_in(file, "rehab.scenarios", self.scenarios, [0, caps::SCENARIOS], "use 0-8 scenarios (default 0; each adds the leg's whole problem)")?;
+        count_in(file, "rehab.intervals", self.intervals, caps::INTERVALS, "use 4-500 intervals per kick cycle (default 50)")?;
+        count_in(file, "rehab.max_iterations", self.max_iterations, [1, caps::MAX_ITERATIONS], "allow 1-5000 SQP iterations (default 800)")?;
+        Ok(())
+    }
+
+    /// The surgeon's limits: each range ordered and inside the anatomical one.
+    fn check_extra(&self, file: &Path, anatomical: &ClinicalLimits) -> Result<(), InputError> {
+        let Some(extra) = &self.extra_limits else {
+            return Ok(());
+        };
+        let keys = ["hip_flexion", "knee_flexion", "ankle_dorsiflexion", "toe_extension"];
+        for i in 0..NSEG {
+            let (Some([lo, hi]), Some([alo, ahi])) = (extra.get(i), anatomical.get(i)) else {
+                continue;
+            };
+            let field = format!("rehab.extra_limits.{}", keys[i]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(InputError::new(file, &field, format!("[{}, {}] deg is not a range", num(lo), num(hi)), "give [lowest, highest] in clinical degrees"));
+            }
+            if lo < alo || hi > ahi {
+                return Err(InputError::new(
+                    file,
+                    &field,
+                    format!(
+                        "[{}, {}] deg reaches outside the anatomical range {} to {} deg of {} (data/anatomical_rom.csv)",
+                        num(lo), num(hi), num(alo), num(ahi), MOTIONS[i]
+                    ),
+                    "give the surgeon's limits within the anatomical range",
+                ));
+            }
         }
-        if u.cycles == 0 {
-            return Err(InputError::new(
-                file,
-                "rehab.uncertainty.cycles",
-                "is 0",
-                "re-simulate at least one cycle (default 3)",
-            ));
-        }
-        if !(2..=2000).contains(&self.intervals) {
-            return Err(InputError::new(
-                file,
-                "rehab.intervals",
-                format!("{} intervals", self.intervals),
-                "use 2-2000 (default 50)",
-            ));
-        }
-        finite(file, "rehab.week", self.week)?;
+        Ok(())
+    }
+
+    /// Check the section against the protocol table and the anatomical limits.
+    pub fn plan(&self, file: &Path) -> Result<RehabPlan, InputError> {
+        let table = protocol::shipped();
+        let anatomical = anatomy::limits();
+        let (week, week_field) = self.weeks(file)?;
+        let at = table.stage(file, week_field, &self.protocol, week)?;
+        let (p, s) = (at.protocol, at.stage);
+        self.check_ranges(file)?;
+        self.check_extra(file, &anatomical)?;
         let posture = match self.kick.style {
             Style::Freestyle => Posture::Prone,
             Style::Backstroke => Posture::Supine,
@@ -272,11 +417,24 @@ impl RehabSpec {
                 "use \"backstroke\" (supine), or a protocol that allows prone lying",
             ));
         }
-        let mut operated = s.limits.intersect(&table.healthy.limits);
-        if let Some(extra) = &self.extra_limits {
-            operated = operated.intersect(extra);
-        }
-        let ranges = [operated, table.healthy.limits];
+        let surgeon = self.extra_limits.unwrap_or_default();
+        // past the last stage the surgeon's limits replace the protocol's
+        let stage_limits = if at.past_last_stage && self.extra_limits.is_some() {
+            ClinicalLimits::default()
+        } else {
+            s.limits
+        };
+        let stage_note = at.past_last_stage.then(|| {
+            let end = num(p.last_week());
+            if self.extra_limits.is_some() {
+                format!("week {} is past the last stage of `{}` (ends week {end}): the surgeon's limits (rehab.extra_limits) replace the protocol's", num(week), p.id)
+            } else {
+                format!("week {} is past the last stage of `{}` (ends week {end}): that stage's limits are kept; give the surgeon's limits in rehab.extra_limits to replace them", num(week), p.id)
+            }
+        });
+        let healthy = table.healthy.limits.intersect(&anatomical);
+        let operated = stage_limits.intersect(&surgeon).intersect(&healthy);
+        let ranges = [operated, healthy];
         for (r, who) in ranges.iter().zip(["operated", "healthy"]) {
             r.to_bounds(self.margin_deg).map_err(|e| {
                 InputError::new(
@@ -287,28 +445,45 @@ impl RehabSpec {
                 )
             })?;
         }
+        let named = [
+            (surgeon, "surgeon"),
+            (stage_limits, "protocol"),
+            (table.healthy.limits, "healthy ranges"),
+            (anatomical, "anatomical"),
+        ];
+        let limit_sources = [
+            sources(&operated, &named),
+            sources(&healthy, &named[2..]),
+        ];
         Ok(RehabPlan {
             protocol: p.clone(),
             stage: s.clone(),
+            week,
+            stage_note,
             ranges,
+            limit_sources,
             posture,
             period: 1.0 / self.kick.frequency,
         })
     }
 
-    /// The collocation problem of one leg, with its limits backed off by
-    /// `backoff_deg` beyond the margin (robust rounds).
-    pub fn leg_ocp(&self, plan: &RehabPlan, role: Role, backoff_deg: f64) -> OcpSpec {
+    /// The collocation problem of one leg, with each limit's floor and
+    /// ceiling moved in by `backoff_deg[joint]` (clinical deg, robust
+    /// rounds) beyond the margin.
+    pub fn leg_ocp(&self, plan: &RehabPlan, role: Role, backoff_deg: &Backoff) -> OcpSpec {
         let range = match role {
             Role::Operated => plan.ranges[0],
             Role::Healthy => plan.ranges[1],
         };
         let b = range
-            .to_bounds(self.margin_deg + backoff_deg)
+            .shrunk(backoff_deg)
+            .to_bounds(self.margin_deg)
             .unwrap_or_else(|_| range.to_bounds(self.margin_deg).expect("checked by plan"));
         let opt = |v: f64| if v.is_finite() { json!(v) } else { json!(null) };
         let peak = &self.intensity.peak_torque;
         let w = 2.0 * std::f64::consts::PI * self.kick.frequency;
+        let pi = std::f64::consts::PI;
+        let foot = 75f64.to_radians();
         let mut cycle = json!({ "min_mean_thrust": self.target_thrust / 2.0 });
         if let Some(pw) = self.intensity.max_mean_power {
             cycle["max_mean_power"] = json!(pw);
@@ -325,7 +500,9 @@ impl RehabSpec {
                 "effort": 1.0,
                 // weight 0: the travelling wave only seeds the solver
                 "tracking": { "weight": 0.0, "reference": { "sinusoid": {
-                    "offset": std::f64::consts::PI,
+                    // the leg trailing straight, the foot in the middle of
+                    // its anatomical range (15 deg plantarflexion)
+                    "offset": [pi, pi, pi + foot, pi + foot],
                     "amplitude": [0.1, 0.3, 0.35, 0.4],
                     "omega": w,
                     "phase": [std::f64::consts::FRAC_PI_2, 0.6, 0.0, -0.6]
@@ -347,6 +524,27 @@ impl RehabSpec {
         });
         serde_json::from_value(spec).expect("the rehab OCP template is a valid optimize section")
     }
+}
+
+/// Per joint, which of `named` (tightest first) sets the floor and the ceiling.
+fn sources(r: &ClinicalLimits, named: &[(ClinicalLimits, &str)]) -> [String; NSEG] {
+    std::array::from_fn(|i| {
+        let Some(b) = r.get(i) else {
+            return String::new();
+        };
+        let side = |k: usize| {
+            named
+                .iter()
+                .find(|(l, _)| l.get(i).is_some_and(|x| x[k] == b[k]))
+                .map_or("", |(_, n)| *n)
+        };
+        let (lo, hi) = (side(0), side(1));
+        if lo == hi {
+            lo.to_string()
+        } else {
+            format!("{lo} / {hi}")
+        }
+    })
 }
 
 /// The clinical limits of a leg as relative-angle bounds without margin.
