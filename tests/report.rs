@@ -26,8 +26,9 @@ fn run_knee() -> PathBuf {
         .arg(&out)
         .output()
         .unwrap();
+    // 0 SAFE, 1 not safe: the report is written either way
     assert!(
-        st.status.code() == Some(0),
+        matches!(st.status.code(), Some(0 | 1)),
         "rehab_knee: {}",
         String::from_utf8_lossy(&st.stderr)
     );
@@ -55,7 +56,7 @@ fn span(v: &[f64]) -> [f64; 2] {
 }
 
 /// Check one leg's prescription against its schedule re-simulated here.
-fn check_leg(sol: &Value, leg: usize, cycles: usize) {
+fn check_leg(sol: &Value, leg_sol: &Value, leg: usize, cycles: usize) {
     let path = Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/problems/rehab_knee.json"
@@ -63,7 +64,8 @@ fn check_leg(sol: &Value, leg: usize, cycles: usize) {
     let mut problem = load(path).unwrap();
     problem.posture = Some(Posture::Prone);
     let chain = problem.chain(path).unwrap();
-    let c = &sol["rehab"]["legs"][leg]["cosine"];
+    let c = &sol["rehab"]["legs"][leg]["prescribed"]["cosine"];
+    let p = &sol["prescription"]["legs"][leg];
     let omega = c["omega"].as_f64().unwrap();
     let law = CosineTorque {
         amplitude: v4(&c["amplitude"]),
@@ -78,8 +80,9 @@ fn check_leg(sol: &Value, leg: usize, cycles: usize) {
         &TorqueLaw::Cosine(law.clone()),
         TorqueConvention::Joint,
         0.0,
-        v4(&c["initial_phi"]),
-        v4(&c["initial_dphi"]),
+        // the schedule's own start: the leg's solution at t = 0
+        v4(&leg_sol["phi"][0]),
+        v4(&leg_sol["dphi"][0]),
         &t,
         Method::Rk4 {
             step: period / 4000.0,
@@ -88,13 +91,13 @@ fn check_leg(sol: &Value, leg: usize, cycles: usize) {
     .unwrap();
     // README, Conventions: prone pelvis at pi; hip flexion = q1, knee
     // flexion = -q2, ankle dorsiflexion = q3 - 90 deg, toe extension = q4
-    let (mut hip, mut knee, mut ankle_pf, mut toe, mut tip_y) =
+    let (mut hip, mut knee, mut ankle_df, mut toe, mut tip_y) =
         (vec![], vec![], vec![], vec![], vec![]);
     for phi in &tr.phi {
         let d = |x: f64| x.to_degrees();
         hip.push(d(phi[0] - std::f64::consts::PI));
         knee.push(-d(phi[1] - phi[0]));
-        ankle_pf.push(90.0 - d(phi[2] - phi[1]));
+        ankle_df.push(d(phi[2] - phi[1]) - 90.0);
         toe.push(d(phi[3] - phi[2]));
         tip_y.push(
             (0..4)
@@ -102,11 +105,10 @@ fn check_leg(sol: &Value, leg: usize, cycles: usize) {
                 .sum::<f64>(),
         );
     }
-    let p = &sol["prescription"]["legs"][leg];
     for (name, mine) in [
         ("hip_flexion_deg", &hip),
         ("knee_flexion_deg", &knee),
-        ("ankle_plantarflexion_deg", &ankle_pf),
+        ("ankle_dorsiflexion_deg", &ankle_df),
         ("toe_extension_deg", &toe),
     ] {
         let got = arr(&p[name]);
@@ -141,8 +143,11 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
     assert!((pr["kicks_per_minute"].as_f64().unwrap() - 96.0).abs() < 1e-9);
     let cycles = pr["cycles"].as_u64().unwrap() as usize;
     assert!(cycles >= 3);
-    for leg in 0..2 {
-        check_leg(&sol, leg, cycles);
+    for (leg, dir) in ["operated", "healthy"].iter().enumerate() {
+        let text = std::fs::read_to_string(out.join(dir).join("solution.json")).unwrap();
+        let leg_sol: Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(leg_sol["time"][0].as_f64(), Some(0.0));
+        check_leg(&sol, &leg_sol, leg, cycles);
     }
     assert!(!pr["cues"].as_array().unwrap().is_empty());
     let notes = pr["intensity"].as_array().unwrap();
@@ -159,7 +164,7 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
     for word in [
         "Hip flexion",
         "Knee flexion",
-        "Ankle plantarflexion",
+        "Ankle dorsiflexion",
         "Toe extension",
         "angle (deg)",
         "Monte Carlo min-max",

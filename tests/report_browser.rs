@@ -92,7 +92,12 @@ fn report_html_renders_with_verdict_prescription_and_every_figure() {
             .unwrap_or_else(|| panic!("no #{id} in the rendered DOM"));
         dom[start..].to_string()
     };
-    assert!(section("verdict").contains("Verdict: SAFE"));
+    let verdict = section("verdict");
+    if code == Some(0) {
+        assert!(verdict.contains("Verdict: SAFE (nominal and under uncertainty)"));
+    } else {
+        assert!(verdict.contains("Verdict: NOT SAFE"));
+    }
     let table = section("prescription-table");
     for row in [
         "kicks/min",

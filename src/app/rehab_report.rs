@@ -6,26 +6,26 @@ use super::rehab_task::{RehabReport, RehabSetup};
 use super::AppError;
 use crate::io::problem::Problem;
 use crate::io::water_spec::Posture;
-use crate::rehab::protocol::ClinicalLimits;
+use crate::rehab::protocol::{ClinicalLimits, MOTIONS};
+use crate::rehab::verdict::role_name;
 use crate::report::{self, prescription::Prescription, PrescribedLeg, ReportInput, VerdictView};
 use crate::torque::CosineTorque;
 use nalgebra::SVector;
 use std::path::Path;
 
-/// A clinical range in words.
-fn range_words(r: Option<[f64; 2]>) -> String {
-    r.map_or("not limited".to_string(), |[a, b]| {
-        format!("{a:.0} to {b:.0} deg")
-    })
-}
-
-/// Limits as one line: "hip flexion ...; knee flexion ...".
+/// Limits as one line: "hip flexion -20 to 120 deg; knee flexion ...".
 fn limits_words(l: &ClinicalLimits) -> String {
-    format!(
-        "hip flexion {}; knee flexion {}",
-        range_words(l.hip_flexion),
-        range_words(l.knee_flexion)
-    )
+    let v: Vec<String> = (0..4)
+        .filter_map(|i| {
+            l.get(i)
+                .map(|[a, b]| format!("{} {a:.0} to {b:.0} deg", MOTIONS[i]))
+        })
+        .collect();
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.join("; ")
+    }
 }
 
 /// The inputs that shaped the result, for the report.
@@ -46,11 +46,24 @@ fn inputs(setup: &RehabSetup, r: &RehabReport) -> Vec<(String, String)> {
             "surgeon's limits".into(),
             s.extra_limits
                 .as_ref()
-                .map_or("none given".to_string(), limits_words),
+                .map_or("none given".to_string(), |l| {
+                    format!(
+                        "{} (source: {})",
+                        limits_words(l),
+                        r.inputs
+                            .extra_limits_source
+                            .as_deref()
+                            .unwrap_or("not stated")
+                    )
+                }),
         ),
         (
             "operated leg, limits applied".into(),
             limits_words(&setup.plan.ranges[0]),
+        ),
+        (
+            "stage".into(),
+            r.stage_note.clone().unwrap_or_else(|| r.source.clone()),
         ),
         (
             "healthy leg, limits applied".into(),
@@ -63,10 +76,10 @@ fn inputs(setup: &RehabSetup, r: &RehabReport) -> Vec<(String, String)> {
         (
             "kick".into(),
             format!(
-                "{:?}, {} Hz per leg, legs in antiphase",
-                s.kick.style, s.kick.frequency
-            )
-            .to_lowercase(),
+                "{}, {} Hz per leg, legs in antiphase",
+                format!("{:?}", s.kick.style).to_lowercase(),
+                s.kick.frequency
+            ),
         ),
         (
             "target thrust".into(),
@@ -113,6 +126,10 @@ fn sources(setup: &RehabSetup) -> Vec<String> {
             "Healthy leg: {}",
             crate::rehab::protocol::shipped().healthy.source
         ),
+        format!(
+            "Anatomical limits on every joint: {}",
+            crate::rehab::anatomy::SOURCE
+        ),
     ];
     for b in crate::report::prescription::bases() {
         s.push(format!(
@@ -125,40 +142,38 @@ fn sources(setup: &RehabSetup) -> Vec<String> {
 }
 
 /// The report's view of the run, with each leg's prescribed schedule.
-pub fn report_input(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> ReportInput {
+pub fn report_input(
+    problem: &Problem,
+    setup: &RehabSetup,
+    r: &RehabReport,
+    starts: &[([f64; 4], [f64; 4])],
+) -> Result<ReportInput, AppError> {
     let s = &setup.spec;
     let caps: [f64; 4] =
         std::array::from_fn(|j| s.intensity.peak_torque.get(j).copied().unwrap_or(0.0));
-    let legs = r
-        .legs
-        .iter()
-        .map(|l| PrescribedLeg {
+    let mut legs = Vec::new();
+    for (l, x0) in r.legs.iter().zip(starts) {
+        let c = l.prescribed.cosine.as_ref().ok_or_else(|| {
+            AppError::Failed(format!(
+                "{} leg: the prescribed schedule has no eq. (7) law",
+                role_name(l.role)
+            ))
+        })?;
+        legs.push(PrescribedLeg {
             role: l.role,
             law: CosineTorque {
-                amplitude: l.cosine.amplitude.into(),
-                omega: SVector::repeat(l.cosine.omega),
-                delay: l.cosine.delay.into(),
-                offset: l.cosine.offset.into(),
+                amplitude: c.amplitude.into(),
+                omega: SVector::repeat(c.omega),
+                delay: c.delay.into(),
+                offset: c.offset.into(),
             },
-            x0: (l.cosine.initial_phi.into(), l.cosine.initial_dphi.into()),
+            x0: (x0.0.into(), x0.1.into()),
             allowed: l.allowed,
-            margin_deg: l.margin_deg,
+            margin_deg: l.prescribed.margin_deg,
             caps,
-        })
-        .collect();
-    let reasons = r
-        .legs
-        .iter()
-        .filter(|l| !l.safe)
-        .map(|l| {
-            format!(
-                "{} leg: {}",
-                format!("{:?}", l.role).to_lowercase(),
-                l.reason
-            )
-        })
-        .collect();
-    ReportInput {
+        });
+    }
+    Ok(ReportInput {
         name: problem.name.clone(),
         heading: format!(
             "{} kick after {}, week {}",
@@ -172,12 +187,8 @@ pub fn report_input(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> R
         precautions: r.precautions.clone(),
         verdict: VerdictView {
             safe: r.safe,
-            headline: if r.safe {
-                "SAFE (nominal and under uncertainty)".into()
-            } else {
-                "NOT SAFE".into()
-            },
-            reasons,
+            headline: r.verdict.headline(),
+            reasons: r.verdict.reasons.clone(),
         },
         inputs: inputs(setup, r),
         sources: sources(setup),
@@ -191,18 +202,20 @@ pub fn report_input(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> R
         operated_side: format!("{:?}", s.operated_side).to_lowercase(),
         uncertainty: s.uncertainty.clone(),
         legs,
-    }
+    })
 }
 
 /// Compute the prescription and write the figures and report.html into
 /// `out`; returns the prescription and its summary.md section.
+/// `starts` holds each leg's prescribed schedule's state at `t = 0`.
 pub fn write(
     problem: &Problem,
     setup: &RehabSetup,
     r: &RehabReport,
+    starts: &[([f64; 4], [f64; 4])],
     out: &Path,
 ) -> Result<(Prescription, String), AppError> {
-    let input = report_input(problem, setup, r);
+    let input = report_input(problem, setup, r, starts)?;
     let p = report::prescribe(&input).map_err(AppError::Failed)?;
     report::write(out, &input, &p).map_err(AppError::Failed)?;
     let md = report::markdown(&p.prescription, &input.operated_side);

@@ -24,11 +24,7 @@ pub struct FigureLeg<'a> {
 
 /// A clinical range of joint `j` (deg), if limited.
 fn range(l: &ClinicalLimits, j: usize) -> Option<[f64; 2]> {
-    match j {
-        0 => l.hip_flexion,
-        1 => l.knee_flexion,
-        _ => None,
-    }
+    l.get(j)
 }
 
 /// joint_angles.svg: one panel per joint, both legs on the same axes, each
@@ -82,7 +78,11 @@ pub fn angles(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotEr
             EnvelopePanel {
                 panel: Panel {
                     title: &titles[j],
-                    y_label: "angle (deg)",
+                    y_label: if j == 2 {
+                        "angle (deg; - = plantarflexion)"
+                    } else {
+                        "angle (deg)"
+                    },
                     series: legs
                         .iter()
                         .zip(&names)

@@ -121,6 +121,7 @@ pub fn prescribe(input: &ReportInput) -> Result<Prescribed, String> {
         legs.push(prescription::leg_prescription(
             leg.role,
             &leg.law,
+            (leg.x0.0.into(), leg.x0.1.into()),
             &tr,
             leg.allowed,
         ));
@@ -255,13 +256,13 @@ pub fn rows(p: &Prescription) -> Vec<[String; 4]> {
             String::new(),
         ],
         [
-            "ankle plantarflexion arc (deg)".into(),
-            arc(o.ankle_plantarflexion_deg),
-            arc(h.ankle_plantarflexion_deg),
+            "ankle dorsiflexion arc (deg; - = plantarflexion)".into(),
+            arc(o.ankle_dorsiflexion_deg),
+            arc(h.ankle_dorsiflexion_deg),
             String::new(),
         ],
         [
-            "toe extension arc (deg)".into(),
+            "toe (MTP) extension arc (deg)".into(),
             arc(o.toe_extension_deg),
             arc(h.toe_extension_deg),
             String::new(),

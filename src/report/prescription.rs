@@ -20,9 +20,9 @@ pub struct LegPrescription {
     pub hip_flexion_deg: [f64; 2],
     /// Knee flexion arc (deg).
     pub knee_flexion_deg: [f64; 2],
-    /// Ankle plantarflexion arc (deg; `90 - q_3`).
-    pub ankle_plantarflexion_deg: [f64; 2],
-    /// Toe extension arc (deg; `q_4`).
+    /// Ankle dorsiflexion arc (deg; `q_3 - 90`, negative: plantarflexion).
+    pub ankle_dorsiflexion_deg: [f64; 2],
+    /// Toe (MTP) extension arc (deg; `q_4`).
     pub toe_extension_deg: [f64; 2],
     /// Vertical excursion of the toe tip, highest minus lowest (cm).
     pub toe_excursion_cm: f64,
@@ -42,6 +42,10 @@ pub struct LegPrescription {
     pub torque_delay_s: [f64; NSEG],
     /// The clinical ranges allowed (deg).
     pub allowed: ClinicalLimits,
+    /// The schedule's initial angles `phi` (rad) at `t = 0`, where the replay starts.
+    pub initial_phi: [f64; NSEG],
+    /// Its initial rates `phi'` (rad/s).
+    pub initial_dphi: [f64; NSEG],
 }
 
 /// The operated leg's demand as a percentage of the healthy leg's.
@@ -87,6 +91,7 @@ pub struct Prescription {
 pub fn leg_prescription(
     role: Role,
     law: &CosineTorque<NSEG>,
+    x0: ([f64; NSEG], [f64; NSEG]),
     trace: &Trace,
     allowed: ClinicalLimits,
 ) -> LegPrescription {
@@ -95,7 +100,7 @@ pub fn leg_prescription(
         role,
         hip_flexion_deg: arc(0),
         knee_flexion_deg: arc(1),
-        ankle_plantarflexion_deg: arc(2),
+        ankle_dorsiflexion_deg: arc(2),
         toe_extension_deg: arc(3),
         toe_excursion_cm: 100.0 * toe_excursion(trace),
         peak_torque_nm: std::array::from_fn(|j| law.offset[j].abs() + law.amplitude[j].abs()),
@@ -106,6 +111,8 @@ pub fn leg_prescription(
         torque_amplitude_nm: law.amplitude.into(),
         torque_delay_s: law.delay.into(),
         allowed,
+        initial_phi: x0.0,
+        initial_dphi: x0.1,
     }
 }
 
@@ -130,6 +137,22 @@ fn hip_words(v: f64) -> String {
         format!("{:.0} deg of extension", -v)
     } else {
         format!("{v:.0} deg of flexion")
+    }
+}
+
+/// An ankle arc (dorsiflexion deg, negative plantarflexion) in words.
+fn ankle_words([lo, hi]: [f64; 2]) -> String {
+    let one = |v: f64| {
+        if v < 0.0 {
+            format!("{:.0} deg of plantarflexion", -v)
+        } else {
+            format!("{v:.0} deg of dorsiflexion")
+        }
+    };
+    if hi <= 0.0 {
+        format!("{:.0} and {:.0} deg of plantarflexion", -hi, -lo)
+    } else {
+        format!("{} and {}", one(lo), one(hi))
     }
 }
 
@@ -172,11 +195,11 @@ pub fn cues(kick_hz: f64, leg: &LegPrescription, passive: [bool; NSEG]) -> Vec<S
             "The knee straightens fully and bends to at most {k1:.0} deg{ceiling}."
         ));
     }
-    let [a0, a1] = leg.ankle_plantarflexion_deg;
+    let ankle = ankle_words(leg.ankle_dorsiflexion_deg);
     c.push(if passive[2] {
-        format!("Let the ankle stay relaxed: the water points the foot, {a0:.0} to {a1:.0} deg of plantarflexion.")
+        format!("Let the ankle stay relaxed: the water moves the foot between {ankle}.")
     } else {
-        format!("The ankle works between {a0:.0} and {a1:.0} deg of plantarflexion.")
+        format!("The ankle works between {ankle}.")
     });
     if passive[3] {
         c.push("Let the toes stay relaxed.".to_string());

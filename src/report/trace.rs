@@ -2,9 +2,9 @@
 //! angles, the toe tip's path, torques and power, sampled over the replayed
 //! kick cycles; and the Monte Carlo envelope of the clinical angles.
 //!
-//! Clinical angles (README, Conventions), in degrees: hip flexion `= q_1`,
-//! knee flexion `= -q_2`, ankle plantarflexion `= 90 - q_3` (`q_3 = 0` is
-//! the foot in line with the shank), toe extension `= q_4`.
+//! Clinical angles (README, Conventions; `rehab::protocol::clinical_deg`),
+//! in degrees: hip flexion `= q_1`, knee flexion `= -q_2`, ankle
+//! dorsiflexion `= q_3 - 90` (negative: plantarflexion), toe extension `= q_4`.
 
 use crate::integrate::Dopri5Settings;
 use crate::io::problem::NSEG;
@@ -18,23 +18,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-/// Clinical names of the four joint angles, in the order of [`clinical_deg`].
-pub const CLINICAL_NAMES: [&str; NSEG] = [
-    "hip flexion",
-    "knee flexion",
-    "ankle plantarflexion",
-    "toe extension",
-];
+/// Clinical names of the four joint angles, hip first.
+pub use crate::rehab::protocol::MOTIONS as CLINICAL_NAMES;
 
-/// Clinical angles (deg) of relative angles `q` (rad): hip flexion, knee
-/// flexion, ankle plantarflexion, toe extension.
+/// Clinical angles (deg) of relative angles `q` (rad), hip first.
 pub fn clinical_deg(q: &SVector<f64, NSEG>) -> [f64; NSEG] {
-    [
-        q[0].to_degrees(),
-        -q[1].to_degrees(),
-        90.0 - q[2].to_degrees(),
-        q[3].to_degrees(),
-    ]
+    std::array::from_fn(|i| crate::rehab::protocol::clinical_deg(i, q[i]))
 }
 
 /// A schedule replayed on one leg.
