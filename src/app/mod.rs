@@ -6,6 +6,7 @@ pub mod bench;
 pub mod fit_task;
 pub mod full3d_task;
 pub mod optimize_task;
+pub mod programme_task;
 pub mod rehab_report;
 pub mod rehab_task;
 pub mod simulate_task;

@@ -122,7 +122,10 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<Solution, AppEr
 
 /// The command-line entry: run, print a one-screen summary, exit code.
 pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
-    if problem.rehab.is_some() {
+    if let Some(r) = &problem.rehab {
+        if r.weeks.is_some() {
+            return super::programme_task::run_cli(problem, file, out);
+        }
         return super::rehab_task::run_cli(problem, file, out);
     }
     let sol = run(problem, file, out)?;

@@ -609,6 +609,28 @@ fn leg_problem(problem: &Problem, setup: &RehabSetup, ocp: &OcpSpec, tag: &str) 
 /// problem.json, solution.json and summary.md; print the summary; exit 0
 /// only if the verdict is SAFE.
 pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
+    let done = run(problem, file, out)?;
+    print!("{}", done.summary);
+    println!("results        {}", out.display());
+    Ok(if done.report.safe {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// A finished rehab run: what solution.json and summary.md hold.
+pub struct RehabRun {
+    /// The rehab section of solution.json (verdict, both legs).
+    pub report: RehabReport,
+    /// The prescription.
+    pub prescription: crate::report::prescription::Prescription,
+    /// summary.md as written.
+    pub summary: String,
+}
+
+/// Run and write every output of a rehab problem into `out`, quietly.
+pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<RehabRun, AppError> {
     let setup = setup(problem, file)?;
     let mut progress = Progress::new();
     let mut legs = Vec::new();
@@ -657,12 +679,10 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
     let md = summary_md(problem, &setup, &report) + &prescription_md;
     let md_path = out.join("summary.md");
     crate::io::write_atomic(&md_path, md.as_bytes()).map_err(write_err(&md_path))?;
-    print!("{md}");
-    println!("results        {}", out.display());
-    Ok(if report.safe {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
+    Ok(RehabRun {
+        report,
+        prescription,
+        summary: md,
     })
 }
 

@@ -611,6 +611,9 @@ impl Problem {
                 }
                 self.simulation(file)?;
             }
+            Task::Optimize if self.rehab.as_ref().is_some_and(|r| r.weeks.is_some()) => {
+                crate::app::programme_task::week_problems(self, file)?;
+            }
             Task::Optimize if self.rehab.is_some() => {
                 crate::app::rehab_task::setup(self, file)?;
             }

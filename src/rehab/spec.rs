@@ -124,6 +124,11 @@ pub struct RehabSpec {
     /// Days since surgery (instead of `week`, e.g. a pool entry on day 6).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub day: Option<f64>,
+    /// A programme over several weeks instead of one `week`: `[first, last]`
+    /// runs every whole week from first to last, `{"list": [...]}` the weeks
+    /// listed; each week is designed and verified on its own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weeks: Option<WeeksSpec>,
     /// The operated side (the other leg follows the healthy ranges).
     pub operated_side: Side,
     /// The kick.
@@ -182,6 +187,63 @@ fn d_intervals() -> usize {
 }
 fn d_maxit() -> usize {
     800
+}
+
+/// The weeks of a programme.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum WeeksSpec {
+    /// `[first, last]`: every whole week from `first` to `last`.
+    Range([f64; 2]),
+    /// `{"list": [w1, w2, ...]}`: these weeks.
+    List {
+        /// The weeks, in order.
+        list: Vec<f64>,
+    },
+}
+
+/// Most weeks one programme may run.
+pub const MAX_PROGRAMME_WEEKS: usize = 52;
+
+impl WeeksSpec {
+    /// The weeks, checked: finite, 0-104, at most [`MAX_PROGRAMME_WEEKS`].
+    pub fn weeks(&self, file: &Path) -> Result<Vec<f64>, InputError> {
+        let bad = |why: String| {
+            Err(InputError::new(
+                file,
+                "rehab.weeks",
+                why,
+                format!("give [first, last] within 0-{} (every week between), or {{\"list\": [weeks]}}, at most {MAX_PROGRAMME_WEEKS} weeks", caps::WEEK),
+            ))
+        };
+        let ok = |w: f64| w.is_finite() && (0.0..=caps::WEEK).contains(&w);
+        let v: Vec<f64> = match self {
+            WeeksSpec::Range([a, b]) => {
+                if !(ok(*a) && ok(*b) && a <= b) {
+                    return bad(format!("[{a}, {b}] is not a range of weeks"));
+                }
+                if b - a >= MAX_PROGRAMME_WEEKS as f64 {
+                    return bad(format!(
+                        "[{a}, {b}] spans more than {MAX_PROGRAMME_WEEKS} weeks"
+                    ));
+                }
+                (0..)
+                    .map(|k| a + k as f64)
+                    .take_while(|w| *w <= b + 1e-9)
+                    .collect()
+            }
+            WeeksSpec::List { list } => {
+                if list.is_empty() || list.len() > MAX_PROGRAMME_WEEKS {
+                    return bad(format!("lists {} weeks", list.len()));
+                }
+                if let Some(w) = list.iter().find(|w| !ok(**w)) {
+                    return bad(format!("week {w} is outside 0-{}", caps::WEEK));
+                }
+                list.clone()
+            }
+        };
+        Ok(v)
+    }
 }
 
 /// Robust back-off per joint (floor, ceiling), clinical degrees.

@@ -9,6 +9,7 @@
 pub mod figures;
 pub mod html;
 pub mod prescription;
+pub mod programme;
 pub mod trace;
 
 use crate::io::problem::NSEG;
