@@ -183,6 +183,17 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
         assert!(kick.contains(word), "kick.svg lacks {word:?}");
     }
     assert!(!kick.contains("frames shifted"));
+    // each leg's own optimize output speaks degrees too; solver diagnostics apart
+    for dir in ["operated", "healthy"] {
+        let leg = out.join(dir);
+        let angles = std::fs::read_to_string(leg.join("joint_angles.svg")).unwrap();
+        assert!(angles.contains("Knee flexion") && angles.contains("angle (deg)"));
+        assert!(!angles.contains("(rad)"));
+        let stick = std::fs::read_to_string(leg.join("stick.svg")).unwrap();
+        assert!(stick.contains("pool floor") && !stick.contains("frames shifted"));
+        assert!(leg.join("diagnostics").join("convergence.svg").exists());
+        assert!(!leg.join("convergence.svg").exists());
+    }
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     // self-contained: nothing loaded from elsewhere
     for tag in ["<link", "<script", "<img", "src=", "@import"] {

@@ -216,32 +216,52 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
         .iter()
         .map(|p| chain.relative_angles(&(*p).into()).into())
         .collect();
-    let qcol = columns(&q);
+    // clinical degrees (README, Conventions): hip flexion, knee flexion,
+    // ankle dorsiflexion, toe extension
+    let clinical: Vec<[f64; NSEG]> = q
+        .iter()
+        .map(|r| std::array::from_fn(|i| crate::rehab::protocol::clinical_deg(i, r[i])))
+        .collect();
+    let qcol = columns(&clinical);
     let phicol = columns(&sol.phi);
     let refcol = columns(&t.nlp.objective.reference);
     let has_ref = t.nlp.objective.tracking > 0.0;
-    let joint = ["hip q1", "knee q2", "ankle q3", "toes q4"];
-    let titles = [
-        "hip: q1 = phi1 - pelvis",
-        "knee: q2 = phi2 - phi1",
-        "ankle: q3 = phi3 - phi2",
-        "toes: q4 = phi4 - phi3",
-    ];
+    let motions = crate::rehab::protocol::MOTIONS;
+    let titles: Vec<String> = motions
+        .iter()
+        .map(|m| {
+            let mut s = m.to_string();
+            s[..1].make_ascii_uppercase();
+            s
+        })
+        .collect();
     let lim = &t.limits.relative;
+    let to_clinical = |i: usize| {
+        let (a, b) = (
+            crate::rehab::protocol::clinical_deg(i, lim.lower[i]),
+            crate::rehab::protocol::clinical_deg(i, lim.upper[i]),
+        );
+        (a.min(b), a.max(b))
+    };
     let panels: Vec<Panel> = (0..NSEG)
         .map(|i| Panel {
-            title: titles[i],
-            y_label: "relative angle (rad)",
+            title: &titles[i],
+            y_label: if i == 2 {
+                "angle (deg; - = plantarflexion)"
+            } else {
+                "angle (deg)"
+            },
             series: vec![Series {
-                name: joint[i],
+                name: motions[i],
                 x: time,
                 y: &qcol[i],
             }],
             bands: if lim.lower[i].is_finite() || lim.upper[i].is_finite() {
+                let (lo, hi) = to_clinical(i);
                 vec![Band {
                     name: "joint limits",
-                    lower: lim.lower[i],
-                    upper: lim.upper[i],
+                    lower: lo,
+                    upper: hi,
                 }]
             } else {
                 vec![]
@@ -251,7 +271,7 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
     let p = out.join("joint_angles.svg");
     plot::panel_plot(
         &p,
-        &format!("{name}: joint angles and limits"),
+        &format!("{name}: joint angles (clinical degrees) and limits"),
         "time t (s)",
         &panels,
     )
@@ -316,19 +336,45 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
         &p,
         &format!("{name}: optimal torques ({})", sol.torque_convention),
         "time t (s)",
-        "torque (N m; model units for Model P)",
+        if matches!(problem.model, crate::io::problem::ModelSpec::Paper) {
+            "torque (model units: Model P is normalised)"
+        } else {
+            "torque (N m)"
+        },
         &series,
         &[],
     )
     .map_err(plot_err(&p))?;
     let p = out.join("stick.svg");
     let frames = super::simulate_task::stick_frames(chain, time, &sol.phi, 9);
-    plot::stick_strip(
-        &p,
-        &format!("{name}: optimal motion"),
-        &frames,
-        super::simulate_task::leg_length(chain) * 1.2,
-    )
+    let posture = problem.posture.unwrap_or(if chain.water.is_some() {
+        crate::io::water_spec::Posture::Prone
+    } else {
+        crate::io::water_spec::Posture::Hanging
+    });
+    if chain.water.is_some() && posture != crate::io::water_spec::Posture::Hanging {
+        // in the pool: overlaid figures, surface, floor and swimming direction
+        let up = posture.frame().1;
+        let flip = |pts: &[(f64, f64)]| pts.iter().map(|&(x, y)| (x, up * y)).collect::<Vec<_>>();
+        let leg = plot::KickLeg {
+            name: "side view in the pool",
+            frames: frames.iter().map(|f| flip(&f.points)).collect(),
+            toe_path: sol
+                .phi
+                .iter()
+                .filter_map(|p| chain.joint_positions(&(*p).into()).last().copied())
+                .map(|(x, y)| (x, up * y))
+                .collect(),
+        };
+        plot::kick_figure(&p, &format!("{name}: optimal motion"), &[leg])
+    } else {
+        plot::stick_strip(
+            &p,
+            &format!("{name}: optimal motion"),
+            &frames,
+            super::simulate_task::leg_length(chain) * 1.2,
+        )
+    }
     .map_err(plot_err(&p))?;
     let it: Vec<f64> = sol.history.iter().map(|h| h.iteration as f64).collect();
     let viol: Vec<f64> = sol.history.iter().map(|h| h.violation).collect();
@@ -363,7 +409,8 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
             y: &alpha,
         },
     ];
-    let p = out.join("convergence.svg");
+    // solver diagnostics apart from what a clinician reads
+    let p = out.join("diagnostics").join("convergence.svg");
     plot::log_history_plot(
         &p,
         &format!("{name}: SQP convergence"),

@@ -46,9 +46,10 @@ fn cells(r: &WeekRow) -> [String; 9] {
     [
         format!("{}", r.week),
         format!(
-            "hip {}, knee {}",
+            "hip {}, knee {}, ankle {}",
             range(r.allowed.get(0)),
-            range(r.allowed.get(1))
+            range(r.allowed.get(1)),
+            range(r.allowed.get(2))
         ),
         a(0),
         a(1),
@@ -89,7 +90,10 @@ pub fn markdown(name: &str, rows: &[WeekRow]) -> String {
     for r in rows.iter().filter(|r| !r.safe) {
         m.push_str(&format!("- week {}: {}\n", r.week, r.reasons.join("; ")));
     }
-    m.push_str(&format!("\nLimits per week: {}.\n", MOTIONS.join(", ")));
+    m.push_str(&format!(
+        "\nAllowed ranges are clinical degrees ({}); the stage per week:\n\n",
+        MOTIONS.join(", ")
+    ));
     for r in rows {
         m.push_str(&format!("- week {}: {}\n", r.week, r.stage));
     }
