@@ -62,9 +62,10 @@ fn report_html_renders_with_verdict_prescription_and_every_figure() {
         .arg(&out)
         .output()
         .unwrap();
-    assert_eq!(
-        st.status.code(),
-        Some(0),
+    // 0 SAFE, 1 not safe: the report is written either way and must say which
+    let code = st.status.code();
+    assert!(
+        matches!(code, Some(0 | 1)),
         "{}",
         String::from_utf8_lossy(&st.stderr)
     );
