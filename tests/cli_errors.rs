@@ -795,3 +795,254 @@ fn thrust_on_a_dry_leg_and_a_second_leg_without_a_period_are_rejected() {
     });
     assert_rejected(&sb, &p, &p, &["field `second_leg`", "cosine"]);
 }
+
+// ------------------------------------------- issue 13: bounded rehab input
+
+/// A sentinel "earlier result" in `out/`, that a rejected run must leave alone.
+fn earlier_result(sb: &Sandbox) -> (PathBuf, Vec<u8>) {
+    let out = sb.path("out");
+    fs::create_dir_all(&out).unwrap();
+    let text = b"{\"earlier\": true}".to_vec();
+    fs::write(out.join("solution.json"), &text).unwrap();
+    (out, text)
+}
+
+/// Rejected at load by the run and by `check` with exit 2 and one line
+/// naming the field; the earlier result in `out/` untouched.
+#[track_caller]
+fn assert_refused(sb: &Sandbox, p: &Path, needles: &[&str]) -> String {
+    let (out, before) = earlier_result(sb);
+    let run = sb.run_problem(p, &out);
+    let line = assert_bad(&run, p, needles);
+    assert_eq!(
+        fs::read(out.join("solution.json")).unwrap(),
+        before,
+        "earlier result changed"
+    );
+    assert_eq!(fs::read_dir(&out).unwrap().count(), 1, "files written");
+    let chk = sb.check(p);
+    assert_eq!(assert_bad(&chk, p, needles), line, "check and run disagree");
+    line
+}
+
+fn rehab_knee() -> Value {
+    shipped("rehab_knee.json")
+}
+
+#[test]
+fn oversized_rehab_counts_are_refused_at_load() {
+    let sb = Sandbox::new("rehab-counts");
+    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
+        (
+            "samples",
+            Box::new(|v| v["rehab"]["uncertainty"]["samples"] = json!(1_000_000_000u64)),
+            "rehab.uncertainty.samples",
+        ),
+        (
+            "cycles",
+            Box::new(|v| v["rehab"]["uncertainty"]["cycles"] = json!(100_000_000u64)),
+            "rehab.uncertainty.cycles",
+        ),
+        (
+            "cycles0",
+            Box::new(|v| v["rehab"]["uncertainty"]["cycles"] = json!(0)),
+            "rehab.uncertainty.cycles",
+        ),
+        (
+            "scenarios",
+            Box::new(|v| v["rehab"]["scenarios"] = json!(100_000)),
+            "rehab.scenarios",
+        ),
+        (
+            "intervals",
+            Box::new(|v| v["rehab"]["intervals"] = json!(1_000_000)),
+            "rehab.intervals",
+        ),
+        (
+            "iterations",
+            Box::new(|v| v["rehab"]["max_iterations"] = json!(0)),
+            "rehab.max_iterations",
+        ),
+        (
+            "iterations_big",
+            Box::new(|v| v["rehab"]["max_iterations"] = json!(10_000_000)),
+            "rehab.max_iterations",
+        ),
+    ];
+    for (tag, edit, field) in cases {
+        let p = variant(&sb, &format!("{tag}.json"), rehab_knee(), |v| edit(v));
+        let line = assert_refused(&sb, &p, &[&format!("field `{field}`"), "allowed range"]);
+        assert!(!line.contains("optimize."), "{line}");
+    }
+}
+
+#[test]
+fn implausible_rehab_magnitudes_are_refused_at_load() {
+    let sb = Sandbox::new("rehab-magnitudes");
+    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &[&str])> = vec![
+        (
+            "torque",
+            Box::new(|v| v["rehab"]["intensity"]["peak_torque"] = json!([1e308, 40, 0, 0])),
+            &["rehab.intensity.peak_torque[0]", "allowed range 0-300 N m"],
+        ),
+        (
+            "zero",
+            Box::new(|v| v["rehab"]["intensity"]["peak_torque"] = json!([0, 0, 0, 0])),
+            &["rehab.intensity.peak_torque", "no joint can drive"],
+        ),
+        (
+            "thrust",
+            Box::new(|v| v["rehab"]["target_thrust"] = json!(1e6)),
+            &["rehab.target_thrust", "allowed range 0-100 N"],
+        ),
+        (
+            "power",
+            Box::new(|v| v["rehab"]["intensity"]["max_mean_power"] = json!(1e9)),
+            &["rehab.intensity.max_mean_power", "500 W"],
+        ),
+        (
+            "margin",
+            Box::new(|v| v["rehab"]["margin_deg"] = json!(90)),
+            &["rehab.margin_deg", "allowed range 0-20 deg"],
+        ),
+        (
+            "limits",
+            Box::new(|v| v["rehab"]["extra_limits"] = json!({"hip_flexion": [-500, 1000]})),
+            &[
+                "rehab.extra_limits.hip_flexion",
+                "anatomical range -30 to 120 deg",
+            ],
+        ),
+        (
+            "ankle",
+            Box::new(|v| v["rehab"]["extra_limits"] = json!({"ankle_dorsiflexion": [-80, 10]})),
+            &[
+                "rehab.extra_limits.ankle_dorsiflexion",
+                "anatomical range -50 to 20 deg",
+            ],
+        ),
+        (
+            "week",
+            Box::new(|v| v["rehab"]["week"] = json!(1e300)),
+            &["rehab.week", "1.000e300", "allowed range 0-104"],
+        ),
+        (
+            "day5",
+            Box::new(|v| {
+                v["rehab"].as_object_mut().unwrap().remove("week");
+                v["rehab"]["day"] = json!(5)
+            }),
+            &["rehab.day", "pool entry (day 6)", "day 6"],
+        ),
+        (
+            "weekday",
+            Box::new(|v| v["rehab"]["day"] = json!(10)),
+            &["rehab.day", "together with rehab.week"],
+        ),
+    ];
+    for (tag, edit, needles) in cases {
+        let p = variant(&sb, &format!("{tag}.json"), rehab_knee(), |v| edit(v));
+        let line = assert_refused(&sb, &p, needles);
+        assert!(line.len() < 400, "long line: {line}");
+    }
+}
+
+#[test]
+fn a_free_foot_in_water_is_refused() {
+    let sb = Sandbox::new("free-foot");
+    let p = variant(&sb, "adult.json", rehab_knee(), |v| {
+        v["model"] = json!({"preset": "adult", "body_mass": 75, "height": 1.78});
+        v["water"] = json!({});
+    });
+    assert_refused(
+        &sb,
+        &p,
+        &[
+            "field `joints.stiffness`",
+            "ankle is passive",
+            "flap freely",
+        ],
+    );
+}
+
+#[test]
+fn fit_starts_and_file_shapes_are_refused() {
+    let sb = Sandbox::new("fit-starts-shapes");
+    let p = variant(&sb, "starts.json", shipped("fit_gait.json"), |v| {
+        v["fit"]["solver"]["multistart"] = json!({"starts": 10_000_000u64, "seed": 1})
+    });
+    let line = assert_bad(
+        &sb.check(&p),
+        &p,
+        &["fit.solver.multistart.starts", "allowed range 1-1000"],
+    );
+    assert!(!line.is_empty());
+    let arr = sb.write(
+        "array.json",
+        &format!("[{}]", serde_json::to_string(&rehab_knee()).unwrap()),
+    );
+    let line = assert_refused(&sb, &arr, &["holds an array, not a problem"]);
+    assert!(!line.contains("[0]"), "{line}");
+    let nul = variant(&sb, "nul.json", rehab_knee(), |v| {
+        v["name"] = json!("knee\u{0}x")
+    });
+    assert_refused(&sb, &nul, &["field `name`", "control characters"]);
+}
+
+#[test]
+fn command_line_overrides_name_what_they_apply_to() {
+    let sb = Sandbox::new("rehab-overrides");
+    let p = sb.write_json("knee.json", &rehab_knee());
+    let (out, before) = earlier_result(&sb);
+    let o = sb.run(&[
+        "--problem",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--intervals",
+        "100000",
+    ]);
+    let line = assert_bad(&o, &p, &["field `rehab.intervals`", "allowed range 4-500"]);
+    assert!(!line.contains("Optimize"), "{line}");
+    assert_eq!(fs::read(out.join("solution.json")).unwrap(), before);
+    let s = sb.write_json("sim.json", &good_simulate());
+    let o = sb.run(&["--problem", s.to_str().unwrap(), "--intervals", "10"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("a `simulate` problem"), "{err}");
+}
+
+#[test]
+fn weeks_past_the_last_stage_and_day_entry_are_accepted() {
+    let sb = Sandbox::new("rehab-weeks");
+    let cases: Vec<(&str, Value)> = vec![
+        ("tka8", {
+            let mut v = rehab_knee();
+            v["rehab"]["week"] = json!(8);
+            v
+        }),
+        ("tka8_surgeon", {
+            let mut v = rehab_knee();
+            v["rehab"]["week"] = json!(8);
+            v["rehab"]["extra_limits"] = json!({"knee_flexion": [0, 120]});
+            v
+        }),
+        ("acl6", {
+            let mut v = rehab_knee();
+            v["rehab"]["protocol"] = json!("acl");
+            v["rehab"]["week"] = json!(6);
+            v
+        }),
+        ("tka_day6", {
+            let mut v = rehab_knee();
+            v["rehab"].as_object_mut().unwrap().remove("week");
+            v["rehab"]["day"] = json!(6);
+            v
+        }),
+    ];
+    for (tag, v) in cases {
+        let p = sb.write_json(&format!("{tag}.json"), &v);
+        let o = sb.check(&p);
+        assert_eq!(o.status.code(), Some(0), "{tag}: {}", stderr(&o));
+    }
+}

@@ -11,6 +11,7 @@ use swimleg::rehab::cosine::fit_mean_and_first_harmonic;
 use swimleg::rehab::protocol::{shipped, ClinicalLimits};
 use swimleg::rehab::robust::monte_carlo;
 use swimleg::rehab::spec::{Role, UncertaintySpec};
+use swimleg::rehab::verdict::{Verdict, VerdictStatus};
 use swimleg::torque::{CosineTorque, TorqueLaw};
 
 type V4 = SVector<f64, 4>;
@@ -50,8 +51,10 @@ fn protocols_carry_sources_and_map_onto_the_relative_angles() {
     }
     // TKA, week 1: knee flexion 0-90 deg; with a 2 deg margin, knee
     // flexion = -q_2 in [2, 88] deg, i.e. q_2 in [-88, -2] deg
-    let (_, stage) = t.stage(Path::new("x.json"), "tka", 1.0).unwrap();
-    let b = stage.limits.to_bounds(2.0).unwrap();
+    let at = t
+        .stage(Path::new("x.json"), "rehab.week", "tka", 1.0)
+        .unwrap();
+    let b = at.stage.limits.to_bounds(2.0).unwrap();
     assert!((b.lower[1] - (-88f64).to_radians()).abs() < 1e-15);
     assert!((b.upper[1] - (-2f64).to_radians()).abs() < 1e-15);
     let h = t.healthy.limits.to_bounds(2.0).unwrap();
@@ -60,7 +63,7 @@ fn protocols_carry_sources_and_map_onto_the_relative_angles() {
     // intersecting keeps the tighter side of each joint
     let x = ClinicalLimits {
         hip_flexion: Some([-5.0, 200.0]),
-        knee_flexion: None,
+        ..Default::default()
     };
     let i = t.healthy.limits.intersect(&x);
     assert_eq!(i.hip_flexion, Some([-5.0, 120.0]));
@@ -132,48 +135,153 @@ fn monte_carlo_is_reproducible_with_its_seed() {
     assert!(a.thrust_range[0] < a.thrust_range[1]);
 }
 
-fn operated(p: &Problem, file: &Path) -> swimleg::app::rehab_task::LegReport {
+fn operated(p: &Problem, file: &Path) -> swimleg::rehab::verdict::LegReport {
     let s: RehabSetup = setup(p, file).unwrap();
     solve_leg(&s, file, Role::Operated).unwrap().report
 }
 
-/// Tightening the operated knee to 30 deg of flexion changes the schedule
-/// (the default kick flexes the knee beyond 45 deg), and the re-simulated
-/// kick then stays inside 30 deg less the margin nominally, and inside 30
-/// deg in every Monte Carlo sample.
+/// Tightening the operated knee to 30 deg of flexion changes the prescribed
+/// schedule (the default kick flexes the knee beyond 45 deg), and the
+/// re-simulated kick then stays inside 30 deg less the margin (and any
+/// back-off) nominally; the verdict agrees with the Monte Carlo's ranges.
 #[test]
 fn a_tightened_limit_changes_the_schedule_and_is_respected() {
     let (p, file) = knee_problem();
-    let base = operated(&p, file);
-    assert!(base.safe, "{}", base.reason);
+    let fast = |r: &mut swimleg::rehab::spec::RehabSpec| {
+        r.uncertainty.samples = 20;
+        r.robust = false;
+    };
+    let base = operated(&with(&p, fast), file).prescribed;
     assert!(
-        base.nominal.knee_flexion_deg[1] > 45.0,
+        base.nominal.joints_deg[1][1] > 45.0,
         "{:?}",
-        base.nominal.knee_flexion_deg
+        base.nominal.joints_deg
     );
     let tight = with(&p, |r| {
+        fast(r);
         r.extra_limits = Some(ClinicalLimits {
-            hip_flexion: None,
             knee_flexion: Some([0.0, 30.0]),
+            ..Default::default()
         })
     });
-    let t = operated(&tight, file);
-    assert!(t.safe, "{}", t.reason);
-    let ceiling = 30.0 - t.margin_deg;
+    let t = operated(&tight, file).prescribed;
+    assert_eq!(t.status, "converged", "{:?}", t.reasons);
+    let ceiling = 30.0 - t.margin_deg - t.backoff_deg[1][1];
     assert!(
-        t.nominal.knee_flexion_deg[1] <= ceiling + 0.06,
+        t.nominal.joints_deg[1][1] <= ceiling + 0.06,
         "{:?} vs {ceiling}",
-        t.nominal.knee_flexion_deg
+        t.nominal.joints_deg
     );
-    assert!(
-        t.monte_carlo.knee_flexion_deg[1] <= 30.0,
+    let knee = &t.joints[1];
+    let mc_max = t.monte_carlo.joints_deg[1][1];
+    let crosses = t
+        .reasons
+        .iter()
+        .any(|r| r.starts_with("knee flexion crosses"));
+    assert_eq!(
+        crosses,
+        mc_max > 30.0 || knee.worst_excursion_deg > 0.0,
         "{:?}",
-        t.monte_carlo.knee_flexion_deg
+        t.reasons
     );
     assert!(
         (t.mean_thrust - 2.0).abs() < 1e-6,
         "each leg still gives half of 4 N"
     );
+}
+
+/// rehab_knee without robust back-off: the prescribed schedule's Monte Carlo
+/// pushes the knee past full extension (0 deg, the protocol's floor). The
+/// leg is not SAFE, and the reason names the joint, the limit and by how
+/// much, the amount being what the Monte Carlo's own range gives. The
+/// passive ankle and toes stay inside their anatomical limits, nominally and
+/// in every sample.
+#[test]
+fn a_monte_carlo_crossing_of_the_prescribed_schedule_is_not_safe() {
+    let (p, file) = knee_problem();
+    let l = operated(
+        &with(&p, |r| {
+            r.uncertainty.samples = 20;
+            r.robust = false;
+        }),
+        file,
+    );
+    let s = &l.prescribed;
+    assert_eq!(s.label, "prescribed (equation 7)");
+    assert_eq!(s.monte_carlo.samples, 20);
+    let knee_min = s.monte_carlo.joints_deg[1][0].min(s.nominal.joints_deg[1][0]);
+    assert!(knee_min < 0.0, "no hyperextension in this case: {knee_min}");
+    assert!(!l.safe && !s.safe);
+    let expected = format!(
+        "knee flexion crosses its limit of 0.0 deg (protocol) by {:.1} deg",
+        -knee_min
+    );
+    assert!(
+        l.reason.contains(&expected),
+        "{expected:?} not in {:?}",
+        l.reason
+    );
+    let v = Verdict::of(std::slice::from_ref(&l), 20);
+    assert_eq!(v.status, VerdictStatus::NotSafe);
+    assert!(v.headline().starts_with("NOT SAFE"));
+    let anatomical = swimleg::rehab::anatomy::limits();
+    for i in [2, 3] {
+        let [lo, hi] = anatomical.get(i).unwrap();
+        for r in [s.nominal.joints_deg[i], s.monte_carlo.joints_deg[i]] {
+            assert!(
+                lo <= r[0] && r[1] <= hi,
+                "joint {i}: {r:?} outside [{lo}, {hi}]"
+            );
+        }
+        assert!(!s.joints[i].crosses(), "{:?}", s.joints[i]);
+    }
+}
+
+/// rehab_hip (backstroke after anterior THA): the passive ankle and toes of
+/// the prescribed schedule stay inside their anatomical limits, nominally
+/// and in every Monte Carlo sample.
+#[test]
+fn the_ankle_and_toes_stay_anatomical_in_rehab_hip() {
+    let path = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/rehab_hip.json"
+    ));
+    let p = with(&load(path).unwrap(), |r| {
+        r.uncertainty.samples = 20;
+        r.robust = false;
+    });
+    let s = operated(&p, path).prescribed;
+    assert_eq!(s.monte_carlo.samples, 20);
+    let anatomical = swimleg::rehab::anatomy::limits();
+    for i in [2, 3] {
+        let [lo, hi] = anatomical.get(i).unwrap();
+        for r in [s.nominal.joints_deg[i], s.monte_carlo.joints_deg[i]] {
+            assert!(
+                lo <= r[0] && r[1] <= hi,
+                "joint {i}: {r:?} outside [{lo}, {hi}]"
+            );
+        }
+    }
+}
+
+/// Without Monte Carlo samples nothing is verified under uncertainty: never SAFE.
+#[test]
+fn zero_samples_is_not_safe() {
+    let (p, file) = knee_problem();
+    let l = operated(&with(&p, |r| r.uncertainty.samples = 0), file);
+    assert!(!l.safe);
+    assert!(
+        l.reason
+            .contains("not verified under uncertainty: 0 Monte Carlo samples, at least 20 needed"),
+        "{}",
+        l.reason
+    );
+    let v = Verdict::of(std::slice::from_ref(&l), 0);
+    assert!(!v.safe);
+    assert!(v.headline().starts_with("NOT SAFE"), "{}", v.headline());
+    if v.status == VerdictStatus::NotVerifiedUnderUncertainty {
+        assert!(v.headline().contains("not verified under uncertainty"));
+    }
 }
 
 /// Limits that no kick can meet at the asked thrust: reported infeasible,
@@ -186,11 +294,12 @@ fn an_impossible_protocol_is_reported_infeasible() {
         r.extra_limits = Some(ClinicalLimits {
             hip_flexion: Some([-5.0, 5.0]),
             knee_flexion: Some([0.0, 20.0]),
+            ..Default::default()
         });
         r.uncertainty.samples = 4;
     });
     let l = operated(&bad, file);
-    assert_eq!(l.status, "infeasible", "{}", l.reason);
+    assert_eq!(l.prescribed.status, "infeasible", "{}", l.reason);
     assert!(!l.safe);
     assert!(l.reason.starts_with("infeasible"), "{}", l.reason);
     assert!(l.reason.contains("hip flexion"), "{}", l.reason);
@@ -263,7 +372,7 @@ fn harmonic_torque_rows_give_an_exact_equation_7_schedule() {
     use swimleg::sqp::{self, SqpStatus};
     let (p, file) = knee_problem();
     let s = setup(&p, file).unwrap();
-    let mut spec = s.spec.leg_ocp(&s.plan, Role::Operated, 0.0);
+    let mut spec = s.spec.leg_ocp(&s.plan, Role::Operated, &[[0.0; 2]; 4]);
     let omega = 2.0 * std::f64::consts::PI * 1.6;
     spec.harmonic_torques = Some(omega);
     let t = transcribe(&spec, file, s.chain.clone()).unwrap();
@@ -322,9 +431,29 @@ fn an_impossible_protocol_exits_1_and_is_never_safe_in_solution_json() {
         .as_str()
         .unwrap()
         .contains("infeasible"));
-    assert!(std::fs::read_to_string(out.join("summary.md"))
-        .unwrap()
-        .contains("NOT SAFE"));
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("NOT SAFE"));
+    // 2 samples: below the minimum, said so
+    assert!(md.contains("not verified under uncertainty"), "{md}");
+    assert_eq!(sol["rehab"]["verdict"]["status"], "not_safe");
+    assert_eq!(sol["rehab"]["inputs"]["target_thrust"], 40.0);
+    // the rehab problem written back at the top with its defaults, the
+    // legs' problems under their own names (their own results folders)
+    let top: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("problem.json")).unwrap()).unwrap();
+    assert_eq!(top["rehab"]["margin_deg"], 2.0);
+    assert_eq!(top["rehab"]["intervals"], 50);
+    for (leg, name) in [
+        ("operated", "rehab_knee_operated"),
+        ("healthy/reference", "rehab_knee_healthy_reference"),
+    ] {
+        let lp: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(leg).join("problem.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(lp["name"], name);
+        assert!(lp.get("rehab").is_none());
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -340,7 +469,7 @@ fn scenario_nlp_derivatives_and_linking_rows() {
     use swimleg::sqp::nlp::Nlp;
     let (p, file) = knee_problem();
     let s = setup(&p, file).unwrap();
-    let mut spec = s.spec.leg_ocp(&s.plan, Role::Operated, 0.0);
+    let mut spec = s.spec.leg_ocp(&s.plan, Role::Operated, &[[0.0; 2]; 4]);
     spec.intervals = 3;
     let t0 = transcribe(&spec, file, s.chain.clone()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);

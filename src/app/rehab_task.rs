@@ -15,9 +15,9 @@ use crate::ocp::build::{transcribe, Transcribed};
 use crate::ocp::spec::{Bounds, OcpSpec};
 use crate::rehab::anatomy;
 use crate::rehab::cosine::fit_mean_and_first_harmonic;
-use crate::rehab::robust::{monte_carlo_with_progress, repeat_table, replay};
 use crate::rehab::protocol::ClinicalLimits;
 use crate::rehab::robust::MonteCarlo;
+use crate::rehab::robust::{monte_carlo_with_progress, repeat_table, replay};
 use crate::rehab::spec::{clinical_bounds, Backoff, RehabPlan, RehabSpec, Role, Side};
 use crate::rehab::verdict::{
     joint_checks, role_name, CosineLaw, LegReport, ScheduleReport, Verdict, PRESCRIBED, REFERENCE,
@@ -98,7 +98,11 @@ pub fn setup(problem: &Problem, file: &Path) -> Result<RehabSetup, InputError> {
     }
     let chain = chain.with_joints(joints);
     for role in [Role::Operated, Role::Healthy] {
-        transcribe(&spec.leg_ocp(&plan, role, &[[0.0; 2]; NSEG]), file, chain.clone())?;
+        transcribe(
+            &spec.leg_ocp(&plan, role, &[[0.0; 2]; NSEG]),
+            file,
+            chain.clone(),
+        )?;
     }
     Ok(RehabSetup { spec, plan, chain })
 }
@@ -553,9 +557,7 @@ impl RehabReport {
                 healthy_source: table.healthy.source.clone(),
                 healthy_quality: table.healthy.quality.clone(),
                 anatomical_source: anatomy::SOURCE.to_string(),
-                rest_deg: std::array::from_fn(|i| {
-                    crate::rehab::protocol::clinical_deg(i, rest[i])
-                }),
+                rest_deg: std::array::from_fn(|i| crate::rehab::protocol::clinical_deg(i, rest[i])),
                 uncertainty: s.uncertainty.clone(),
                 scenarios: s.scenarios,
                 robust: s.robust,

@@ -855,12 +855,23 @@ fn build(problem: &Problem, file: &Path, source: DataSource) -> Result<FitSetup,
             "give at least 1 (1 = single shooting)",
         ));
     }
-    if s.multistart.starts == 0 {
+    if !(1..=1000).contains(&s.multistart.starts) {
         return Err(InputError::new(
             file,
             "fit.solver.multistart.starts",
-            "is 0",
-            "give at least 1",
+            format!(
+                "{} is outside the allowed range 1-1000",
+                s.multistart.starts
+            ),
+            "give 1-1000 starts (default 1)",
+        ));
+    }
+    if s.max_iterations > 100_000 {
+        return Err(InputError::new(
+            file,
+            "fit.solver.max_iterations",
+            format!("{} is outside the allowed range 1-100000", s.max_iterations),
+            "give 1-100000 iterations",
         ));
     }
     // columns

@@ -262,6 +262,23 @@ pub fn load(path: &Path) -> Result<Problem, InputError> {
 
 /// Parse problem text (the path is for messages only).
 pub fn parse(path: &Path, text: &str) -> Result<Problem, InputError> {
+    if let Ok(v) = serde_json::from_str::<serde_json::Value>(text) {
+        if !v.is_object() {
+            let kind = match v {
+                serde_json::Value::Array(_) => "an array",
+                serde_json::Value::String(_) => "a string",
+                serde_json::Value::Number(_) => "a number",
+                serde_json::Value::Bool(_) => "a boolean",
+                _ => "null",
+            };
+            return Err(InputError::new(
+                path,
+                "",
+                format!("holds {kind}, not a problem"),
+                "write one JSON object {\"name\": .., \"task\": .., ...}",
+            ));
+        }
+    }
     let de = &mut serde_json::Deserializer::from_str(text);
     let p: Problem = serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
@@ -568,15 +585,18 @@ impl Problem {
     /// The problem's name, checked to be usable as a results folder.
     pub fn check_name(&self, file: &Path) -> Result<&str, InputError> {
         if self.name.trim().is_empty()
+            || self.name.chars().any(char::is_control)
+            || self.name.len() > 200
             || self.name.contains(['/', '\\'])
             || self.name == "."
             || self.name == ".."
         {
+            let shown: String = self.name.chars().take(40).collect();
             return Err(InputError::new(
                 file,
                 "name",
-                format!("'{}' cannot name a results folder", self.name),
-                "use a plain non-empty name without slashes",
+                format!("{shown:?} cannot name a results folder"),
+                "use a plain non-empty name (at most 200 bytes) without slashes or control characters",
             ));
         }
         Ok(&self.name)

@@ -442,12 +442,12 @@ impl OcpSpec {
         let s = &self.solver;
         positive(file, "optimize.solver.tol_primal", s.tol_primal)?;
         positive(file, "optimize.solver.tol_dual", s.tol_dual)?;
-        if s.max_iterations == 0 {
+        if !(1..=100_000).contains(&s.max_iterations) {
             return Err(InputError::new(
                 file,
                 "optimize.solver.max_iterations",
-                "is 0",
-                "allow at least one iteration",
+                format!("{} is outside the allowed range 1-100000", s.max_iterations),
+                "allow 1-100000 SQP iterations (default 200)",
             ));
         }
         let obj = &self.objective;

@@ -1,12 +1,12 @@
 //! Safety under uncertainty: replay a schedule for several kick cycles, on
 //! the nominal leg and on a seeded Monte Carlo of perturbed legs and water.
 
+use super::protocol::clinical_deg;
 use super::spec::UncertaintySpec;
 use crate::integrate::Dopri5Settings;
 use crate::io::problem::NSEG;
 use crate::model::water::Water;
 use crate::model::{PlanarChain, Segment, TorqueConvention};
-use super::protocol::clinical_deg;
 use crate::ocp::spec::Bounds;
 use crate::simulate::{output_times, simulate, Method};
 use crate::torque::{TableTorque, TorqueLaw};
@@ -96,7 +96,10 @@ pub fn replay(
         .window_means(t_end - period, t_end)
         .unwrap_or([f64::NAN; 3]);
     Ok(Replay {
-        max_crossing: crossing.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)).to_radians(),
+        max_crossing: crossing
+            .iter()
+            .fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+            .to_radians(),
         joints_deg: range,
         crossing_deg: crossing,
         mean_thrust_last_cycle: last[0],

@@ -262,7 +262,12 @@ pub fn in_range(
     Err(InputError::new(
         file,
         field,
-        format!("{}{unit} is outside the allowed range {}-{}{unit}", num(v), num(lo), num(hi)),
+        format!(
+            "{}{unit} is outside the allowed range {}-{}{unit}",
+            num(v),
+            num(lo),
+            num(hi)
+        ),
         why.to_string(),
     ))
 }
@@ -291,11 +296,25 @@ impl RehabSpec {
     pub fn weeks(&self, file: &Path) -> Result<(f64, &'static str), InputError> {
         match (self.week, self.day) {
             (Some(w), None) => Ok((
-                in_range(file, "rehab.week", w, [0.0, caps::WEEK], "", "give the weeks since surgery, 0-104")?,
+                in_range(
+                    file,
+                    "rehab.week",
+                    w,
+                    [0.0, caps::WEEK],
+                    "",
+                    "give the weeks since surgery, 0-104",
+                )?,
                 "rehab.week",
             )),
             (None, Some(d)) => Ok((
-                in_range(file, "rehab.day", d, [0.0, 7.0 * caps::WEEK], "", "give the days since surgery, 0-728")? / 7.0,
+                in_range(
+                    file,
+                    "rehab.day",
+                    d,
+                    [0.0, 7.0 * caps::WEEK],
+                    "",
+                    "give the days since surgery, 0-728",
+                )? / 7.0,
                 "rehab.day",
             )),
             (Some(_), Some(_)) => Err(InputError::new(
@@ -320,13 +339,34 @@ impl RehabSpec {
             return Err(InputError::new(
                 file,
                 "rehab.kick.frequency",
-                format!("{} Hz is not a flutter kick (allowed above 0, at most 5 Hz)", num(hz)),
+                format!(
+                    "{} Hz is not a flutter kick (allowed above 0, at most 5 Hz)",
+                    num(hz)
+                ),
                 "use 0.5-3 Hz (1.6 Hz is typical, ../shared/data/flutter_kick_parameters.csv)",
             ));
         }
-        in_range(file, "rehab.target_thrust", self.target_thrust, [0.0, caps::THRUST], " N", "give the mean thrust of both legs, 0-100 N (4 N is a gentle tethered kick)")?;
-        in_range(file, "rehab.margin_deg", self.margin_deg, [0.0, caps::MARGIN], " deg", "use 0-20 deg (default 2)")?;
-        let peak = vector(file, "rehab.intensity.peak_torque", &self.intensity.peak_torque)?;
+        in_range(
+            file,
+            "rehab.target_thrust",
+            self.target_thrust,
+            [0.0, caps::THRUST],
+            " N",
+            "give the mean thrust of both legs, 0-100 N (4 N is a gentle tethered kick)",
+        )?;
+        in_range(
+            file,
+            "rehab.margin_deg",
+            self.margin_deg,
+            [0.0, caps::MARGIN],
+            " deg",
+            "use 0-20 deg (default 2)",
+        )?;
+        let peak = vector(
+            file,
+            "rehab.intensity.peak_torque",
+            &self.intensity.peak_torque,
+        )?;
         let names = ["hip", "knee", "ankle", "toes"];
         for i in 0..NSEG {
             let cap = caps::PEAK_TORQUE[i];
@@ -349,17 +389,69 @@ impl RehabSpec {
         }
         if let Some(pw) = self.intensity.max_mean_power {
             if pw <= 0.0 {
-                return Err(InputError::new(file, "rehab.intensity.max_mean_power", format!("{} W leaves no power for a kick (allowed above 0, at most 500 W)", num(pw)), "give a positive power, or remove the field"));
+                return Err(InputError::new(
+                    file,
+                    "rehab.intensity.max_mean_power",
+                    format!(
+                        "{} W leaves no power for a kick (allowed above 0, at most 500 W)",
+                        num(pw)
+                    ),
+                    "give a positive power, or remove the field",
+                ));
             }
-            in_range(file, "rehab.intensity.max_mean_power", pw, [0.0, caps::POWER], " W", "give at most 500 W per leg, or remove the field")?;
+            in_range(
+                file,
+                "rehab.intensity.max_mean_power",
+                pw,
+                [0.0, caps::POWER],
+                " W",
+                "give at most 500 W per leg, or remove the field",
+            )?;
         }
         let u = &self.uncertainty;
-        in_range(file, "rehab.uncertainty.relative", u.relative, [0.0, 0.49], "", "use a fraction 0-0.49 (default 0.1)")?;
-        count_in(file, "rehab.uncertainty.samples", u.samples, [0, caps::SAMPLES], "use 0-500 samples (default 40; SAFE needs at least 20)")?;
-        count_in(file, "rehab.uncertainty.cycles", u.cycles, [1, caps::CYCLES], "re-simulate 1-20 cycles (default 3)")?;
-        count_in(file, "rehab.scenarios", self.scenarios, [0, caps::SCENARIOS], "use 0-8 scenarios (default 0; each adds the leg's whole problem)")?;
-        count_in(file, "rehab.intervals", self.intervals, caps::INTERVALS, "use 4-500 intervals per kick cycle (default 50)")?;
-        count_in(file, "rehab.max_iterations", self.max_iterations, [1, caps::MAX_ITERATIONS], "allow 1-5000 SQP iterations (default 800)")?;
+        in_range(
+            file,
+            "rehab.uncertainty.relative",
+            u.relative,
+            [0.0, 0.49],
+            "",
+            "use a fraction 0-0.49 (default 0.1)",
+        )?;
+        count_in(
+            file,
+            "rehab.uncertainty.samples",
+            u.samples,
+            [0, caps::SAMPLES],
+            "use 0-500 samples (default 40; SAFE needs at least 20)",
+        )?;
+        count_in(
+            file,
+            "rehab.uncertainty.cycles",
+            u.cycles,
+            [1, caps::CYCLES],
+            "re-simulate 1-20 cycles (default 3)",
+        )?;
+        count_in(
+            file,
+            "rehab.scenarios",
+            self.scenarios,
+            [0, caps::SCENARIOS],
+            "use 0-8 scenarios (default 0; each adds the leg's whole problem)",
+        )?;
+        count_in(
+            file,
+            "rehab.intervals",
+            self.intervals,
+            caps::INTERVALS,
+            "use 4-500 intervals per kick cycle (default 50)",
+        )?;
+        count_in(
+            file,
+            "rehab.max_iterations",
+            self.max_iterations,
+            [1, caps::MAX_ITERATIONS],
+            "allow 1-5000 SQP iterations (default 800)",
+        )?;
         Ok(())
     }
 
@@ -368,14 +460,24 @@ impl RehabSpec {
         let Some(extra) = &self.extra_limits else {
             return Ok(());
         };
-        let keys = ["hip_flexion", "knee_flexion", "ankle_dorsiflexion", "toe_extension"];
+        let keys = [
+            "hip_flexion",
+            "knee_flexion",
+            "ankle_dorsiflexion",
+            "toe_extension",
+        ];
         for i in 0..NSEG {
             let (Some([lo, hi]), Some([alo, ahi])) = (extra.get(i), anatomical.get(i)) else {
                 continue;
             };
             let field = format!("rehab.extra_limits.{}", keys[i]);
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(InputError::new(file, &field, format!("[{}, {}] deg is not a range", num(lo), num(hi)), "give [lowest, highest] in clinical degrees"));
+                return Err(InputError::new(
+                    file,
+                    &field,
+                    format!("[{}, {}] deg is not a range", num(lo), num(hi)),
+                    "give [lowest, highest] in clinical degrees",
+                ));
             }
             if lo < alo || hi > ahi {
                 return Err(InputError::new(
@@ -451,10 +553,7 @@ impl RehabSpec {
             (table.healthy.limits, "healthy ranges"),
             (anatomical, "anatomical"),
         ];
-        let limit_sources = [
-            sources(&operated, &named),
-            sources(&healthy, &named[2..]),
-        ];
+        let limit_sources = [sources(&operated, &named), sources(&healthy, &named[2..])];
         Ok(RehabPlan {
             protocol: p.clone(),
             stage: s.clone(),
@@ -483,7 +582,7 @@ impl RehabSpec {
         let peak = &self.intensity.peak_torque;
         let w = 2.0 * std::f64::consts::PI * self.kick.frequency;
         let pi = std::f64::consts::PI;
-        let foot = 75f64.to_radians();
+        let foot = 0.0;
         let mut cycle = json!({ "min_mean_thrust": self.target_thrust / 2.0 });
         if let Some(pw) = self.intensity.max_mean_power {
             cycle["max_mean_power"] = json!(pw);
