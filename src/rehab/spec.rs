@@ -644,7 +644,7 @@ impl RehabSpec {
         let peak = &self.intensity.peak_torque;
         let w = 2.0 * std::f64::consts::PI * self.kick.frequency;
         let pi = std::f64::consts::PI;
-        let foot = 75f64.to_radians();
+        let foot = 0.0;
         let mut cycle = json!({ "min_mean_thrust": self.target_thrust / 2.0 });
         if let Some(pw) = self.intensity.max_mean_power {
             cycle["max_mean_power"] = json!(pw);
