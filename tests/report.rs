@@ -202,3 +202,50 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
     assert!(html.contains("@page") && html.contains("A4"));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `optimize check` on a copy of the shipped programme with `edit` applied.
+fn check_programme(edit: impl FnOnce(&mut Value)) -> std::process::Output {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/problems/rehab_knee_programme.json");
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    edit(&mut v);
+    let file = std::env::temp_dir().join(format!(
+        "swimleg_programme_{}_{}.json",
+        std::process::id(),
+        rand_suffix()
+    ));
+    std::fs::write(&file, serde_json::to_string(&v).unwrap()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args(["check", "--problem"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&file);
+    out
+}
+
+/// A distinct suffix per call within one test process.
+fn rand_suffix() -> usize {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    N.fetch_add(1, Ordering::Relaxed)
+}
+
+#[test]
+fn the_shipped_programme_checks_and_bad_weeks_are_refused_in_one_line() {
+    let ok = check_programme(|_| {});
+    assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
+    let bad: [(&str, Box<dyn FnOnce(&mut Value)>); 5] = [
+        ("reversed", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!([12, 1]))),
+        ("too many", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!([0, 100]))),
+        ("empty list", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!({"list": []}))),
+        ("week too", Box::new(|v: &mut Value| v["rehab"]["week"] = serde_json::json!(3))),
+        ("before pool entry", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!({"list": [0.2, 3]}))),
+    ];
+    for (what, edit) in bad {
+        let out = check_programme(edit);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{what}: {err}");
+        assert!(err.contains("rehab.week"), "{what}: {err}");
+    }
+}
