@@ -7,24 +7,23 @@
 
 use super::optimize_task::{solution_record, solve, write_outputs, Solution};
 use super::{write_err, AppError};
-use crate::io::problem::{JointsSpec, Problem, NSEG};
 use crate::io::results::write_json;
-use crate::io::InputError;
 use crate::model::PlanarChain;
-use crate::ocp::build::{transcribe, Transcribed};
-use crate::ocp::spec::{Bounds, OcpSpec};
+use crate::ocp::{Bounds, Problem as OcpSpec};
 use crate::rehab::anatomy;
 use crate::rehab::cosine::fit_mean_and_first_harmonic;
 use crate::rehab::protocol::ClinicalLimits;
 use crate::rehab::robust::MonteCarlo;
 use crate::rehab::robust::{monte_carlo_with_progress, repeat_table, replay};
-use crate::rehab::spec::{clinical_bounds, Backoff, RehabPlan, RehabSpec, Role, Side};
 use crate::rehab::verdict::{
     joint_checks, role_name, CosineLaw, LegReport, ScheduleReport, Verdict, PRESCRIBED, REFERENCE,
 };
 use crate::safety::{schedule, state_at};
+use crate::spec::problem::{JointsSpec, Problem, NSEG};
+use crate::spec::rehab::{clinical_bounds, Backoff, RehabSpec, Role, Side};
 use crate::sqp::{SqpResult, SqpStatus};
 use crate::torque::TorqueLaw;
+use crate::transcription::{transcribe, Transcribed};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use std::io::IsTerminal;
@@ -32,80 +31,7 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-/// A checked rehab problem, ready to solve.
-pub struct RehabSetup {
-    /// The section.
-    pub spec: RehabSpec,
-    /// What it resolves to.
-    pub plan: RehabPlan,
-    /// The leg in the kick's posture, in water, its springs at the
-    /// anatomical rest (`anatomy::rest_angles`).
-    pub chain: PlanarChain<NSEG>,
-}
-
-/// Check a rehab problem (and transcribe both legs' problems once).
-pub fn setup(problem: &Problem, file: &Path) -> Result<RehabSetup, InputError> {
-    problem.check_name(file)?;
-    let spec = problem.rehab.clone().expect("called for rehab problems");
-    if problem.optimize.is_some() {
-        return Err(InputError::new(
-            file,
-            "optimize",
-            "is given together with `rehab`",
-            "remove one: `rehab` builds the optimal-control problem itself",
-        ));
-    }
-    let plan = spec.plan(file)?;
-    if let Some(p) = problem.posture {
-        if p != plan.posture {
-            return Err(InputError::new(
-                file,
-                "posture",
-                format!("{p:?} contradicts the {:?} kick", spec.kick.style),
-                "remove `posture`: the kick style sets it",
-            ));
-        }
-    }
-    let mut p2 = problem.clone();
-    p2.posture = Some(plan.posture);
-    let chain = p2.chain(file)?;
-    if !chain.water.as_ref().is_some_and(|w| w.has_drag()) {
-        return Err(InputError::new(
-            file,
-            "model",
-            "a rehab kick needs the leg in water with drag",
-            "use the model_w preset or add a `water` section",
-        ));
-    }
-    let names = ["hip", "knee", "ankle", "toes"];
-    for i in 0..NSEG {
-        if spec.intensity.peak_torque[i] == 0.0 && chain.joints.stiffness[i] <= 0.0 {
-            return Err(InputError::new(
-                file,
-                "joints.stiffness",
-                format!(
-                    "the {} is passive (rehab.intensity.peak_torque[{i}] = 0) and has no stiffness, so it would flap freely in the water",
-                    names[i]
-                ),
-                "give `joints` stiffness and damping (Model W's: 30, 20, 10, 2 N m/rad and 1, 0.5, 0.2, 0.05 N m s/rad) or a peak torque for it",
-            ));
-        }
-    }
-    // anatomical rest unless the file gives its own
-    let mut joints = chain.joints;
-    if problem.joints.as_ref().is_none_or(|j| j.rest.is_none()) {
-        joints.rest = anatomy::rest_angles().into();
-    }
-    let chain = chain.with_joints(joints);
-    for role in [Role::Operated, Role::Healthy] {
-        transcribe(
-            &spec.leg_ocp(&plan, role, &[[0.0; 2]; NSEG]),
-            file,
-            chain.clone(),
-        )?;
-    }
-    Ok(RehabSetup { spec, plan, chain })
-}
+pub use crate::spec::rehab::{setup, RehabSetup};
 
 /// A spinner on stderr, shown only on a terminal and once a run passes 2 s.
 pub struct Progress {
@@ -204,12 +130,12 @@ pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<SolvedLe
 /// [`solve_leg`] reporting to `progress`.
 pub fn solve_leg_with(
     setup: &RehabSetup,
-    file: &Path,
+    _file: &Path,
     role: Role,
     progress: &mut Progress,
 ) -> Result<SolvedLeg, AppError> {
-    let prescribed = solve_schedule(setup, file, role, Kind::Cosine, progress)?;
-    let reference = solve_schedule(setup, file, role, Kind::Free, progress)?;
+    let prescribed = solve_schedule(setup, role, Kind::Cosine, progress)?;
+    let reference = solve_schedule(setup, role, Kind::Free, progress)?;
     let i = match role {
         Role::Operated => 0,
         Role::Healthy => 1,
@@ -235,7 +161,6 @@ pub fn solve_leg_with(
 /// prescribed one), then replay it and run the Monte Carlo.
 fn solve_schedule(
     setup: &RehabSetup,
-    file: &Path,
     role: Role,
     kind: Kind,
     progress: &mut Progress,
@@ -264,7 +189,7 @@ fn solve_schedule(
         }
         let what = format!("{} leg, {label}", role_name(role));
         progress.say(format!("{what}: solving (round {})", rounds + 1));
-        let mut t = transcribe(&ocp, file, chain.clone())?;
+        let mut t = transcribe(&ocp, chain.clone());
         // the first cosine round starts from the problem's own guess (the
         // free optimum is far outside the harmonic subspace); a robust
         // round from the previous round's solution
@@ -276,7 +201,7 @@ fn solve_schedule(
         seconds += r.seconds;
         if spec.scenarios > 0 && r.status == SqpStatus::Converged {
             progress.say(format!("{what}: {} scenarios at once", spec.scenarios + 1));
-            let (rs, n) = solve_scenarios(setup, file, &ocp, &r.x)?;
+            let (rs, n) = solve_scenarios(setup, &ocp, &r.x)?;
             iterations += n;
             seconds += rs.seconds;
             r = rs;
@@ -429,7 +354,6 @@ fn binding_limits(chain: &PlanarChain<NSEG>, b: &Bounds, phi: &[[f64; NSEG]]) ->
 /// rows carry it to the others.
 fn solve_scenarios(
     setup: &RehabSetup,
-    file: &Path,
     ocp: &OcpSpec,
     x_nominal: &[f64],
 ) -> Result<(SqpResult, usize), AppError> {
@@ -441,7 +365,7 @@ fn solve_scenarios(
     // the schedule's effort, shared by all, counted once: 1/(K+1) in each
     let mut scaled = ocp.clone();
     scaled.objective.effort /= (spec.scenarios + 1) as f64;
-    let nominal = transcribe(&scaled, file, chain.clone())?;
+    let nominal = transcribe(&scaled, chain.clone());
     let settings = nominal.settings;
     let mut parts = vec![nominal.nlp];
     let mut other = scaled.clone();
@@ -449,7 +373,7 @@ fn solve_scenarios(
     other.harmonic_torques = None;
     for _ in 0..spec.scenarios {
         let c = perturbed(chain, spec.uncertainty.relative, &mut rng);
-        parts.push(transcribe(&other, file, c)?.nlp);
+        parts.push(transcribe(&other, c).nlp);
     }
     let multi = MultiScenarioNlp::new(parts);
     let mut r = crate::sqp::solve(&multi, multi.stacked(x_nominal), &settings);
@@ -489,7 +413,7 @@ pub struct RehabInputs {
     /// The passive springs' rest angles (clinical deg per joint).
     pub rest_deg: [f64; NSEG],
     /// The uncertainty of the Monte Carlo.
-    pub uncertainty: crate::rehab::spec::UncertaintySpec,
+    pub uncertainty: crate::rehab::robust::UncertaintySpec,
     /// Robust-design scenarios besides the nominal leg.
     pub scenarios: usize,
     /// Back-off rounds allowed.
@@ -599,7 +523,7 @@ fn leg_problem(problem: &Problem, setup: &RehabSetup, ocp: &OcpSpec, tag: &str) 
         damping: Some(j.damping.iter().copied().collect()),
         rest: Some(j.rest.iter().copied().collect()),
     });
-    p.optimize = Some(ocp.clone());
+    p.optimize = crate::spec::ocp::OcpSpec::from_problem(ocp);
     p
 }
 
@@ -872,7 +796,7 @@ pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> Str
 pub fn apply_overrides(
     problem: &mut Problem,
     intervals: Option<usize>,
-    transcription: Option<crate::ocp::spec::Scheme>,
+    transcription: Option<crate::ocp::Scheme>,
 ) -> bool {
     let Some(r) = problem.rehab.as_mut() else {
         return false;

@@ -7,9 +7,28 @@
 
 use super::protocol::{ClinicalLimits, MOTIONS};
 use super::robust::{MonteCarlo, Replay};
-use super::spec::Role;
-use crate::io::problem::NSEG;
-use serde::Serialize;
+use crate::model::NSEG;
+use serde::{Deserialize, Serialize};
+
+/// Which leg was operated on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// Left leg.
+    Left,
+    /// Right leg.
+    Right,
+}
+
+/// One leg's role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// The operated leg, under the protocol.
+    Operated,
+    /// The other leg, under the healthy ranges.
+    Healthy,
+}
 
 /// Fewest Monte Carlo samples that can earn SAFE. With `n` samples all
 /// inside, the one-sided 95% upper confidence bound on the probability that
@@ -201,7 +220,7 @@ pub struct LegReport {
     /// Operated or healthy.
     pub role: Role,
     /// Left or right.
-    pub side: super::spec::Side,
+    pub side: Side,
     /// Allowed ranges (clinical degrees), anatomical limits included.
     pub allowed: ClinicalLimits,
     /// Per joint, which source sets the floor / ceiling.
