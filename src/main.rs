@@ -6,7 +6,7 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use swimleg::app::{self, AppError};
-use swimleg::io::problem::{self, Task};
+use swimleg::spec::problem::{self, Task};
 
 #[derive(Parser)]
 #[command(
@@ -129,9 +129,9 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
             let mut p = load(&file)?;
             let scheme = cli.transcription.as_deref().map(|t| {
                 if t == "trapezoidal" {
-                    swimleg::ocp::spec::Scheme::Trapezoidal
+                    swimleg::ocp::Scheme::Trapezoidal
                 } else {
-                    swimleg::ocp::spec::Scheme::HermiteSimpson
+                    swimleg::ocp::Scheme::HermiteSimpson
                 }
             });
             if app::rehab_task::apply_overrides(&mut p, cli.intervals, scheme) {
@@ -140,12 +140,8 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
                 if let Some(n) = cli.intervals {
                     opt.intervals = n;
                 }
-                if let Some(t) = &cli.transcription {
-                    opt.transcription = if t == "trapezoidal" {
-                        swimleg::ocp::spec::Scheme::Trapezoidal
-                    } else {
-                        swimleg::ocp::spec::Scheme::HermiteSimpson
-                    };
+                if let Some(t) = scheme {
+                    opt.transcription = t;
                 }
             } else if cli.intervals.is_some() || cli.transcription.is_some() {
                 return Err(AppError::Failed(format!(

@@ -8,10 +8,10 @@ use nalgebra::SVector;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use swimleg::io::problem::load;
-use swimleg::io::water_spec::Posture;
 use swimleg::model::TorqueConvention;
 use swimleg::simulate::{output_times, simulate, Method};
+use swimleg::spec::problem::load;
+use swimleg::spec::water::Posture;
 use swimleg::torque::{CosineTorque, TorqueLaw};
 
 type V4 = SVector<f64, 4>;
@@ -56,14 +56,15 @@ fn span(v: &[f64]) -> [f64; 2] {
 }
 
 /// Check one leg's prescription against its schedule re-simulated here.
-fn check_leg(sol: &Value, leg_sol: &Value, leg: usize, cycles: usize) {
-    let path = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/problems/rehab_knee.json"
-    ));
-    let mut problem = load(path).unwrap();
-    problem.posture = Some(Posture::Prone);
-    let chain = problem.chain(path).unwrap();
+fn check_leg(sol: &Value, dir: &Path, leg: usize, cycles: usize) {
+    // the leg as the run wrote it back: posture, water, springs at their rest
+    let path = dir.join("problem.json");
+    let problem = load(&path).unwrap();
+    assert_eq!(problem.posture, Some(Posture::Prone));
+    let chain = problem.chain(&path).unwrap();
+    let text = std::fs::read_to_string(dir.join("solution.json")).unwrap();
+    let leg_sol: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(leg_sol["time"][0].as_f64(), Some(0.0));
     let c = &sol["rehab"]["legs"][leg]["prescribed"]["cosine"];
     let p = &sol["prescription"]["legs"][leg];
     let omega = c["omega"].as_f64().unwrap();
@@ -144,10 +145,7 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
     let cycles = pr["cycles"].as_u64().unwrap() as usize;
     assert!(cycles >= 3);
     for (leg, dir) in ["operated", "healthy"].iter().enumerate() {
-        let text = std::fs::read_to_string(out.join(dir).join("solution.json")).unwrap();
-        let leg_sol: Value = serde_json::from_str(&text).unwrap();
-        assert_eq!(leg_sol["time"][0].as_f64(), Some(0.0));
-        check_leg(&sol, &leg_sol, leg, cycles);
+        check_leg(&sol, &out.join(dir), leg, cycles);
     }
     assert!(!pr["cues"].as_array().unwrap().is_empty());
     let notes = pr["intensity"].as_array().unwrap();
@@ -205,7 +203,10 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
 
 /// `optimize check` on a copy of the shipped programme with `edit` applied.
 fn check_programme(edit: impl FnOnce(&mut Value)) -> std::process::Output {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/problems/rehab_knee_programme.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/rehab_knee_programme.json"
+    );
     let mut v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     edit(&mut v);
     let file = std::env::temp_dir().join(format!(
@@ -233,13 +234,33 @@ fn rand_suffix() -> usize {
 #[test]
 fn the_shipped_programme_checks_and_bad_weeks_are_refused_in_one_line() {
     let ok = check_programme(|_| {});
-    assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     let bad: [(&str, Box<dyn FnOnce(&mut Value)>); 5] = [
-        ("reversed", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!([12, 1]))),
-        ("too many", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!([0, 100]))),
-        ("empty list", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!({"list": []}))),
-        ("week too", Box::new(|v: &mut Value| v["rehab"]["week"] = serde_json::json!(3))),
-        ("before pool entry", Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!({"list": [0.2, 3]}))),
+        (
+            "reversed",
+            Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!([12, 1])),
+        ),
+        (
+            "too many",
+            Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!([0, 100])),
+        ),
+        (
+            "empty list",
+            Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!({"list": []})),
+        ),
+        (
+            "week too",
+            Box::new(|v: &mut Value| v["rehab"]["week"] = serde_json::json!(3)),
+        ),
+        (
+            "before pool entry",
+            Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!({"list": [0.2, 3]})),
+        ),
     ];
     for (what, edit) in bad {
         let out = check_programme(edit);

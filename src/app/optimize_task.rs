@@ -3,12 +3,13 @@
 
 use super::simulate_task::columns;
 use super::{plot_err, write_err, AppError};
-use crate::io::problem::{Problem, NSEG};
 use crate::io::results::{write_csv, write_json};
-use crate::ocp::build::{transcribe, Transcribed};
 use crate::plot::{self, Band, Panel, Series};
 use crate::safety::{self, Verification};
+use crate::spec::ocp::transcribe;
+use crate::spec::problem::{Problem, NSEG};
 use crate::sqp::{self, IterationRecord, SqpResult, SqpStatus};
+use crate::transcription::Transcribed;
 use crate::transcription::{var, ACC, PHI, TAU, W};
 use serde::Serialize;
 use std::path::Path;
@@ -336,7 +337,7 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
         &p,
         &format!("{name}: optimal torques ({})", sol.torque_convention),
         "time t (s)",
-        if matches!(problem.model, crate::io::problem::ModelSpec::Paper) {
+        if matches!(problem.model, crate::spec::problem::ModelSpec::Paper) {
             "torque (model units: Model P is normalised)"
         } else {
             "torque (N m)"
@@ -348,11 +349,11 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
     let p = out.join("stick.svg");
     let frames = super::simulate_task::stick_frames(chain, time, &sol.phi, 9);
     let posture = problem.posture.unwrap_or(if chain.water.is_some() {
-        crate::io::water_spec::Posture::Prone
+        crate::spec::water::Posture::Prone
     } else {
-        crate::io::water_spec::Posture::Hanging
+        crate::spec::water::Posture::Hanging
     });
-    if chain.water.is_some() && posture != crate::io::water_spec::Posture::Hanging {
+    if chain.water.is_some() && posture != crate::spec::water::Posture::Hanging {
         // in the pool: overlaid figures, surface, floor and swimming direction
         let up = posture.frame().1;
         let flip = |pts: &[(f64, f64)]| pts.iter().map(|&(x, y)| (x, up * y)).collect::<Vec<_>>();
@@ -437,12 +438,12 @@ pub fn bench_solves_on(meshes: &[usize]) -> Vec<super::bench::SolveRow> {
     let mut out = Vec::new();
     for (name, text) in BENCH_PROBLEMS {
         let file = Path::new("problems").join(format!("bench_{}.json", name.to_lowercase()));
-        let Ok(p) = crate::io::problem::parse(&file, text) else {
+        let Ok(p) = crate::spec::problem::parse(&file, text) else {
             continue;
         };
         for scheme in [
-            crate::ocp::spec::Scheme::Trapezoidal,
-            crate::ocp::spec::Scheme::HermiteSimpson,
+            crate::ocp::Scheme::Trapezoidal,
+            crate::ocp::Scheme::HermiteSimpson,
         ] {
             for &n in meshes {
                 let mut spec = p.optimize.clone().expect("bench problems optimise");
@@ -467,7 +468,7 @@ pub fn bench_solves_on(meshes: &[usize]) -> Vec<super::bench::SolveRow> {
     }
     // in water: the freestyle kick design on its own mesh
     let file = Path::new("problems/kick_freestyle_design.json");
-    if let Ok(p) = crate::io::problem::parse(file, KICK_DESIGN) {
+    if let Ok(p) = crate::spec::problem::parse(file, KICK_DESIGN) {
         if let (Some(spec), Ok(chain)) = (p.optimize.as_ref(), p.chain(file)) {
             if let Ok(t) = transcribe(spec, file, chain) {
                 let r = solve(&t);

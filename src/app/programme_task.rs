@@ -6,51 +6,13 @@
 
 use super::rehab_task::{self, RehabRun};
 use super::{write_err, AppError};
-use crate::io::problem::Problem;
 use crate::io::results::write_json;
-use crate::io::InputError;
 use crate::report::programme::{self, WeekRow};
+use crate::spec::problem::Problem;
+use crate::spec::rehab::{programme_weeks, week_dir};
 use rayon::prelude::*;
 use std::path::Path;
 use std::process::ExitCode;
-
-/// The folder of one week's run, e.g. `week_03` (or `week_2.5`).
-pub fn week_dir(w: f64) -> String {
-    if w.fract() == 0.0 {
-        format!("week_{:02}", w as u64)
-    } else {
-        format!("week_{w}")
-    }
-}
-
-/// One rehab problem per week of a programme, each checked as a rehab
-/// problem (`rehab_task::setup`) before anything is solved.
-pub fn week_problems(problem: &Problem, file: &Path) -> Result<Vec<(f64, Problem)>, InputError> {
-    let spec = problem.rehab.as_ref().expect("called for rehab problems");
-    let weeks = spec.weeks.as_ref().expect("called for programmes");
-    if spec.week.is_some() || spec.day.is_some() {
-        return Err(InputError::new(
-            file,
-            "rehab.weeks",
-            "is given together with rehab.week or rehab.day",
-            "give one week (rehab.week) or a programme (rehab.weeks)",
-        ));
-    }
-    let mut out = Vec::new();
-    for w in weeks.weeks(file)? {
-        let mut p = problem.clone();
-        p.name = format!("{}_{}", problem.name, week_dir(w));
-        let r = p.rehab.as_mut().expect("a rehab problem");
-        r.weeks = None;
-        r.week = Some(w);
-        rehab_task::setup(&p, file).map_err(|mut e| {
-            e.message = format!("programme week {w}: {}", e.message);
-            e
-        })?;
-        out.push((w, p));
-    }
-    Ok(out)
-}
 
 /// The programme's row of one finished week (the operated leg's prescription).
 fn week_row(week: f64, run: &RehabRun) -> WeekRow {
@@ -80,7 +42,7 @@ fn week_row(week: f64, run: &RehabRun) -> WeekRow {
 /// week's verdict is SAFE.
 pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
     problem.check_name(file)?;
-    let weeks = week_problems(problem, file)?;
+    let weeks = programme_weeks(problem, file)?;
     let runs: Vec<Result<(f64, RehabRun), AppError>> = weeks
         .par_iter()
         .map(|(w, p)| rehab_task::run(p, file, &out.join(week_dir(*w))).map(|r| (*w, r)))

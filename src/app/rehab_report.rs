@@ -2,13 +2,14 @@
 //! and solution.json), the clinical figures and report.html, built from the
 //! solved legs' prescribed schedules (see `crate::report`).
 
-use super::rehab_task::{RehabReport, RehabSetup};
+use super::rehab_task::RehabReport;
 use super::AppError;
-use crate::io::problem::Problem;
-use crate::io::water_spec::Posture;
 use crate::rehab::protocol::{ClinicalLimits, MOTIONS};
 use crate::rehab::verdict::role_name;
 use crate::report::{self, prescription::Prescription, PrescribedLeg, ReportInput, VerdictView};
+use crate::spec::problem::Problem;
+use crate::spec::rehab::RehabSetup;
+use crate::spec::water::Posture;
 use crate::torque::CosineTorque;
 use nalgebra::SVector;
 use std::path::Path;

@@ -4,7 +4,7 @@
 //! the passive joints' anatomical rest angles.
 
 use super::protocol::{relative_interval, ClinicalLimits, MOTIONS};
-use crate::io::problem::NSEG;
+use crate::model::NSEG;
 
 /// The shipped table, embedded at build time.
 pub const ANATOMICAL_ROM: &str = include_str!("../../data/anatomical_rom.csv");

@@ -3,7 +3,7 @@
 //! and the kick as stick figures in the pool.
 
 use super::trace::{Envelope, Trace, CLINICAL_NAMES};
-use crate::io::problem::NSEG;
+use crate::model::NSEG;
 use crate::plot::{self, Band, EnvelopePanel, KickLeg, Panel, PlotError, Series};
 use crate::rehab::protocol::ClinicalLimits;
 use std::path::Path;

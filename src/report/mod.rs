@@ -12,10 +12,11 @@ pub mod prescription;
 pub mod programme;
 pub mod trace;
 
-use crate::io::problem::NSEG;
 use crate::model::PlanarChain;
+use crate::model::NSEG;
 use crate::rehab::protocol::ClinicalLimits;
-use crate::rehab::spec::{Role, UncertaintySpec};
+use crate::rehab::robust::UncertaintySpec;
+use crate::rehab::verdict::Role;
 use crate::torque::{CosineTorque, TorqueLaw};
 use nalgebra::SVector;
 use prescription::Prescription;

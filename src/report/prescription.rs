@@ -2,9 +2,9 @@
 //! prescribed (equation-(7)) schedule re-simulated on each leg.
 
 use super::trace::{min_max, toe_excursion, Trace, CLINICAL_NAMES};
-use crate::io::problem::NSEG;
+use crate::model::NSEG;
 use crate::rehab::protocol::ClinicalLimits;
-use crate::rehab::spec::Role;
+use crate::rehab::verdict::Role;
 use crate::torque::CosineTorque;
 use serde::Serialize;
 

@@ -7,10 +7,10 @@
 //! dorsiflexion `= q_3 - 90` (negative: plantarflexion), toe extension `= q_4`.
 
 use crate::integrate::Dopri5Settings;
-use crate::io::problem::NSEG;
+use crate::model::NSEG;
 use crate::model::{PlanarChain, TorqueConvention};
+use crate::rehab::robust::UncertaintySpec;
 use crate::rehab::robust::{perturbed, SAMPLES_PER_CYCLE};
-use crate::rehab::spec::UncertaintySpec;
 use crate::simulate::{output_times, simulate, Method};
 use crate::torque::TorqueLaw;
 use nalgebra::SVector;

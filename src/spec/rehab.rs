@@ -2,25 +2,22 @@
 //! kick, an intensity cap, a goal, the safety margin and the uncertainty;
 //! and its translation into one collocation problem per leg.
 
-use super::anatomy;
-use super::protocol::{self, num, ClinicalLimits, Protocol, Stage, MOTIONS};
 use crate::io::error::InputError;
-use crate::io::problem::{vector, NSEG};
-use crate::io::water_spec::Posture;
-use crate::ocp::spec::{Bounds, OcpSpec};
+use crate::model::{PlanarChain, TorqueConvention};
+use crate::ocp::{
+    Bounds, Cycle, Guess, Limits, Objective, Problem, Reference, SinusoidReference, Tracking,
+    Verification,
+};
+use crate::rehab::anatomy;
+use crate::rehab::protocol::{self, num, ClinicalLimits, Protocol, Stage, MOTIONS};
+pub use crate::rehab::robust::UncertaintySpec;
+pub use crate::rehab::verdict::{Role, Side};
+use crate::spec::ocp::{HessianKind, SolverSpec, VerificationSpec};
+use crate::spec::problem::{vector, NSEG};
+use crate::spec::water::Posture;
+use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
-use serde_json::json;
 use std::path::Path;
-
-/// Which leg was operated on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    /// Left leg.
-    Left,
-    /// Right leg.
-    Right,
-}
 
 /// Kick style: freestyle (prone) or backstroke (supine).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -64,50 +61,6 @@ impl Default for IntensitySpec {
         Self {
             peak_torque: d_peak(),
             max_mean_power: None,
-        }
-    }
-}
-
-/// Parameter uncertainty for the robustness check.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct UncertaintySpec {
-    /// Relative half-width of the uniform perturbation of every segment's
-    /// mass and length and of the water's density, C_d and C_a (default 0.1).
-    #[serde(default = "d_rel")]
-    pub relative: f64,
-    /// Monte Carlo samples (default 40; SAFE needs at least
-    /// `verdict::MIN_MONTE_CARLO_SAMPLES`).
-    #[serde(default = "d_samples")]
-    pub samples: usize,
-    /// Seed (ChaCha8), default 1.
-    #[serde(default = "d_seed")]
-    pub seed: u64,
-    /// Kick cycles re-simulated per sample (default 3).
-    #[serde(default = "d_cycles")]
-    pub cycles: usize,
-}
-
-fn d_rel() -> f64 {
-    0.1
-}
-fn d_samples() -> usize {
-    40
-}
-fn d_seed() -> u64 {
-    1
-}
-fn d_cycles() -> usize {
-    3
-}
-
-impl Default for UncertaintySpec {
-    fn default() -> Self {
-        Self {
-            relative: d_rel(),
-            samples: d_samples(),
-            seed: d_seed(),
-            cycles: d_cycles(),
         }
     }
 }
@@ -166,14 +119,14 @@ pub struct RehabSpec {
     #[serde(default = "d_intervals")]
     pub intervals: usize,
     /// Transcription (default Hermite-Simpson).
-    #[serde(default)]
-    pub transcription: crate::ocp::spec::Scheme,
+    #[serde(default, with = "crate::spec::ocp::scheme_name")]
+    pub transcription: crate::ocp::Scheme,
     /// SQP iteration limit per solve (default 800).
     #[serde(default = "d_maxit")]
     pub max_iterations: usize,
     /// SQP Hessian model (default Gauss-Newton).
     #[serde(default)]
-    pub hessian: crate::ocp::spec::HessianKind,
+    pub hessian: HessianKind,
 }
 
 fn d_margin() -> f64 {
@@ -248,16 +201,6 @@ impl WeeksSpec {
 
 /// Robust back-off per joint (floor, ceiling), clinical degrees.
 pub type Backoff = [[f64; 2]; NSEG];
-
-/// One leg's role.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Role {
-    /// The operated leg, under the protocol.
-    Operated,
-    /// The other leg, under the healthy ranges.
-    Healthy,
-}
 
 /// What the rehab section resolves to, checked.
 #[derive(Debug, Clone)]
@@ -631,7 +574,7 @@ impl RehabSpec {
     /// The collocation problem of one leg, with each limit's floor and
     /// ceiling moved in by `backoff_deg[joint]` (clinical deg, robust
     /// rounds) beyond the margin.
-    pub fn leg_ocp(&self, plan: &RehabPlan, role: Role, backoff_deg: &Backoff) -> OcpSpec {
+    pub fn leg_ocp(&self, plan: &RehabPlan, role: Role, backoff_deg: &Backoff) -> Problem {
         let range = match role {
             Role::Operated => plan.ranges[0],
             Role::Healthy => plan.ranges[1],
@@ -640,50 +583,58 @@ impl RehabSpec {
             .shrunk(backoff_deg)
             .to_bounds(self.margin_deg)
             .unwrap_or_else(|_| range.to_bounds(self.margin_deg).expect("checked by plan"));
-        let opt = |v: f64| if v.is_finite() { json!(v) } else { json!(null) };
-        let peak = &self.intensity.peak_torque;
+        let peak = SVector::<f64, NSEG>::from_fn(|i, _| self.intensity.peak_torque[i]);
         let w = 2.0 * std::f64::consts::PI * self.kick.frequency;
-        let pi = std::f64::consts::PI;
-        let foot = 0.0;
-        let mut cycle = json!({ "min_mean_thrust": self.target_thrust / 2.0 });
-        if let Some(pw) = self.intensity.max_mean_power {
-            cycle["max_mean_power"] = json!(pw);
-        }
-        let spec = json!({
-            "torque_convention": "joint",
-            "duration": plan.period,
-            "intervals": self.intervals,
-            "transcription": self.transcription.name(),
-            "periodic": true,
+        // weight 0: the travelling wave only seeds the solver
+        let wave = SinusoidReference {
+            offset: SVector::repeat(std::f64::consts::PI),
+            amplitude: SVector::from([0.1, 0.3, 0.35, 0.4]),
+            omega: w,
+            phase: SVector::from([std::f64::consts::FRAC_PI_2, 0.6, 0.0, -0.6]),
+        };
+        let solver = SolverSpec {
+            max_iterations: self.max_iterations,
+            hessian: self.hessian,
+            ..Default::default()
+        };
+        Problem {
+            torque_convention: TorqueConvention::Joint,
+            duration: plan.period,
+            intervals: self.intervals,
+            transcription: self.transcription,
             // the phase: a hip turning point at t = 0
-            "initial_state": { "dphi": [0.0, null, null, null] },
-            "objective": {
-                "effort": 1.0,
-                // weight 0: the travelling wave only seeds the solver
-                "tracking": { "weight": 0.0, "reference": { "sinusoid": {
-                    // the leg trailing straight, the foot in the middle of
-                    // its anatomical range (15 deg plantarflexion)
-                    "offset": [pi, pi, pi + foot, pi + foot],
-                    "amplitude": [0.1, 0.3, 0.35, 0.4],
-                    "omega": w,
-                    "phase": [std::f64::consts::FRAC_PI_2, 0.6, 0.0, -0.6]
-                } } }
+            initial_state: ([None; NSEG], [Some(0.0), None, None, None]),
+            final_state: Default::default(),
+            periodic: true,
+            objective: Objective {
+                effort: 1.0,
+                tracking: Some(Tracking {
+                    weight: 0.0,
+                    joint_weights: SVector::repeat(1.0),
+                    reference: Reference::Sinusoid(wave),
+                }),
+                thrust: 0.0,
+                power: 0.0,
             },
-            "cycle": cycle,
-            "limits": {
-                "relative": {
-                    "lower": (0..NSEG).map(|i| opt(b.lower[i])).collect::<Vec<_>>(),
-                    "upper": (0..NSEG).map(|i| opt(b.upper[i])).collect::<Vec<_>>()
+            limits: Limits {
+                relative: b,
+                torque: Bounds {
+                    lower: -peak,
+                    upper: peak,
                 },
-                "torque": {
-                    "lower": peak.iter().map(|p| -p).collect::<Vec<_>>(),
-                    "upper": peak.clone()
-                }
+                ..Default::default()
             },
-            "initial_guess": "reference",
-            "solver": { "max_iterations": self.max_iterations, "hessian": self.hessian }
-        });
-        serde_json::from_value(spec).expect("the rehab OCP template is a valid optimize section")
+            cycle: Cycle {
+                min_mean_thrust: Some(self.target_thrust / 2.0),
+                max_mean_power: self.intensity.max_mean_power,
+            },
+            harmonic_torques: None,
+            initial_guess: Guess::Reference,
+            solver: solver.settings(),
+            verification: Verification {
+                tolerance: VerificationSpec::default().tolerance,
+            },
+        }
     }
 }
 
@@ -713,4 +664,117 @@ pub fn clinical_bounds(range: &ClinicalLimits) -> Bounds {
     range
         .to_bounds(0.0)
         .expect("a non-empty range stays non-empty without margin")
+}
+
+/// A checked rehab problem, ready to solve.
+pub struct RehabSetup {
+    /// The section.
+    pub spec: RehabSpec,
+    /// What it resolves to.
+    pub plan: RehabPlan,
+    /// The leg in the kick's posture, in water, its springs at the
+    /// anatomical rest (`anatomy::rest_angles`).
+    pub chain: PlanarChain<NSEG>,
+}
+
+/// Check a rehab problem: the section against the protocol table, the
+/// posture against the kick, and the leg in water with drag.
+pub fn setup(
+    problem: &crate::spec::problem::Problem,
+    file: &Path,
+) -> Result<RehabSetup, InputError> {
+    problem.check_name(file)?;
+    let spec = problem.rehab.clone().expect("called for rehab problems");
+    if problem.optimize.is_some() {
+        return Err(InputError::new(
+            file,
+            "optimize",
+            "is given together with `rehab`",
+            "remove one: `rehab` builds the optimal-control problem itself",
+        ));
+    }
+    let plan = spec.plan(file)?;
+    if let Some(p) = problem.posture {
+        if p != plan.posture {
+            return Err(InputError::new(
+                file,
+                "posture",
+                format!("{p:?} contradicts the {:?} kick", spec.kick.style),
+                "remove `posture`: the kick style sets it",
+            ));
+        }
+    }
+    let mut p2 = problem.clone();
+    p2.posture = Some(plan.posture);
+    let chain = p2.chain(file)?;
+    if !chain.water.as_ref().is_some_and(|w| w.has_drag()) {
+        return Err(InputError::new(
+            file,
+            "model",
+            "a rehab kick needs the leg in water with drag",
+            "use the model_w preset or add a `water` section",
+        ));
+    }
+    let names = ["hip", "knee", "ankle", "toes"];
+    for i in 0..NSEG {
+        if spec.intensity.peak_torque[i] == 0.0 && chain.joints.stiffness[i] <= 0.0 {
+            return Err(InputError::new(
+                file,
+                "joints.stiffness",
+                format!(
+                    "the {} is passive (rehab.intensity.peak_torque[{i}] = 0) and has no stiffness, so it would flap freely in the water",
+                    names[i]
+                ),
+                "give `joints` stiffness and damping (Model W's: 30, 20, 10, 2 N m/rad and 1, 0.5, 0.2, 0.05 N m s/rad) or a peak torque for it",
+            ));
+        }
+    }
+    // anatomical rest unless the file gives its own
+    let mut joints = chain.joints;
+    if problem.joints.as_ref().is_none_or(|j| j.rest.is_none()) {
+        joints.rest = anatomy::rest_angles().into();
+    }
+    let chain = chain.with_joints(joints);
+    Ok(RehabSetup { spec, plan, chain })
+}
+
+/// The folder of one week's run, e.g. `week_03` (or `week_2.5`).
+pub fn week_dir(w: f64) -> String {
+    if w.fract() == 0.0 {
+        format!("week_{:02}", w as u64)
+    } else {
+        format!("week_{w}")
+    }
+}
+
+/// One rehab problem per week of a programme, each checked as a rehab
+/// problem ([`setup`]) before anything is solved.
+pub fn programme_weeks(
+    problem: &crate::spec::problem::Problem,
+    file: &Path,
+) -> Result<Vec<(f64, crate::spec::problem::Problem)>, InputError> {
+    let spec = problem.rehab.as_ref().expect("called for rehab problems");
+    let weeks = spec.weeks.as_ref().expect("called for programmes");
+    if spec.week.is_some() || spec.day.is_some() {
+        return Err(InputError::new(
+            file,
+            "rehab.weeks",
+            "is given together with rehab.week or rehab.day",
+            "give one week (rehab.week) or a programme (rehab.weeks)",
+        ));
+    }
+    let mut out = Vec::new();
+    for w in weeks.weeks(file)? {
+        let mut p = problem.clone();
+        p.name = format!("{}_{}", problem.name, week_dir(w));
+        let r = p.rehab.as_mut().expect("a rehab problem");
+        r.weeks = None;
+        r.week = Some(w);
+        setup(&p, file).map_err(|mut e| {
+            e.message = format!("programme week {w}: {}", e.message);
+            e
+        })?;
+        out.push((w, p));
+    }
+    Ok(out)
 }
