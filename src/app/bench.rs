@@ -50,6 +50,9 @@ pub struct BenchReport {
     pub full3d_kick_steps: u64,
     /// Its RK4 step (s).
     pub full3d_step: f64,
+    /// Threads the independent work runs on (rayon): a rehab programme's
+    /// weeks and a prescription's Monte Carlo envelope run in parallel.
+    pub parallel_threads: usize,
     /// Collocation solves.
     pub solves: Vec<crate::app::bench::SolveRow>,
     /// B3 parameter fit from the benchmark's start, against the scipy peer.
@@ -174,6 +177,7 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
     }
     let (full3d_kick_seconds, full3d_kick_steps, full3d_step) = full3d_kick();
     BenchReport {
+        parallel_threads: rayon::current_num_threads(),
         full3d_steps_per_second: full3d_kick_steps as f64 / full3d_kick_seconds,
         full3d_kick_seconds,
         full3d_kick_steps,
@@ -250,6 +254,10 @@ pub fn table(r: &BenchReport) -> String {
     s.push_str(&format!(
         "  RK4 dt={:<13e} {:>12.0} steps/s   (30 s kick in {:.4} s, {} steps)\n",
         r.full3d_step, r.full3d_steps_per_second, r.full3d_kick_seconds, r.full3d_kick_steps
+    ));
+    s.push_str(&format!(
+        "rehab programme\n  weeks in parallel (rayon) on {} threads; each week's Monte Carlo envelope too\n",
+        r.parallel_threads
     ));
     if let Some(f) = &r.fit_b3 {
         s.push_str(&format!(

@@ -4,7 +4,7 @@
 
 use super::prescription::Prescription;
 use super::{leg_name, rows, ReportInput};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The page's style sheet: screen and A4 print.
 const CSS: &str = "
@@ -31,7 +31,7 @@ pub fn esc(s: &str) -> String {
 }
 
 /// A figure's SVG document for inlining (the XML declaration dropped).
-fn inline_svg(path: &PathBuf) -> Result<String, String> {
+fn inline_svg(path: &Path) -> Result<String, String> {
     let s = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let start = s.find("<svg").unwrap_or(0);
