@@ -825,6 +825,9 @@ fn assert_refused(sb: &Sandbox, p: &Path, needles: &[&str]) -> String {
     line
 }
 
+/// A named edit of a problem and what its rejection must say.
+type Case<N> = (&'static str, Box<dyn Fn(&mut Value)>, N);
+
 fn rehab_knee() -> Value {
     shipped("rehab_knee.json")
 }
@@ -832,7 +835,7 @@ fn rehab_knee() -> Value {
 #[test]
 fn oversized_rehab_counts_are_refused_at_load() {
     let sb = Sandbox::new("rehab-counts");
-    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
+    let cases: Vec<Case<&str>> = vec![
         (
             "samples",
             Box::new(|v| v["rehab"]["uncertainty"]["samples"] = json!(1_000_000_000u64)),
@@ -879,7 +882,7 @@ fn oversized_rehab_counts_are_refused_at_load() {
 #[test]
 fn implausible_rehab_magnitudes_are_refused_at_load() {
     let sb = Sandbox::new("rehab-magnitudes");
-    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &[&str])> = vec![
+    let cases: Vec<Case<&[&str]>> = vec![
         (
             "torque",
             Box::new(|v| v["rehab"]["intensity"]["peak_torque"] = json!([1e308, 40, 0, 0])),

@@ -299,13 +299,13 @@ fn more_backoff(range: &ClinicalLimits, mc: &MonteCarlo, now: &Backoff) -> Optio
     }
     let mut b = *now;
     let mut any = false;
-    for i in 0..NSEG {
+    for (i, bi) in b.iter_mut().enumerate() {
         let (Some([lo, hi]), r) = (range.get(i), mc.joints_deg[i]) else {
             continue;
         };
         for (k, over) in [(0, lo - r[0]), (1, r[1] - hi)] {
             if over > 0.0 {
-                b[i][k] += over + 0.5;
+                bi[k] += over + 0.5;
                 any = true;
             }
         }

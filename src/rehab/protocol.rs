@@ -107,15 +107,14 @@ impl ClinicalLimits {
             lower: [f64::NEG_INFINITY; NSEG].into(),
             upper: [f64::INFINITY; NSEG].into(),
         };
-        for i in 0..NSEG {
+        for (i, motion) in MOTIONS.iter().enumerate() {
             let Some([lo, hi]) = self.get(i) else {
                 continue;
             };
             let (l, u) = (lo + margin_deg, hi - margin_deg);
             if l > u {
                 return Err(format!(
-                    "{} [{lo}, {hi}] deg leaves nothing after the {margin_deg} deg margin",
-                    MOTIONS[i]
+                    "{motion} [{lo}, {hi}] deg leaves nothing after the {margin_deg} deg margin"
                 ));
             }
             let [ql, qu] = relative_interval(i, [l, u]);

@@ -517,10 +517,20 @@ impl RehabSpec {
             Role::Operated => plan.ranges[0],
             Role::Healthy => plan.ranges[1],
         };
-        let b = range
+        let mut b = range
             .shrunk(backoff_deg)
             .to_bounds(self.margin_deg)
             .unwrap_or_else(|_| range.to_bounds(self.margin_deg).expect("checked by plan"));
+        // A passive joint's limits are checked in every replay and sample;
+        // they enter the collocation problem only once a robust round finds
+        // them crossed (as state constraints on an unactuated joint they
+        // stalled the equation-(7) solves otherwise).
+        for (i, back) in backoff_deg.iter().enumerate() {
+            if self.intensity.peak_torque[i] == 0.0 && *back == [0.0, 0.0] {
+                b.lower[i] = f64::NEG_INFINITY;
+                b.upper[i] = f64::INFINITY;
+            }
+        }
         let peak = SVector::<f64, NSEG>::from_fn(|i, _| self.intensity.peak_torque[i]);
         let w = 2.0 * std::f64::consts::PI * self.kick.frequency;
         // weight 0: the travelling wave only seeds the solver
@@ -654,14 +664,13 @@ pub fn setup(
         ));
     }
     let names = ["hip", "knee", "ankle", "toes"];
-    for i in 0..NSEG {
+    for (i, name) in names.iter().enumerate() {
         if spec.intensity.peak_torque[i] == 0.0 && chain.joints.stiffness[i] <= 0.0 {
             return Err(InputError::new(
                 file,
                 "joints.stiffness",
                 format!(
-                    "the {} is passive (rehab.intensity.peak_torque[{i}] = 0) and has no stiffness, so it would flap freely in the water",
-                    names[i]
+                    "the {name} is passive (rehab.intensity.peak_torque[{i}] = 0) and has no stiffness, so it would flap freely in the water"
                 ),
                 "give `joints` stiffness and damping (Model W's: 30, 20, 10, 2 N m/rad and 1, 0.5, 0.2, 0.05 N m s/rad) or a peak torque for it",
             ));
