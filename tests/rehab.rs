@@ -167,7 +167,7 @@ fn a_tightened_limit_changes_the_schedule_and_is_respected() {
         })
     });
     let t = operated(&tight, file).prescribed;
-    if t.status != "converged" {
+    if t.status != swimleg::sqp::SqpStatus::Converged {
         // then never safe, and said so
         assert!(
             !t.safe && t.reasons[0].contains("did not converge"),
@@ -309,7 +309,12 @@ fn an_impossible_protocol_is_reported_infeasible() {
         r.uncertainty.samples = 4;
     });
     let l = operated(&bad, file);
-    assert_eq!(l.prescribed.status, "infeasible", "{}", l.reason);
+    assert_eq!(
+        l.prescribed.status,
+        swimleg::sqp::SqpStatus::Infeasible,
+        "{}",
+        l.reason
+    );
     assert!(!l.safe);
     assert!(l.reason.starts_with("infeasible"), "{}", l.reason);
     assert!(l.reason.contains("hip flexion"), "{}", l.reason);

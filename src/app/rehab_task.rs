@@ -235,8 +235,8 @@ fn solve_schedule(
             previous = Some(r.x.clone());
             continue;
         }
-        let nominal =
-            replay(chain, &law, x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
+        let nominal = replay(chain, &law, x0, plan.period, u.cycles, &clinical)
+            .map_err(|e| AppError::Failed(e.to_string()))?;
         let peak: [f64; NSEG] = std::array::from_fn(|i| {
             sol.torque
                 .iter()
@@ -246,7 +246,7 @@ fn solve_schedule(
         let v = &sol.verification;
         let mut report = ScheduleReport {
             label: label.to_string(),
-            status: r.status.as_str().to_string(),
+            status: r.status,
             message: r.message.clone(),
             iterations,
             solve_seconds: seconds,
