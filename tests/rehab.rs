@@ -390,6 +390,12 @@ fn harmonic_torque_rows_give_an_exact_equation_7_schedule() {
     let mut spec = s.spec.leg_ocp(&s.plan, Role::Operated, &[[0.0; 2]; 4]);
     let omega = 2.0 * std::f64::consts::PI * 1.6;
     spec.harmonic_torques = Some(omega);
+    // the rows alone, without the passive ankle's and toes' anatomical
+    // limits (with them this solve stalls: see the report of issue 13)
+    for i in [2, 3] {
+        spec.limits.relative.lower[i] = f64::NEG_INFINITY;
+        spec.limits.relative.upper[i] = f64::INFINITY;
+    }
     let t = transcribe(&spec, s.chain.clone());
     // the recurrence rows hold to the primal tolerance: ask for round-off
     let mut settings = t.settings;

@@ -517,20 +517,10 @@ impl RehabSpec {
             Role::Operated => plan.ranges[0],
             Role::Healthy => plan.ranges[1],
         };
-        let mut b = range
+        let b = range
             .shrunk(backoff_deg)
             .to_bounds(self.margin_deg)
             .unwrap_or_else(|_| range.to_bounds(self.margin_deg).expect("checked by plan"));
-        // A passive joint's limits are checked in every replay and sample;
-        // they enter the collocation problem only once a robust round finds
-        // them crossed (as state constraints on an unactuated joint they
-        // stalled the equation-(7) solves otherwise).
-        for (i, back) in backoff_deg.iter().enumerate() {
-            if self.intensity.peak_torque[i] == 0.0 && *back == [0.0, 0.0] {
-                b.lower[i] = f64::NEG_INFINITY;
-                b.upper[i] = f64::INFINITY;
-            }
-        }
         let peak = SVector::<f64, NSEG>::from_fn(|i, _| self.intensity.peak_torque[i]);
         let w = 2.0 * std::f64::consts::PI * self.kick.frequency;
         // weight 0: the travelling wave only seeds the solver
