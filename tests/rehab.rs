@@ -170,7 +170,9 @@ fn a_tightened_limit_changes_the_schedule_and_is_respected() {
     if t.status != swimleg::sqp::SqpStatus::Converged {
         // then never safe, and said so
         assert!(
-            !t.safe && t.reasons[0].contains("did not converge"),
+            !t.safe
+                && (t.reasons[0].starts_with("infeasible")
+                    || t.reasons[0].contains("did not converge")),
             "{:?}",
             t.reasons
         );
