@@ -7,9 +7,11 @@
 pub mod bench;
 pub mod fit_task;
 pub mod full3d_task;
+pub mod kick_grid;
 pub mod optimize_task;
 pub mod rehab_task;
 pub mod simulate_task;
+pub mod solution;
 
 use crate::io::InputError;
 use std::path::PathBuf;

@@ -5,7 +5,7 @@
 //! re-simulation and a Monte Carlo; the free optimum is solved as the
 //! reference. The verdict (`rehab::verdict`) is the prescribed schedule's.
 
-use super::optimize_task::{solution_record, solve, write_outputs, Solution};
+use super::solution::{solution_record, solve, write_outputs, Solution};
 use super::{write_err, AppError};
 use crate::io::results::write_json;
 use crate::model::PlanarChain;

@@ -31,12 +31,20 @@ pub struct Identifiability {
 
 /// Correlations with `|rho|` above this are reported.
 pub const CORRELATION_LIMIT: f64 = 0.99;
-/// A standard error above this multiple of `max(|value|, 1e-8)` is reported.
+/// A standard error above this multiple of the parameter's scale is reported.
 pub const RELATIVE_ERROR_LIMIT: f64 = 1.0;
 
 /// Analyse the Jacobian `j` (m x p) and residuals `r` at parameters `p`
-/// named `names`.
-pub fn analyse(j: &DMatrix<f64>, r: &DVector<f64>, p: &[f64], names: &[String]) -> Identifiability {
+/// named `names`. `scales[i]` is the size against which a standard error is
+/// judged: the width of the parameter's bounds (independent of where zero
+/// lies), or `|value|` for an unbounded one.
+pub fn analyse(
+    j: &DMatrix<f64>,
+    r: &DVector<f64>,
+    p: &[f64],
+    scales: &[f64],
+    names: &[String],
+) -> Identifiability {
     let (m, np) = j.shape();
     let dof = m.saturating_sub(np).max(1);
     let s2 = r.norm_squared() / dof as f64;
@@ -95,31 +103,7 @@ pub fn analyse(j: &DMatrix<f64>, r: &DVector<f64>, p: &[f64], names: &[String]) 
                 .collect()
         })
         .collect();
-    let mut warnings = Vec::new();
-    for i in 0..np {
-        if singular[i] {
-            warnings.push(format!(
-                "{}: not identifiable (the Jacobian is rank-deficient in its direction)",
-                names[i]
-            ));
-        } else if se[i] > RELATIVE_ERROR_LIMIT * p[i].abs().max(1e-8) {
-            warnings.push(format!(
-                "{}: not identifiable from these data (standard error {:.3e} exceeds |value| {:.3e})",
-                names[i], se[i], p[i].abs()
-            ));
-        }
-    }
-    for a in 0..np {
-        for b in (a + 1)..np {
-            let c = corr[a][b];
-            if c.is_finite() && c.abs() > CORRELATION_LIMIT {
-                warnings.push(format!(
-                    "{} and {}: correlation {:.4} (|rho| > {CORRELATION_LIMIT}): the data cannot separate them",
-                    names[a], names[b], c
-                ));
-            }
-        }
-    }
+    let warnings = identifiability_warnings(&singular, &se, &corr, p, scales, names);
     let q1 = j.clone().qr().q();
     let along = (q1.transpose() * r).norm_squared();
     let across = (r.norm_squared() - along).max(0.0);
@@ -136,4 +120,48 @@ pub fn analyse(j: &DMatrix<f64>, r: &DVector<f64>, p: &[f64], names: &[String]) 
         jacobian_condition: cond,
         warnings,
     }
+}
+
+/// The warnings of an analysis: parameters in a rank-deficient direction,
+/// standard errors beyond their scale, and pairs correlated beyond
+/// [`CORRELATION_LIMIT`].
+fn identifiability_warnings(
+    singular: &[bool],
+    se: &[f64],
+    corr: &[Vec<f64>],
+    p: &[f64],
+    scales: &[f64],
+    names: &[String],
+) -> Vec<String> {
+    let np = se.len();
+    let mut warnings = Vec::new();
+    for i in 0..np {
+        if singular[i] {
+            warnings.push(format!(
+                "{}: not identifiable (the Jacobian is rank-deficient in its direction)",
+                names[i]
+            ));
+        } else if se[i] > RELATIVE_ERROR_LIMIT * scales[i].max(1e-8) {
+            warnings.push(format!(
+                "{}: not identifiable from these data (standard error {:.3e} exceeds its scale {:.3e}: {}; value {:.6e})",
+                names[i],
+                se[i],
+                scales[i],
+                if scales[i] == p[i].abs() { "|value|" } else { "the width of its bounds" },
+                p[i]
+            ));
+        }
+    }
+    for a in 0..np {
+        for b in (a + 1)..np {
+            let c = corr[a][b];
+            if c.is_finite() && c.abs() > CORRELATION_LIMIT {
+                warnings.push(format!(
+                    "{} and {}: correlation {:.4} (|rho| > {CORRELATION_LIMIT}): the data cannot separate them",
+                    names[a], names[b], c
+                ));
+            }
+        }
+    }
+    warnings
 }
