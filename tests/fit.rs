@@ -3,6 +3,9 @@
 //! of the standard errors on seeded synthetic data, the gait and patient
 //! fits, Nelder-Mead, honest status, and bad data on the command line.
 
+mod common;
+
+use common::Sandbox;
 use nalgebra::SVector;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -10,7 +13,7 @@ use serde_json::{json, Value};
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use swimleg::fit::data::Recording;
 use swimleg::fit::least_squares::{Counters, FitProblem};
 use swimleg::fit::{self, FitStatus};
@@ -20,7 +23,6 @@ use swimleg::simulate::{output_times, simulate, Method};
 use swimleg::spec::problem::{self, Problem};
 use swimleg::torque::{CosineTorque, TorqueLaw};
 
-const BIN: &str = env!("CARGO_BIN_EXE_optimize");
 const A_TRUE: [f64; 4] = [0.30, 0.20, 0.15, 0.10];
 const D_TRUE: [f64; 4] = [0.0, 0.1, 0.2, 0.3];
 
@@ -164,25 +166,46 @@ fn sensitivity_jacobian_matches_central_differences_for_every_parameter_kind() {
             vec![5.0; n],
         ],
     };
-    // single shooting, and three shooting intervals (continuity rows)
-    for intervals in [1, 3] {
-        p.fit.as_mut().unwrap().solver.shooting_intervals = intervals;
-        let s =
-            swimleg::spec::fit::setup_with_recording(&p, Path::new("all_free.json"), rec.clone())
-                .unwrap();
-        check_jacobian(&s);
+    // single shooting, and three shooting intervals (continuity rows);
+    // periodic (omega tied to the period) and not (omega free, with a
+    // second harmonic)
+    for periodic in [true, false] {
+        let spec = p.fit.as_mut().unwrap();
+        spec.initial.periodic = periodic;
+        if periodic {
+            spec.torque.omega.start = problem::PerJoint::Shared(PI);
+            spec.torque.omega.free = Some(swimleg::spec::fit::FreeSpec::All(false));
+            spec.torque.harmonics = 1;
+        } else {
+            spec.torque.omega.start = problem::PerJoint::Each(vec![3.0, 3.1, 3.2, 3.3]);
+            spec.torque.omega.free = None;
+            spec.torque.harmonics = 2;
+        }
+        // amplitudes, delays, offsets; omega; initial state; scales; passive joints
+        let expected = 3 * 4 + if periodic { 0 } else { 4 + 8 } + 8 + 2 + 8;
+        for intervals in [1, 3] {
+            p.fit.as_mut().unwrap().solver.shooting_intervals = intervals;
+            let s = swimleg::spec::fit::setup_with_recording(
+                &p,
+                Path::new("all_free.json"),
+                rec.clone(),
+            )
+            .unwrap();
+            assert_eq!(s.free.len(), expected);
+            check_jacobian(&s);
+        }
     }
 }
 
 /// Compare the sensitivity Jacobian at the start with central differences.
 fn check_jacobian(s: &fit::FitSetup) {
-    assert_eq!(s.free.len(), 4 * 4 + 8 + 2 + 8);
     let prob = FitProblem::new(s, Default::default());
     let mut p0: Vec<f64> = s.free.iter().map(|f| f.start).collect();
     // shooting states near the start trajectory, not on it
+    let x0 = fit::least_squares::initial_state(s, &s.theta0);
     for (k, &(a, _)) in s.shooting.iter().enumerate().skip(1) {
-        for i in 0..8 {
-            p0.push(s.theta0[16 + i] + 0.01 * (i + k) as f64 + 0.1 * s.times[a]);
+        for (i, x) in x0.iter().enumerate().take(8) {
+            p0.push(x + 0.01 * (i + k) as f64 + 0.1 * s.times[a]);
         }
     }
     assert_eq!(p0.len(), s.num_values());
@@ -310,8 +333,8 @@ fn nelder_mead_fallback_recovers_a_frequency_and_an_amplitude() {
     let spec = p.fit.as_mut().unwrap();
     spec.solver.method = swimleg::spec::fit::FitMethod::NelderMead;
     spec.solver.multistart.starts = 1;
-    spec.solver.max_iterations = 400;
-    spec.solver.tolerance = 1e-14;
+    spec.solver.max_iterations = 1000;
+    spec.solver.simplex_tolerance = 1e-24;
     spec.torque.amplitude.start = problem::PerJoint::Each(vec![0.25, 0.2, 0.15, 0.1]);
     spec.torque.amplitude.free = Some(swimleg::spec::fit::FreeSpec::Each(vec![
         true, false, false, false,
@@ -345,7 +368,7 @@ fn winter_gait_and_patient_fits_converge_to_a_periodic_orbit() {
             "{name}: R^2 {:?}",
             r.r_squared
         );
-        let defect = r.periodicity_defect.unwrap();
+        let defect = r.replay.periodicity_defect.unwrap();
         assert!(defect < 1e-3, "{name}: periodicity defect {defect}");
         // the fit improves on its inverse-dynamics start
         let prob = FitProblem::new(&s, std::sync::Arc::new(Counters::default()));
@@ -356,35 +379,6 @@ fn winter_gait_and_patient_fits_converge_to_a_periodic_orbit() {
                 .r
                 .norm_squared();
         assert!(r.cost < c0, "{name}");
-    }
-}
-
-/// A fresh directory for one CLI test.
-struct Sandbox(PathBuf);
-
-impl Sandbox {
-    fn new(name: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("swimleg-fit-{}-{name}", std::process::id()));
-        let _ = fs::remove_dir_all(&d);
-        fs::create_dir_all(&d).unwrap();
-        Self(d)
-    }
-    fn path(&self, n: &str) -> PathBuf {
-        self.0.join(n)
-    }
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new(BIN)
-            .args(args)
-            .current_dir(&self.0)
-            .env("RUST_BACKTRACE", "0")
-            .output()
-            .unwrap()
-    }
-}
-
-impl Drop for Sandbox {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
     }
 }
 
@@ -425,7 +419,7 @@ fn assert_bad_data(out: &Output, file: &Path, needles: &[&str]) {
 
 #[test]
 fn bad_recordings_are_rejected_with_file_and_column() {
-    let sb = Sandbox::new("bad");
+    let sb = Sandbox::new("fit", "bad");
     let lines = patient_lines();
     let write = |name: &str, ls: &[String]| -> PathBuf {
         let p = sb.path(name);
@@ -476,7 +470,7 @@ fn bad_recordings_are_rejected_with_file_and_column() {
 
 #[test]
 fn fit_on_another_recording_writes_the_contract_and_mot_files_read() {
-    let sb = Sandbox::new("other");
+    let sb = Sandbox::new("fit", "other");
     // the left leg of the same recording (half a cycle later), as .mot with
     // OpenSim's `time` column in seconds (the problem's is `pct_gait`)
     let lines = patient_lines();
@@ -557,7 +551,7 @@ fn fit_on_another_recording_writes_the_contract_and_mot_files_read() {
 
 #[test]
 fn a_fit_stopped_by_its_iteration_limit_says_so_and_exits_1() {
-    let sb = Sandbox::new("limit");
+    let sb = Sandbox::new("fit", "limit");
     let text = fs::read_to_string(root().join("problems/bench_b3.json")).unwrap();
     let mut v: Value = serde_json::from_str(&text).unwrap();
     v["fit"]["data"] = json!(root().join("tests/data/b3_truth.csv").to_str().unwrap());
@@ -582,7 +576,7 @@ fn a_fit_stopped_by_its_iteration_limit_says_so_and_exits_1() {
 
 #[test]
 fn bad_fit_sections_name_the_field() {
-    let sb = Sandbox::new("section");
+    let sb = Sandbox::new("fit", "section");
     let text = fs::read_to_string(root().join("problems/bench_b3.json")).unwrap();
     let good: Value = serde_json::from_str(&text).unwrap();
     type Edit = Box<dyn Fn(&mut Value)>;
@@ -633,7 +627,7 @@ fn bad_fit_sections_name_the_field() {
 fn a_long_fit_stays_quiet_when_stderr_is_not_a_terminal() {
     // bench_b3.json's eight starts take over a second: no progress lines
     // may reach a pipe (only the identifiability warnings)
-    let sb = Sandbox::new("quiet");
+    let sb = Sandbox::new("fit", "quiet");
     let text = fs::read_to_string(root().join("problems/bench_b3.json")).unwrap();
     let mut v: Value = serde_json::from_str(&text).unwrap();
     v["fit"]["data"] = json!(root().join("tests/data/b3_truth.csv").to_str().unwrap());

@@ -5,7 +5,7 @@
 //! re-simulation and a Monte Carlo; the free optimum is solved as the
 //! reference. The verdict (`rehab::verdict`) is the prescribed schedule's.
 
-use super::optimize_task::{solution_record, solve, write_outputs, Solution};
+use super::solution::{solution_record, solve, write_outputs, Solution};
 use super::{write_err, AppError};
 use crate::io::results::write_json;
 use crate::model::PlanarChain;
@@ -235,8 +235,8 @@ fn solve_schedule(
             previous = Some(r.x.clone());
             continue;
         }
-        let nominal =
-            replay(chain, &law, x0, plan.period, u.cycles, &clinical).map_err(AppError::Failed)?;
+        let nominal = replay(chain, &law, x0, plan.period, u.cycles, &clinical)
+            .map_err(|e| AppError::Failed(e.to_string()))?;
         let peak: [f64; NSEG] = std::array::from_fn(|i| {
             sol.torque
                 .iter()
@@ -246,7 +246,7 @@ fn solve_schedule(
         let v = &sol.verification;
         let mut report = ScheduleReport {
             label: label.to_string(),
-            status: r.status.as_str().to_string(),
+            status: r.status,
             message: r.message.clone(),
             iterations,
             solve_seconds: seconds,
@@ -299,13 +299,13 @@ fn more_backoff(range: &ClinicalLimits, mc: &MonteCarlo, now: &Backoff) -> Optio
     }
     let mut b = *now;
     let mut any = false;
-    for i in 0..NSEG {
+    for (i, bi) in b.iter_mut().enumerate() {
         let (Some([lo, hi]), r) = (range.get(i), mc.joints_deg[i]) else {
             continue;
         };
         for (k, over) in [(0, lo - r[0]), (1, r[1] - hi)] {
             if over > 0.0 {
-                b[i][k] += over + 0.5;
+                bi[k] += over + 0.5;
                 any = true;
             }
         }

@@ -8,6 +8,7 @@
 use super::protocol::{ClinicalLimits, MOTIONS};
 use super::robust::{MonteCarlo, Replay};
 use crate::model::NSEG;
+use crate::sqp::SqpStatus;
 use serde::{Deserialize, Serialize};
 
 /// Which leg was operated on.
@@ -125,7 +126,7 @@ pub struct ScheduleReport {
     /// [`PRESCRIBED`] or [`REFERENCE`].
     pub label: String,
     /// Solver status of the last round.
-    pub status: String,
+    pub status: SqpStatus,
     /// Why the solver stopped, when not converged (or the scenario count).
     pub message: String,
     /// SQP iterations over all rounds.
@@ -171,7 +172,7 @@ impl ScheduleReport {
     /// The reasons this schedule is not safe, from its own fields.
     pub fn find_reasons(&self) -> Vec<String> {
         let mut r = Vec::new();
-        if self.status != "converged" {
+        if self.status != SqpStatus::Converged {
             r.push(format!(
                 "the solver did not converge ({}: {})",
                 self.status, self.message
@@ -276,7 +277,7 @@ impl Verdict {
             .collect();
         let crossing_or_failed = legs.iter().any(|l| {
             let p = &l.prescribed;
-            p.status != "converged"
+            p.status != SqpStatus::Converged
                 || !p.verification_safe
                 || p.joints.iter().any(|j| j.crosses())
                 || p.monte_carlo.failed_samples > 0

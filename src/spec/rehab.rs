@@ -716,14 +716,13 @@ pub fn setup(
         ));
     }
     let names = ["hip", "knee", "ankle", "toes"];
-    for i in 0..NSEG {
+    for (i, name) in names.iter().enumerate() {
         if spec.intensity.peak_torque[i] == 0.0 && chain.joints.stiffness[i] <= 0.0 {
             return Err(InputError::new(
                 file,
                 "joints.stiffness",
                 format!(
-                    "the {} is passive (rehab.intensity.peak_torque[{i}] = 0) and has no stiffness, so it would flap freely in the water",
-                    names[i]
+                    "the {name} is passive (rehab.intensity.peak_torque[{i}] = 0) and has no stiffness, so it would flap freely in the water"
                 ),
                 "give `joints` stiffness and damping (Model W's: 30, 20, 10, 2 N m/rad and 1, 0.5, 0.2, 0.05 N m s/rad) or a peak torque for it",
             ));
