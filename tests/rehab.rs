@@ -171,7 +171,7 @@ fn a_tightened_limit_changes_the_schedule_and_is_respected() {
         // then never safe, and said so
         assert!(
             !t.safe
-                && (t.reasons[0].starts_with("infeasible")
+                && (t.reasons[0].starts_with("no feasible kick found")
                     || t.reasons[0].contains("did not converge")),
             "{:?}",
             t.reasons
@@ -318,7 +318,11 @@ fn an_impossible_protocol_is_reported_infeasible() {
         l.reason
     );
     assert!(!l.safe);
-    assert!(l.reason.starts_with("infeasible"), "{}", l.reason);
+    assert!(
+        l.reason.starts_with("no feasible kick found"),
+        "{}",
+        l.reason
+    );
     assert!(l.reason.contains("hip flexion"), "{}", l.reason);
 }
 

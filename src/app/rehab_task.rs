@@ -100,6 +100,8 @@ pub struct SolvedSchedule {
     pub solution: Solution,
     /// The transcription of `ocp`, for the output files.
     pub transcribed: Transcribed,
+    /// The NLP solution (a start for the next schedule).
+    pub x: Vec<f64>,
 }
 
 /// One solved leg: the prescribed schedule and the reference.
@@ -134,8 +136,20 @@ pub fn solve_leg_with(
     role: Role,
     progress: &mut Progress,
 ) -> Result<SolvedLeg, AppError> {
-    let prescribed = solve_schedule(setup, role, Kind::Cosine, progress)?;
-    let reference = solve_schedule(setup, role, Kind::Free, progress)?;
+    // The free optimum first, from the problem's guess; the prescribed
+    // schedule from it (measured on rehab_hip's healthy leg: from the guess
+    // the equation-(7) solve ends at a local minimum of the violation after
+    // 15 iterations, from the free optimum it converges in 17), and from the
+    // guess again if that does not converge.
+    let reference = solve_schedule(setup, role, Kind::Free, None, progress)?;
+    let mut prescribed = solve_schedule(setup, role, Kind::Cosine, Some(&reference.x), progress)?;
+    if prescribed.report.status != SqpStatus::Converged {
+        let first = prescribed.report.clone();
+        prescribed = solve_schedule(setup, role, Kind::Cosine, None, progress)?;
+        // both attempts count
+        prescribed.report.iterations += first.iterations;
+        prescribed.report.solve_seconds += first.solve_seconds;
+    }
     let i = match role {
         Role::Operated => 0,
         Role::Healthy => 1,
@@ -163,6 +177,7 @@ fn solve_schedule(
     setup: &RehabSetup,
     role: Role,
     kind: Kind,
+    start: Option<&[f64]>,
     progress: &mut Progress,
 ) -> Result<SolvedSchedule, AppError> {
     let (spec, plan, chain) = (&setup.spec, &setup.plan, &setup.chain);
@@ -181,7 +196,7 @@ fn solve_schedule(
     };
     let mut backoff: Backoff = [[0.0; 2]; NSEG];
     let (mut rounds, mut iterations, mut seconds) = (0usize, 0usize, 0.0f64);
-    let mut previous: Option<Vec<f64>> = None;
+    let mut previous: Option<Vec<f64>> = start.map(<[f64]>::to_vec);
     loop {
         let mut ocp = spec.leg_ocp(plan, role, &backoff);
         if kind == Kind::Cosine {
@@ -190,9 +205,7 @@ fn solve_schedule(
         let what = format!("{} leg, {label}", role_name(role));
         progress.say(format!("{what}: solving (round {})", rounds + 1));
         let mut t = transcribe(&ocp, chain.clone());
-        // the first cosine round starts from the problem's own guess (the
-        // free optimum is far outside the harmonic subspace); a robust
-        // round from the previous round's solution
+        // from `start`, a robust round from the previous round's solution
         if let Some(x) = previous.take() {
             t.x0 = x;
         }
@@ -274,7 +287,7 @@ fn solve_schedule(
         report.reasons = report.find_reasons();
         if r.status == SqpStatus::Infeasible {
             report.reasons[0] = format!(
-                "infeasible: no kick meets the limits at {:.2} N thrust per leg; the closest the solver got gives {:.2} N with {} reached ({})",
+                "no feasible kick found at {:.2} N thrust per leg (from the free optimum and from the guess): the closest the solver got gives {:.2} N with {} reached ({})",
                 spec.target_thrust / 2.0,
                 sol.mean_thrust.unwrap_or(0.0),
                 binding_limits(chain, &t.limits.relative, &sol.phi),
@@ -287,6 +300,7 @@ fn solve_schedule(
             ocp,
             solution: sol,
             transcribed: t,
+            x: r.x,
         });
     }
 }

@@ -689,7 +689,7 @@ impl<'a> Solver<'a> {
         if vmax > self.s.tol_primal && step.kind == StepKind::Elastic {
             Flow::Stop(
                 SqpStatus::Infeasible,
-                "no step reduces the constraint violation: the constraints cannot be met here"
+                "no step reduces the constraint violation: locally infeasible, the constraints may still be feasible from another start"
                     .into(),
                 it - 1,
             )

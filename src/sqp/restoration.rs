@@ -77,7 +77,7 @@ impl InfeasibilityMonitor {
         if infeasible_step && step_norm < self.s.stall_step {
             self.stall += 1;
             if self.stall >= self.s.stall_count {
-                return Some(format!("stationary point of the constraint violation (max violation {vmax:.3e}): the constraints cannot be met"));
+                return Some(format!("stationary point of the constraint violation (max violation {vmax:.3e}): locally infeasible, the constraints may still be feasible from another start"));
             }
         } else {
             self.stall = 0;
@@ -93,7 +93,7 @@ impl InfeasibilityMonitor {
             let before = best(&self.run[..k - self.s.window]);
             let lately = best(&self.run[k - self.s.window..]);
             if lately >= self.s.progress * before {
-                return Some(format!("{k} elastic steps no longer reduce the constraint violation (max violation {vmax:.3e}): the constraints cannot be met"));
+                return Some(format!("{k} elastic steps no longer reduce the constraint violation (max violation {vmax:.3e}): locally infeasible, the constraints may still be feasible from another start"));
             }
         }
         None
