@@ -127,9 +127,9 @@ fn check_leg(sol: &Value, dir: &Path, leg: usize, cycles: usize) {
     assert!((got - cm).abs() < 0.5, "toe excursion {got} cm vs {cm} cm");
     // peak torque of b + A cos: |b| + A, against the law sampled densely
     let peak = arr(&p["peak_torque_nm"]);
-    for j in 0..4 {
+    for (j, &pj) in peak.iter().enumerate().take(4) {
         let sampled = t.iter().map(|&s| law.at(s)[j].abs()).fold(0.0, f64::max);
-        assert!((peak[j] - sampled).abs() < 1e-3 * (1.0 + sampled));
+        assert!((pj - sampled).abs() < 1e-3 * (1.0 + sampled));
     }
 }
 
@@ -240,7 +240,8 @@ fn the_shipped_programme_checks_and_bad_weeks_are_refused_in_one_line() {
         "{}",
         String::from_utf8_lossy(&ok.stderr)
     );
-    let bad: [(&str, Box<dyn FnOnce(&mut Value)>); 5] = [
+    type Edit = Box<dyn FnOnce(&mut Value)>;
+    let bad: [(&str, Edit); 5] = [
         (
             "reversed",
             Box::new(|v: &mut Value| v["rehab"]["weeks"] = serde_json::json!([12, 1])),

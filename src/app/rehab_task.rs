@@ -248,61 +248,142 @@ fn solve_schedule(
             previous = Some(r.x.clone());
             continue;
         }
-        let nominal = replay(chain, &law, x0, plan.period, u.cycles, &clinical)
-            .map_err(|e| AppError::Failed(e.to_string()))?;
-        let peak: [f64; NSEG] = std::array::from_fn(|i| {
-            sol.torque
-                .iter()
-                .map(|row| row[i].abs())
-                .fold(0.0, f64::max)
-        });
-        let v = &sol.verification;
-        let mut report = ScheduleReport {
-            label: label.to_string(),
-            status: r.status,
-            message: r.message.clone(),
-            iterations,
-            solve_seconds: seconds,
-            objective: r.objective,
-            robust_rounds: rounds,
-            margin_deg: spec.margin_deg,
-            backoff_deg: backoff,
-            peak_torque: peak,
-            mean_power: sol.mean_power,
-            mean_thrust: sol.mean_thrust.unwrap_or(0.0),
-            verification_safe: v.safe,
-            verification_reason: v.reason.clone(),
-            joints: joint_checks(&range, &plan.limit_sources[i], &nominal, &mc),
-            nominal,
-            monte_carlo: mc,
-            cosine: cosine.map(|c| CosineLaw {
-                amplitude: c.amplitude.into(),
-                delay: c.delay.into(),
-                offset: c.offset.into(),
-                omega,
-            }),
-            safe: false,
-            reasons: vec![],
-        };
-        report.reasons = report.find_reasons();
-        if r.status == SqpStatus::Infeasible {
-            report.reasons[0] = format!(
-                "no feasible kick found at {:.2} N thrust per leg (from the free optimum and from the guess): the closest the solver got gives {:.2} N with {} reached ({})",
-                spec.target_thrust / 2.0,
-                sol.mean_thrust.unwrap_or(0.0),
-                binding_limits(chain, &t.limits.relative, &sol.phi),
-                r.message
-            );
-        }
-        report.safe = report.reasons.is_empty();
-        return Ok(SolvedSchedule {
-            report,
+        let round = Round {
             ocp,
-            solution: sol,
-            transcribed: t,
-            x: r.x,
-        });
+            t,
+            r,
+            sol,
+            law,
+            cosine,
+            x0,
+            mc,
+        };
+        let effort = Effort {
+            iterations,
+            seconds,
+            rounds,
+            backoff,
+        };
+        return finish_schedule(setup, role, kind, round, effort);
     }
+}
+
+/// The last round of a schedule's design.
+struct Round {
+    ocp: OcpSpec,
+    t: Transcribed,
+    r: crate::sqp::SqpResult,
+    sol: Solution,
+    law: TorqueLaw<NSEG>,
+    cosine: Option<crate::torque::CosineTorque<NSEG>>,
+    x0: (nalgebra::SVector<f64, NSEG>, nalgebra::SVector<f64, NSEG>),
+    mc: MonteCarlo,
+}
+
+/// What the design of a schedule took, over its rounds.
+struct Effort {
+    iterations: usize,
+    seconds: f64,
+    rounds: usize,
+    backoff: Backoff,
+}
+
+/// Replay the last round nominally and write its report and reasons.
+fn finish_schedule(
+    setup: &RehabSetup,
+    role: Role,
+    kind: Kind,
+    round: Round,
+    effort: Effort,
+) -> Result<SolvedSchedule, AppError> {
+    let (spec, plan, chain) = (&setup.spec, &setup.plan, &setup.chain);
+    let i = match role {
+        Role::Operated => 0,
+        Role::Healthy => 1,
+    };
+    let range = plan.ranges[i];
+    let clinical = clinical_bounds(&range);
+    let Round {
+        ocp,
+        t,
+        r,
+        sol,
+        law,
+        cosine,
+        x0,
+        mc,
+    } = round;
+    let nominal = replay(
+        chain,
+        &law,
+        x0,
+        plan.period,
+        spec.uncertainty.cycles,
+        &clinical,
+    )
+    .map_err(|e| AppError::Failed(e.to_string()))?;
+    let peak: [f64; NSEG] = std::array::from_fn(|i| {
+        sol.torque
+            .iter()
+            .map(|row| row[i].abs())
+            .fold(0.0, f64::max)
+    });
+    let v = &sol.verification;
+    let mut report = ScheduleReport {
+        label: if kind == Kind::Cosine {
+            PRESCRIBED
+        } else {
+            REFERENCE
+        }
+        .to_string(),
+        status: r.status,
+        message: r.message.clone(),
+        iterations: effort.iterations,
+        solve_seconds: effort.seconds,
+        objective: r.objective,
+        robust_rounds: effort.rounds,
+        margin_deg: spec.margin_deg,
+        backoff_deg: effort.backoff,
+        peak_torque: peak,
+        mean_power: sol.mean_power,
+        mean_thrust: sol.mean_thrust.unwrap_or(0.0),
+        verification_safe: v.safe,
+        verification_reason: v.reason.clone(),
+        joints: joint_checks(&range, &plan.limit_sources[i], &nominal, &mc),
+        nominal,
+        monte_carlo: mc,
+        cosine: cosine.map(|c| CosineLaw {
+            amplitude: c.amplitude.into(),
+            delay: c.delay.into(),
+            offset: c.offset.into(),
+            omega: 2.0 * std::f64::consts::PI / plan.period,
+        }),
+        safe: false,
+        reasons: vec![],
+    };
+    report.reasons = report.find_reasons();
+    if r.status == SqpStatus::Infeasible {
+        let starts = if kind == Kind::Cosine {
+            "from the free optimum and from the guess"
+        } else {
+            "from the guess"
+        };
+        report.reasons[0] = format!(
+            "no feasible kick found at {:.2} N thrust per leg ({starts}): the closest the solver got gives {:.2} N with {} reached ({})",
+            spec.target_thrust / 2.0,
+            sol.mean_thrust.unwrap_or(0.0),
+            binding_limits(chain, &t.limits.relative, &sol.phi),
+            r.message
+        );
+    }
+    report.safe = report.reasons.is_empty();
+    Ok(SolvedSchedule {
+        report,
+        ocp,
+        solution: sol,
+        transcribed: t,
+        x: r.x,
+    })
 }
 
 /// The back-off after a Monte Carlo: each floor or ceiling some sample

@@ -189,7 +189,7 @@ fn draw_leg<'a>(chart: &mut Chart<'a>, leg: &KickLeg) -> Result<(), PlotError> {
         .collect();
     chart
         .draw_series([plotters::element::DashedPathElement::new(
-            toe.into_iter(),
+            toe,
             5,
             4,
             series_color(1).stroke_width(2),

@@ -91,7 +91,7 @@ where
             chart.draw_series(
                 lines
                     .into_iter()
-                    .map(|r| plotters::element::DashedPathElement::new(r.into_iter(), 7, 5, style)),
+                    .map(|r| plotters::element::DashedPathElement::new(r, 7, 5, style)),
             )?;
             continue;
         }
@@ -252,12 +252,7 @@ fn linear_chart(
                 .into_iter()
                 .filter(|v| v.is_finite())
                 .map(|v| {
-                    plotters::element::DashedPathElement::new(
-                        vec![(x0, v), (x1, v)].into_iter(),
-                        3,
-                        3,
-                        style,
-                    )
+                    plotters::element::DashedPathElement::new(vec![(x0, v), (x1, v)], 3, 3, style)
                 }),
         )?;
     }
@@ -477,7 +472,7 @@ fn draw_legend_strip(area: &Area<'_>, entries: &[(&str, Swatch)]) -> Result<(), 
                 c.stroke_width(2),
             ))?,
             Swatch::Line(c, true) => area.draw(&plotters::element::DashedPathElement::new(
-                vec![(x, y + 7), (x + 28, y + 7)].into_iter(),
+                vec![(x, y + 7), (x + 28, y + 7)],
                 6,
                 4,
                 c.stroke_width(2),

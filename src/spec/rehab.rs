@@ -337,7 +337,8 @@ impl RehabSpec {
         }
     }
 
-    /// Every count and magnitude of the section within its allowed range.
+    /// Every magnitude of the section within its allowed range, then the
+    /// counts ([`Self::check_counts`]).
     fn check_ranges(&self, file: &Path) -> Result<(), InputError> {
         let hz = self.kick.frequency;
         if !(hz.is_finite() && hz > 0.0 && hz <= caps::FREQUENCY) {
@@ -413,6 +414,11 @@ impl RehabSpec {
                 "give at most 500 W per leg, or remove the field",
             )?;
         }
+        self.check_counts(file)
+    }
+
+    /// The uncertainty and every count of the section within its range.
+    fn check_counts(&self, file: &Path) -> Result<(), InputError> {
         let u = &self.uncertainty;
         in_range(
             file,
