@@ -465,6 +465,15 @@ fn an_impossible_protocol_exits_1_and_is_never_safe_in_solution_json() {
     assert!(md.contains("NOT SAFE"));
     // 2 samples: below the minimum, said so
     assert!(md.contains("not verified under uncertainty"), "{md}");
+    // what was designed is shown, but not as something to do
+    if md.contains("## Prescription") {
+        assert!(
+            md.contains("Not a prescription: the verdict is NOT SAFE"),
+            "{md}"
+        );
+        let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+        assert!(html.contains("id=\"not-a-prescription\"") && !html.contains("What to do"));
+    }
     assert_eq!(sol["rehab"]["verdict"]["status"], "not_safe");
     assert_eq!(sol["rehab"]["inputs"]["target_thrust"], 40.0);
     // the rehab problem written back at the top with its defaults, the

@@ -96,8 +96,12 @@ fn report_html_renders_with_verdict_prescription_and_every_figure() {
     let verdict = section("verdict");
     if code == Some(0) {
         assert!(verdict.contains("Verdict: SAFE (nominal and under uncertainty)"));
+        assert!(!dom.contains("id=\"not-a-prescription\""));
     } else {
         assert!(verdict.contains("Verdict: NOT SAFE"));
+        // a NOT SAFE schedule is not given as something to do
+        assert!(section("not-a-prescription").contains("do not give it to the patient"));
+        assert!(!dom.contains("What to do"));
     }
     let table = section("prescription-table");
     for row in [

@@ -219,6 +219,6 @@ pub fn write(
     let input = report_input(problem, setup, r, starts)?;
     let p = report::prescribe(&input).map_err(AppError::Failed)?;
     report::write(out, &input, &p).map_err(AppError::Failed)?;
-    let md = report::markdown(&p.prescription, &input.operated_side);
+    let md = report::markdown(&p.prescription, &input.operated_side, input.verdict.safe);
     Ok((p.prescription, md))
 }

@@ -136,16 +136,17 @@ pub fn solve_leg_with(
     role: Role,
     progress: &mut Progress,
 ) -> Result<SolvedLeg, AppError> {
-    // The free optimum first, from the problem's guess; the prescribed
-    // schedule from it (measured on rehab_hip's healthy leg: from the guess
-    // the equation-(7) solve ends at a local minimum of the violation after
-    // 15 iterations, from the free optimum it converges in 17), and from the
-    // guess again if that does not converge.
+    // The free optimum from the problem's guess; the prescribed schedule
+    // from the guess too, and if that does not converge from the free
+    // optimum (measured: rehab_hip's healthy leg ends at a local minimum of
+    // the violation after 15 iterations from the guess and converges in 17
+    // from the free optimum; rehab_knee's healthy leg is the other way round,
+    // 291 iterations from the guess, over 800 from the free optimum).
     let reference = solve_schedule(setup, role, Kind::Free, None, progress)?;
-    let mut prescribed = solve_schedule(setup, role, Kind::Cosine, Some(&reference.x), progress)?;
+    let mut prescribed = solve_schedule(setup, role, Kind::Cosine, None, progress)?;
     if prescribed.report.status != SqpStatus::Converged {
         let first = prescribed.report.clone();
-        prescribed = solve_schedule(setup, role, Kind::Cosine, None, progress)?;
+        prescribed = solve_schedule(setup, role, Kind::Cosine, Some(&reference.x), progress)?;
         // both attempts count
         prescribed.report.iterations += first.iterations;
         prescribed.report.solve_seconds += first.solve_seconds;
@@ -364,7 +365,7 @@ fn finish_schedule(
     report.reasons = report.find_reasons();
     if r.status == SqpStatus::Infeasible {
         let starts = if kind == Kind::Cosine {
-            "from the free optimum and from the guess"
+            "from the guess and from the free optimum"
         } else {
             "from the guess"
         };

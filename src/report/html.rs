@@ -57,15 +57,25 @@ fn verdict(input: &ReportInput) -> String {
 }
 
 /// The prescription section: the table, the cues and the intensity notes.
-fn prescription(p: &Prescription, side: &str) -> String {
+fn prescription(p: &Prescription, side: &str, safe: bool) -> String {
     let n: Vec<String> = p.legs.iter().map(|l| leg_name(l.role, side)).collect();
     let mut h = String::from("<section id=\"prescription\"><h2>Prescription</h2>\n");
+    if !safe {
+        h.push_str(&format!(
+            "<p id=\"not-a-prescription\" class=\"verdict unsafe\">{}</p>\n",
+            esc(super::NOT_SAFE_NOTE)
+        ));
+    }
     h.push_str(&format!(
         "<p class=\"note\">The prescribed schedule ({}), re-simulated for {} kick cycles on each leg.</p>\n",
         esc(&p.schedule),
         p.cycles
     ));
-    h.push_str("<h3>What to do</h3><ul id=\"cues\">");
+    h.push_str(if safe {
+        "<h3>What to do</h3><ul id=\"cues\">"
+    } else {
+        "<h3>What it would ask (not to be followed)</h3><ul id=\"cues\">"
+    });
     for c in &p.cues {
         h.push_str(&format!("<li>{}</li>", esc(c)));
     }
@@ -152,7 +162,7 @@ pub fn page(input: &ReportInput, p: &Prescription, figs: &[PathBuf]) -> Result<S
             esc(&input.precautions.join("; "))
         ));
     }
-    h.push_str(&prescription(p, &input.operated_side));
+    h.push_str(&prescription(p, &input.operated_side, input.verdict.safe));
     h.push_str(&inputs(input));
     h.push_str(&figures(figs)?);
     h.push_str("<section id=\"sources\"><h2>Sources</h2><ul>");

@@ -301,9 +301,17 @@ pub fn rows(p: &Prescription) -> Vec<[String; 4]> {
     r
 }
 
+/// What the prescription says above itself when the verdict is NOT SAFE.
+pub const NOT_SAFE_NOTE: &str = "Not a prescription: the verdict is NOT SAFE. The schedule below is what was designed, shown so the team can see why; do not give it to the patient.";
+
 /// The prescription section of summary.md.
-pub fn markdown(p: &Prescription, operated_side: &str) -> String {
+/// `safe` is the verdict: a NOT SAFE schedule is shown as what was designed,
+/// not as something to do.
+pub fn markdown(p: &Prescription, operated_side: &str, safe: bool) -> String {
     let mut m = String::from("## Prescription\n\n");
+    if !safe {
+        m.push_str(&format!("**{NOT_SAFE_NOTE}**\n\n"));
+    }
     m.push_str(&format!(
         "The prescribed schedule ({}), re-simulated for {} kick cycles on each leg.\n\n",
         p.schedule, p.cycles
@@ -321,7 +329,11 @@ pub fn markdown(p: &Prescription, operated_side: &str) -> String {
     for r in rows(p) {
         m.push_str(&format!("| {} | {} | {} | {} |\n", r[0], r[1], r[2], r[3]));
     }
-    m.push_str("\nCues:\n\n");
+    m.push_str(if safe {
+        "\nCues:\n\n"
+    } else {
+        "\nCues it would give (not to be followed: NOT SAFE):\n\n"
+    });
     for c in &p.cues {
         m.push_str(&format!("- {c}\n"));
     }
