@@ -15,6 +15,7 @@ pub mod model;
 pub mod ocp;
 pub mod plot;
 pub mod rehab;
+pub mod report;
 pub mod safety;
 pub mod simulate;
 pub mod spec;

@@ -186,24 +186,30 @@ fn run_problem(
     transcription: Option<&str>,
 ) -> Result<ExitCode, AppError> {
     let mut p = load(file)?;
-    if let Some(opt) = p.optimize.as_mut() {
+    // clap admits only Scheme::NAMES
+    let scheme = transcription.map(|t| Scheme::from_name(t).unwrap_or_default());
+    if app::rehab_task::apply_overrides(&mut p, intervals, scheme) {
+        // the rehab section checks them with its own fields
+    } else if let Some(opt) = p.optimize.as_mut() {
         if let Some(n) = intervals {
             opt.intervals = n;
         }
-        if let Some(t) = transcription {
-            // clap admits only Scheme::NAMES
-            opt.transcription = Scheme::from_name(t).unwrap_or_default();
+        if let Some(t) = scheme {
+            opt.transcription = t;
         }
     } else if intervals.is_some() || transcription.is_some() {
         return Err(AppError::Failed(format!(
-            "{}: --intervals/--transcription apply to optimize problems only; this one is `{:?}`",
+            "{}: --intervals/--transcription apply to optimize problems (an `optimize` or `rehab` section) only; this one is a `{}` problem",
             file.display(),
-            p.task
+            format!("{:?}", p.task).to_lowercase()
         )));
     }
     let out = out.unwrap_or_else(|| PathBuf::from("results").join(&p.name));
     match p.task {
         Task::Simulate => simulate(&p, file, &out),
+        Task::Optimize if p.rehab.as_ref().is_some_and(|r| r.weeks.is_some()) => {
+            app::programme_task::run_cli(&p, file, &out)
+        }
         Task::Optimize if p.rehab.is_some() => app::rehab_task::run_cli(&p, file, &out),
         Task::Optimize => app::optimize_task::run_cli(&p, file, &out),
         Task::Fit => app::fit_task::run_cli(&p, file, &Default::default(), &out),

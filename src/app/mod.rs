@@ -9,6 +9,8 @@ pub mod fit_task;
 pub mod full3d_task;
 pub mod kick_grid;
 pub mod optimize_task;
+pub mod programme_task;
+pub mod rehab_report;
 pub mod rehab_task;
 pub mod simulate_task;
 pub mod solution;

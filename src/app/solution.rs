@@ -6,8 +6,10 @@ use super::simulate_task::columns;
 use super::{plot_err, write_err, AppError};
 use crate::io::results::{write_csv, write_json};
 use crate::plot::{self, Band, Panel, Series};
+use crate::rehab::protocol::{clinical_deg, MOTIONS};
 use crate::safety::{self, Verification};
-use crate::spec::problem::{Problem, NSEG};
+use crate::spec::problem::{ModelSpec, Problem, NSEG};
+use crate::spec::water::Posture;
 use crate::sqp::{self, IterationRecord, SqpResult, SqpStatus};
 use crate::transcription::Transcribed;
 use crate::transcription::{var, ACC, PHI, TAU, W};
@@ -143,8 +145,8 @@ fn plots(problem: &Problem, t: &Transcribed, sol: &Solution, out: &Path) -> Resu
     let name = &problem.name;
     joint_angle_plot(name, t, sol, out)?;
     segment_angle_plot(name, t, sol, out)?;
-    torque_plot(name, sol, out)?;
-    stick_plot(name, t, sol, out)?;
+    torque_plot(problem, sol, out)?;
+    stick_plot(problem, t, sol, out)?;
     convergence_plot(name, sol, out)
 }
 
@@ -162,29 +164,45 @@ fn joint_angle_plot(
         .iter()
         .map(|p| chain.relative_angles(&(*p).into()).into())
         .collect();
-    let qcol = columns(&q);
-    let joint = ["hip q1", "knee q2", "ankle q3", "toes q4"];
-    let titles = [
-        "hip: q1 = phi1 - pelvis",
-        "knee: q2 = phi2 - phi1",
-        "ankle: q3 = phi3 - phi2",
-        "toes: q4 = phi4 - phi3",
-    ];
+    // clinical degrees (README, Conventions): hip flexion, knee flexion,
+    // ankle dorsiflexion, toe extension
+    let clinical: Vec<[f64; NSEG]> = q
+        .iter()
+        .map(|r| std::array::from_fn(|i| clinical_deg(i, r[i])))
+        .collect();
+    let qcol = columns(&clinical);
+    let titles: Vec<String> = MOTIONS
+        .iter()
+        .map(|m| {
+            let mut s = m.to_string();
+            s[..1].make_ascii_uppercase();
+            s
+        })
+        .collect();
     let lim = &t.limits.relative;
+    let to_clinical = |i: usize| {
+        let (a, b) = (clinical_deg(i, lim.lower[i]), clinical_deg(i, lim.upper[i]));
+        (a.min(b), a.max(b))
+    };
     let panels: Vec<Panel> = (0..NSEG)
         .map(|i| Panel {
-            title: titles[i],
-            y_label: "relative angle (rad)",
+            title: &titles[i],
+            y_label: if i == 2 {
+                "angle (deg; - = plantarflexion)"
+            } else {
+                "angle (deg)"
+            },
             series: vec![Series {
-                name: joint[i],
+                name: MOTIONS[i],
                 x: time,
                 y: &qcol[i],
             }],
             bands: if lim.lower[i].is_finite() || lim.upper[i].is_finite() {
+                let (lower, upper) = to_clinical(i);
                 vec![Band {
                     name: "joint limits",
-                    lower: lim.lower[i],
-                    upper: lim.upper[i],
+                    lower,
+                    upper,
                 }]
             } else {
                 vec![]
@@ -194,7 +212,7 @@ fn joint_angle_plot(
     let p = out.join("joint_angles.svg");
     plot::panel_plot(
         &p,
-        &format!("{name}: joint angles and limits"),
+        &format!("{name}: joint angles (clinical degrees) and limits"),
         "time t (s)",
         &panels,
     )
@@ -263,7 +281,8 @@ fn segment_angle_plot(
 }
 
 /// torques.svg: the optimal torques.
-fn torque_plot(name: &str, sol: &Solution, out: &Path) -> Result<(), AppError> {
+fn torque_plot(problem: &Problem, sol: &Solution, out: &Path) -> Result<(), AppError> {
+    let name = &problem.name;
     let time = &sol.time;
     let taucol = columns(&sol.torque);
     let tnames = ["tau1 hip", "tau2 knee", "tau3 ankle", "tau4 toes"];
@@ -279,7 +298,11 @@ fn torque_plot(name: &str, sol: &Solution, out: &Path) -> Result<(), AppError> {
         &p,
         &format!("{name}: optimal torques ({})", sol.torque_convention),
         "time t (s)",
-        "torque (N m; model units for Model P)",
+        if matches!(problem.model, ModelSpec::Paper) {
+            "torque (model units: Model P is normalised)"
+        } else {
+            "torque (N m)"
+        },
         &series,
         &[],
     )
@@ -287,18 +310,48 @@ fn torque_plot(name: &str, sol: &Solution, out: &Path) -> Result<(), AppError> {
     Ok(())
 }
 
-/// stick.svg: the optimal motion as a strip of stick figures.
-fn stick_plot(name: &str, t: &Transcribed, sol: &Solution, out: &Path) -> Result<(), AppError> {
+/// stick.svg: the optimal motion; in the pool as overlaid figures with the
+/// water surface, the pool floor and the swimming direction, dry as a strip.
+fn stick_plot(
+    problem: &Problem,
+    t: &Transcribed,
+    sol: &Solution,
+    out: &Path,
+) -> Result<(), AppError> {
+    let name = &problem.name;
     let chain = &t.nlp.chain;
     let time = &sol.time;
     let p = out.join("stick.svg");
     let frames = super::simulate_task::stick_frames(chain, time, &sol.phi, 9);
-    plot::stick_strip(
-        &p,
-        &format!("{name}: optimal motion"),
-        &frames,
-        super::simulate_task::leg_length(chain) * 1.2,
-    )
+    let posture = problem.posture.unwrap_or(if chain.water.is_some() {
+        Posture::Prone
+    } else {
+        Posture::Hanging
+    });
+    if chain.water.is_some() && posture != Posture::Hanging {
+        let up = posture.frame().1;
+        let leg = plot::KickLeg {
+            name: "side view in the pool",
+            frames: frames
+                .iter()
+                .map(|f| f.points.iter().map(|&(x, y)| (x, up * y)).collect())
+                .collect(),
+            toe_path: sol
+                .phi
+                .iter()
+                .filter_map(|p| chain.joint_positions(&(*p).into()).last().copied())
+                .map(|(x, y)| (x, up * y))
+                .collect(),
+        };
+        plot::kick_figure(&p, &format!("{name}: optimal motion"), &[leg])
+    } else {
+        plot::stick_strip(
+            &p,
+            &format!("{name}: optimal motion"),
+            &frames,
+            super::simulate_task::leg_length(chain) * 1.2,
+        )
+    }
     .map_err(plot_err(&p))?;
     Ok(())
 }
@@ -338,7 +391,8 @@ fn convergence_plot(name: &str, sol: &Solution, out: &Path) -> Result<(), AppErr
             y: &alpha,
         },
     ];
-    let p = out.join("convergence.svg");
+    // solver diagnostics apart from what a clinician reads
+    let p = out.join("diagnostics").join("convergence.svg");
     plot::log_history_plot(
         &p,
         &format!("{name}: SQP convergence"),

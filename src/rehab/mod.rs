@@ -7,7 +7,9 @@
 //! May import ocp, transcription, sqp, the numerical base (simulate,
 //! integrate, model, torque) and io; never spec or app.
 
+pub mod anatomy;
 pub mod cosine;
 pub mod protocol;
 pub mod robust;
 pub mod scenarios;
+pub mod verdict;

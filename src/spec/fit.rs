@@ -867,21 +867,19 @@ fn solver_section(file: &Path, s: &FitSolverSpec) -> Result<(), InputError> {
     crate::io::error::positive(file, &format!("{f}.rtol"), s.rtol)?;
     crate::io::error::positive(file, &format!("{f}.atol"), s.atol)?;
     crate::io::error::positive(file, &format!("{f}.continuity_weight"), s.continuity_weight)?;
-    for (field, v, fix) in [
-        (
-            "max_iterations",
-            s.max_iterations as usize,
-            "give at least 1",
-        ),
-        (
-            "shooting_intervals",
-            s.shooting_intervals,
-            "give at least 1 (1 = single shooting)",
-        ),
-        ("multistart.starts", s.multistart.starts, "give at least 1"),
+    // counts bounded so that no accepted file can run for hours
+    for (field, v, max) in [
+        ("max_iterations", s.max_iterations as usize, 100_000),
+        ("shooting_intervals", s.shooting_intervals, 1000),
+        ("multistart.starts", s.multistart.starts, 1000),
     ] {
-        if v == 0 {
-            return Err(InputError::new(file, format!("{f}.{field}"), "is 0", fix));
+        if !(1..=max).contains(&v) {
+            return Err(InputError::new(
+                file,
+                format!("{f}.{field}"),
+                format!("{v} is outside the allowed range 1-{max}"),
+                format!("give 1-{max}"),
+            ));
         }
     }
     Ok(())

@@ -127,6 +127,10 @@ pub struct JointsSpec {
     /// Damping (N m s/rad) on the relative rate.
     #[serde(default)]
     pub damping: Option<Vec<f64>>,
+    /// Rest angles (relative, rad) the springs pull towards (default 0: the
+    /// leg straight; a rehab run writes the anatomical rest it used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest: Option<Vec<f64>>,
 }
 
 /// One value shared by every joint, or one per joint.
@@ -257,6 +261,23 @@ pub fn load(path: &Path) -> Result<Problem, InputError> {
 
 /// Parse problem text (the path is for messages only).
 pub fn parse(path: &Path, text: &str) -> Result<Problem, InputError> {
+    if let Ok(v) = serde_json::from_str::<serde_json::Value>(text) {
+        if !v.is_object() {
+            let kind = match v {
+                serde_json::Value::Array(_) => "an array",
+                serde_json::Value::String(_) => "a string",
+                serde_json::Value::Number(_) => "a number",
+                serde_json::Value::Bool(_) => "a boolean",
+                _ => "null",
+            };
+            return Err(InputError::new(
+                path,
+                "",
+                format!("holds {kind}, not a problem"),
+                "write one JSON object {\"name\": .., \"task\": .., ...}",
+            ));
+        }
+    }
     let de = &mut serde_json::Deserializer::from_str(text);
     let p: Problem = serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
@@ -436,6 +457,19 @@ impl Problem {
                     non_negative(file, &format!("joints.damping[{i}]"), joints.damping[i])?;
                 }
             }
+            if let Some(r) = &j.rest {
+                joints.rest = vector(file, "joints.rest", r)?;
+                for i in 0..NSEG {
+                    if joints.rest[i].abs() > std::f64::consts::PI {
+                        return Err(InputError::new(
+                            file,
+                            format!("joints.rest[{i}]"),
+                            format!("{} rad is more than half a turn", joints.rest[i]),
+                            "give a relative angle within -pi..pi rad",
+                        ));
+                    }
+                }
+            }
         }
         let chain = chain.with_joints(joints);
         match (&self.water, model_w) {
@@ -550,15 +584,18 @@ impl Problem {
     /// The problem's name, checked to be usable as a results folder.
     pub fn check_name(&self, file: &Path) -> Result<&str, InputError> {
         if self.name.trim().is_empty()
+            || self.name.chars().any(char::is_control)
+            || self.name.len() > 200
             || self.name.contains(['/', '\\'])
             || self.name == "."
             || self.name == ".."
         {
+            let shown: String = self.name.chars().take(40).collect();
             return Err(InputError::new(
                 file,
                 "name",
-                format!("'{}' cannot name a results folder", self.name),
-                "use a plain non-empty name without slashes",
+                format!("{shown:?} cannot name a results folder"),
+                "use a plain non-empty name (at most 200 bytes) without slashes or control characters",
             ));
         }
         Ok(&self.name)
@@ -592,6 +629,9 @@ impl Problem {
                     s.initial_state(file, first)?;
                 }
                 self.simulation(file)?;
+            }
+            Task::Optimize if self.rehab.as_ref().is_some_and(|r| r.weeks.is_some()) => {
+                crate::spec::rehab::programme_weeks(self, file)?;
             }
             Task::Optimize if self.rehab.is_some() => {
                 crate::spec::rehab::setup(self, file)?;
