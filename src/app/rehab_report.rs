@@ -163,10 +163,10 @@ pub fn report_input(
         legs.push(PrescribedLeg {
             role: l.role,
             law: CosineTorque {
-                amplitude: c.amplitude.into(),
+                amplitude: SVector::from_column_slice(&c.amplitude),
                 omega: SVector::repeat(c.omega),
-                delay: c.delay.into(),
-                offset: c.offset.into(),
+                delay: SVector::from_column_slice(&c.delay),
+                offset: SVector::from_column_slice(&c.offset),
             },
             x0: (x0.0.into(), x0.1.into()),
             allowed: l.allowed,

@@ -160,6 +160,7 @@ pub fn solve_leg_with(
         side: side_of(&setup.spec, role),
         allowed: setup.plan.ranges[i],
         limit_sources: setup.plan.limit_sources[i].clone(),
+        segments: NSEG,
         safe: prescribed.report.safe,
         reason: prescribed.report.reasons.join("; "),
         prescribed: prescribed.report.clone(),
@@ -323,12 +324,14 @@ fn finish_schedule(
         &clinical,
     )
     .map_err(|e| AppError::Failed(e.to_string()))?;
-    let peak: [f64; NSEG] = std::array::from_fn(|i| {
-        sol.torque
-            .iter()
-            .map(|row| row[i].abs())
-            .fold(0.0, f64::max)
-    });
+    let peak: Vec<f64> = (0..NSEG)
+        .map(|i| {
+            sol.torque
+                .iter()
+                .map(|row| row[i].abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
     let v = &sol.verification;
     let mut report = ScheduleReport {
         label: if kind == Kind::Cosine {
@@ -344,8 +347,12 @@ fn finish_schedule(
         objective: r.objective,
         robust_rounds: effort.rounds,
         margin_deg: spec.margin_deg,
-        backoff_deg: effort.backoff,
+        backoff_deg: effort.backoff.to_vec(),
         peak_torque: peak,
+        joint_names: crate::model::amputee::INTACT_JOINTS
+            .iter()
+            .map(|n| n.to_string())
+            .collect(),
         mean_power: sol.mean_power,
         mean_thrust: sol.mean_thrust.unwrap_or(0.0),
         verification_safe: v.safe,
@@ -354,9 +361,9 @@ fn finish_schedule(
         nominal,
         monte_carlo: mc,
         cosine: cosine.map(|c| CosineLaw {
-            amplitude: c.amplitude.into(),
-            delay: c.delay.into(),
-            offset: c.offset.into(),
+            amplitude: c.amplitude.iter().copied().collect(),
+            delay: c.delay.iter().copied().collect(),
+            offset: c.offset.iter().copied().collect(),
             omega: 2.0 * std::f64::consts::PI / plan.period,
         }),
         safe: false,
@@ -540,6 +547,9 @@ pub struct RehabReport {
     pub inputs: RehabInputs,
     /// Both legs' mean thrust with the prescribed schedule (N).
     pub total_mean_thrust: f64,
+    /// Each leg's share of the thrust and of the power (operated first):
+    /// an intact leg carrying the kick shows here.
+    pub shares: Vec<LegShare>,
     /// The verdict (the prescribed schedule's, both legs).
     pub verdict: Verdict,
     /// `verdict.safe`.
@@ -584,11 +594,77 @@ impl RehabReport {
                 intervals: s.intervals,
             },
             total_mean_thrust: legs.iter().map(|l| l.prescribed.mean_thrust).sum(),
+            shares: LegShare::of(&legs),
             safe: verdict.safe,
             verdict,
             legs,
         }
     }
+}
+
+/// One leg's part of the kick with the prescribed schedule.
+#[derive(Debug, Clone, Serialize)]
+pub struct LegShare {
+    /// Operated or healthy.
+    pub role: crate::spec::rehab::Role,
+    /// Segments of the leg.
+    pub segments: usize,
+    /// Mean thrust on the mesh (N).
+    pub mean_thrust: f64,
+    /// Its share of both legs' mean thrust (0-1; NaN-free: 0 when the total is 0).
+    pub thrust_share: f64,
+    /// Mean thrust of the last re-simulated cycle (N).
+    pub replay_mean_thrust: f64,
+    /// Mean mechanical power of the torques on the mesh (W).
+    pub mean_power: f64,
+    /// Its share of both legs' mean power (0-1).
+    pub power_share: f64,
+    /// Largest peak torque over the leg's joints (N m).
+    pub peak_torque: f64,
+}
+
+impl LegShare {
+    /// The shares of the legs' prescribed schedules.
+    pub fn of(legs: &[LegReport]) -> Vec<Self> {
+        let share = |x: f64, total: f64| if total > 0.0 { x / total } else { 0.0 };
+        let thrust: f64 = legs.iter().map(|l| l.prescribed.mean_thrust).sum();
+        let power: f64 = legs.iter().map(|l| l.prescribed.mean_power).sum();
+        legs.iter()
+            .map(|l| {
+                let p = &l.prescribed;
+                LegShare {
+                    role: l.role,
+                    segments: l.segments,
+                    mean_thrust: p.mean_thrust,
+                    thrust_share: share(p.mean_thrust, thrust),
+                    replay_mean_thrust: p.nominal.mean_thrust_last_cycle,
+                    mean_power: p.mean_power,
+                    power_share: share(p.mean_power, power),
+                    peak_torque: p.peak_torque.iter().copied().fold(0.0, f64::max),
+                }
+            })
+            .collect()
+    }
+}
+
+/// The thrust and power split between the legs, as a table.
+pub fn shares_md(r: &RehabReport) -> String {
+    let mut m = String::from("Thrust and power per leg (prescribed schedule):\n\n| leg | segments | mean thrust (N) | share of thrust | thrust, replay (N) | mean power (W) | share of power | largest peak torque (N m) |\n|---|---|---|---|---|---|---|---|\n");
+    for s in &r.shares {
+        m.push_str(&format!(
+            "| {} | {} | {:.2} | {:.0}% | {:.2} | {:.1} | {:.0}% | {:.1} |\n",
+            role_name(s.role),
+            s.segments,
+            s.mean_thrust,
+            100.0 * s.thrust_share,
+            s.replay_mean_thrust,
+            s.mean_power,
+            100.0 * s.power_share,
+            s.peak_torque
+        ));
+    }
+    m.push('\n');
+    m
 }
 
 /// solution.json of a rehab run: the operated leg's prescribed schedule's
@@ -604,7 +680,12 @@ struct RehabSolution<'a> {
 /// The problem file of one schedule of one leg, runnable on its own: named
 /// `<name>_<leg>[_reference]` so that its results go to their own folder,
 /// with the rehab run's posture, springs (anatomical rest) and water.
-fn leg_problem(problem: &Problem, setup: &RehabSetup, ocp: &OcpSpec, tag: &str) -> Problem {
+pub(crate) fn leg_problem(
+    problem: &Problem,
+    setup: &RehabSetup,
+    ocp: &OcpSpec,
+    tag: &str,
+) -> Problem {
     let mut p = problem.clone();
     p.name = format!("{}_{tag}", problem.name);
     p.description = Some(format!(
@@ -763,7 +844,7 @@ fn backoff_text(s: &ScheduleReport) -> String {
 
 /// The effort table of both legs and both schedules.
 fn effort_md(r: &RehabReport) -> String {
-    let mut m = String::from("| leg | schedule | status | margin + robust back-off (deg) | peak torque hip / knee / ankle / toes (N m) | mean power (W) | thrust, mesh / replay (N) | Monte Carlo |\n|---|---|---|---|---|---|---|---|\n");
+    let mut m = String::from("| leg | schedule | status | margin + robust back-off (deg) | peak torque per joint (N m) | mean power (W) | thrust, mesh / replay (N) | Monte Carlo |\n|---|---|---|---|---|---|---|---|\n");
     for l in &r.legs {
         for s in [&l.prescribed, &l.reference] {
             let mc = &s.monte_carlo;
@@ -778,19 +859,21 @@ fn effort_md(r: &RehabReport) -> String {
                     mc.thrust_range[1]
                 )
             };
-            let t = s.peak_torque;
+            let torques: Vec<String> = s
+                .joint_names
+                .iter()
+                .zip(&s.peak_torque)
+                .map(|(n, t)| format!("{n} {t:.1}"))
+                .collect();
             m.push_str(&format!(
-                "| {} | {} | {} ({} it, {:.1} s) | {} | {:.1} / {:.1} / {:.1} / {:.1} | {:.1} | {:.2} / {:.2} | {mc_text} |\n",
+                "| {} | {} | {} ({} it, {:.1} s) | {} | {} | {:.1} | {:.2} / {:.2} | {mc_text} |\n",
                 role_name(l.role),
                 s.label,
                 s.status,
                 s.iterations,
                 s.solve_seconds,
                 backoff_text(s),
-                t[0],
-                t[1],
-                t[2],
-                t[3],
+                torques.join(", "),
                 s.mean_power,
                 s.mean_thrust,
                 s.nominal.mean_thrust_last_cycle
@@ -873,11 +956,13 @@ pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> Str
     m.push_str(&ranges_md(r));
     m.push('\n');
     m.push_str(&effort_md(r));
+    m.push('\n');
+    m.push_str(&shares_md(r));
     m.push_str("\nPrescribed schedule per leg (N m, t in s):\n\n");
     for l in &r.legs {
         if let Some(c) = &l.prescribed.cosine {
-            let names = ["hip", "knee", "ankle", "toes"];
-            let terms: Vec<String> = (0..NSEG)
+            let names = &l.prescribed.joint_names;
+            let terms: Vec<String> = (0..c.amplitude.len())
                 .filter(|&k| c.amplitude[k] != 0.0 || c.offset[k] != 0.0)
                 .map(|k| {
                     format!(

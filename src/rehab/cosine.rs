@@ -9,21 +9,20 @@
 //! quadrature weights (the `L2([0, T])` projection onto the mean and the
 //! first harmonic).
 
-use crate::model::NSEG;
 use crate::torque::CosineTorque;
 use nalgebra::{Matrix3, SVector, Vector3};
 
 /// The first-harmonic fit of torques `tau[p]` at times `t[p]` with weights `w[p]`.
-pub fn fit_mean_and_first_harmonic(
+pub fn fit_mean_and_first_harmonic<const N: usize>(
     t: &[f64],
     w: &[f64],
-    tau: &[SVector<f64, NSEG>],
+    tau: &[SVector<f64, N>],
     omega: f64,
-) -> CosineTorque<NSEG> {
+) -> CosineTorque<N> {
     let mut amplitude = SVector::zeros();
     let mut delay = SVector::zeros();
     let mut offset = SVector::zeros();
-    for i in 0..NSEG {
+    for i in 0..N {
         let mut g = Matrix3::zeros();
         let mut r = Vector3::zeros();
         for p in 0..t.len() {

@@ -191,9 +191,102 @@ pub struct ProtocolTable {
     pub protocols: Vec<Protocol>,
 }
 
-/// The shipped table (`data/protocols.json`).
+/// The shipped table (`data/protocols.json`) joined with the amputee
+/// protocols of `data/amputee_protocols.json` ([`amputee_protocols`]).
 pub fn shipped() -> ProtocolTable {
-    serde_json::from_str(PROTOCOLS).expect("data/protocols.json parses (tested)")
+    let mut t: ProtocolTable =
+        serde_json::from_str(PROTOCOLS).expect("data/protocols.json parses (tested)");
+    t.protocols.extend(amputee_protocols());
+    t
+}
+
+/// The amputee guidance, embedded at build time.
+pub const AMPUTEE_PROTOCOLS: &str = include_str!("../../data/amputee_protocols.json");
+
+/// One sourced item of the amputee guidance.
+#[derive(Debug, Clone, Deserialize)]
+struct Sourced {
+    #[serde(alias = "criterion")]
+    text: String,
+    source: String,
+    quality: String,
+}
+
+/// The kick guidance of one amputation level (`null`: not limited).
+#[derive(Debug, Clone, Deserialize)]
+struct KickGuidance {
+    #[serde(default)]
+    hip_flexion: Option<[Option<f64>; 2]>,
+    #[serde(default)]
+    knee_flexion: Option<[Option<f64>; 2]>,
+    note: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct AmputeeLevel {
+    id: String,
+    pool_entry: Sourced,
+    precautions: Vec<Sourced>,
+    kick_guidance: KickGuidance,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct AmputeeTable {
+    levels: Vec<AmputeeLevel>,
+}
+
+/// The protocol id of an amputation level (`transtibial_amputation`, ...).
+pub fn amputee_protocol_id(level: &str) -> String {
+    format!("{level}_amputation")
+}
+
+/// The amputee guidance as protocols: one stage from week 0 (pool entry is
+/// decided by wound inspection, not by a week: the rehab section's
+/// `amputee.wound_healed` confirms it), its limits the guidance's kick
+/// limits (a `null` end is left to the healthy and anatomical ranges), the
+/// precautions with their sources.
+pub fn amputee_protocols() -> Vec<Protocol> {
+    let t: AmputeeTable = serde_json::from_str(AMPUTEE_PROTOCOLS)
+        .expect("data/amputee_protocols.json parses (tested)");
+    let open = |r: Option<[Option<f64>; 2]>| {
+        r.filter(|[a, b]| a.is_some() || b.is_some())
+            .map(|[a, b]| [a.unwrap_or(f64::NEG_INFINITY), b.unwrap_or(f64::INFINITY)])
+    };
+    t.levels
+        .into_iter()
+        .map(|l| {
+            let g = &l.kick_guidance;
+            let limits = ClinicalLimits {
+                hip_flexion: open(g.hip_flexion),
+                knee_flexion: open(g.knee_flexion),
+                ..Default::default()
+            };
+            Protocol {
+                id: amputee_protocol_id(&l.id),
+                condition: format!("{} amputation", l.id),
+                joint: if l.id == "transtibial" { "knee" } else { "hip" }.into(),
+                stages: vec![Stage {
+                    weeks: [0.0, 104.0],
+                    limits,
+                    source: g.note.clone(),
+                    quality: "project assumption from the guidance in data/amputee_protocols.json"
+                        .into(),
+                }],
+                precautions: l
+                    .precautions
+                    .iter()
+                    .map(|p| format!("{} ({}; {})", p.text, p.source, p.quality))
+                    .collect(),
+                forbids_prone: false,
+                pool_entry_week: 0.0,
+                pool_entry_day: None,
+                pool_entry_source: format!(
+                    "{} ({}; {})",
+                    l.pool_entry.text, l.pool_entry.source, l.pool_entry.quality
+                ),
+            }
+        })
+        .collect()
 }
 
 impl Protocol {

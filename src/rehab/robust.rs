@@ -63,7 +63,11 @@ pub const SAMPLES_PER_CYCLE: usize = 400;
 
 /// A one-period table repeated `cycles` times (each later cycle starts at
 /// its own first interval, its first row being the previous cycle's last time).
-pub fn repeat_table(t: &TableTorque<NSEG>, period: f64, cycles: usize) -> TableTorque<NSEG> {
+pub fn repeat_table<const N: usize>(
+    t: &TableTorque<N>,
+    period: f64,
+    cycles: usize,
+) -> TableTorque<N> {
     let mut out = t.clone();
     for k in 1..cycles {
         for (time, v) in t.times.iter().zip(&t.values).skip(1) {
@@ -80,12 +84,13 @@ pub struct Replay {
     /// Largest crossing of the given bounds by a relative joint angle (rad;
     /// <= 0: inside with that much to spare).
     pub max_crossing: f64,
-    /// Achieved clinical range per joint (deg; hip flexion, knee flexion,
-    /// ankle dorsiflexion, toe extension, see `protocol::clinical_deg`).
-    pub joints_deg: [[f64; 2]; NSEG],
+    /// Achieved clinical range per joint of the leg (deg; hip flexion, knee
+    /// flexion, ankle dorsiflexion, toe extension, see `protocol::clinical_deg`;
+    /// fewer entries for a leg of fewer segments).
+    pub joints_deg: Vec<[f64; 2]>,
     /// Largest crossing of each joint's limits (deg; <= 0: inside with that
     /// much to spare; -inf for a joint without limits).
-    pub crossing_deg: [f64; NSEG],
+    pub crossing_deg: Vec<f64>,
     /// Mean thrust over the last cycle (N).
     pub mean_thrust_last_cycle: f64,
     /// Mean active power over the last cycle (W).
@@ -102,6 +107,20 @@ pub fn replay(
     cycles: usize,
     bounds: &Bounds,
 ) -> Result<Replay, IntegrationError> {
+    replay_n::<NSEG, { 2 * NSEG + 3 }>(chain, law, x0, period, cycles, bounds)
+}
+
+/// [`replay`] for a leg of `N` segments (`D = 2 N + 3`: the state with the
+/// thrust, drag-work and power integrals).
+pub fn replay_n<const N: usize, const D: usize>(
+    chain: &PlanarChain<N>,
+    law: &TorqueLaw<N>,
+    x0: (SVector<f64, N>, SVector<f64, N>),
+    period: f64,
+    cycles: usize,
+    bounds: &Bounds<N>,
+) -> Result<Replay, IntegrationError> {
+    assert_eq!(D, 2 * N + 3, "the replay state carries the three integrals");
     let t_end = period * cycles as f64;
     let t = output_times(0.0, t_end, period / SAMPLES_PER_CYCLE as f64);
     let settings = Dopri5Settings {
@@ -109,7 +128,7 @@ pub fn replay(
         atol: 1e-9,
         ..Default::default()
     };
-    let tr = simulate::<NSEG, { 2 * NSEG + 3 }>(
+    let tr = simulate::<N, D>(
         chain,
         law,
         TorqueConvention::Joint,
@@ -119,11 +138,11 @@ pub fn replay(
         &t,
         Method::Adaptive(settings),
     )?;
-    let mut crossing = [f64::NEG_INFINITY; NSEG];
-    let mut range = [[f64::INFINITY, f64::NEG_INFINITY]; NSEG];
+    let mut crossing = vec![f64::NEG_INFINITY; N];
+    let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; N];
     for phi in &tr.phi {
         let q = chain.relative_angles(&SVector::from(*phi));
-        for i in 0..NSEG {
+        for i in 0..N {
             if bounds.lower[i].is_finite() {
                 crossing[i] = crossing[i].max((bounds.lower[i] - q[i]).to_degrees());
             }
@@ -154,10 +173,27 @@ pub fn replay(
 /// (CoM and radius of gyration stay the same fractions of the length;
 /// tissue densities stay, so volumes follow the masses).
 pub fn perturbed(chain: &PlanarChain<NSEG>, rel: f64, rng: &mut ChaCha8Rng) -> PlanarChain<NSEG> {
+    perturbed_n(chain, rel, rng)
+}
+
+/// [`perturbed`] for a leg of `N` segments, its water terms scaled in
+/// place: each segment's volume with its mass (densities stay), its
+/// radius with `sqrt(mass / length)` (for a cylinder of the same density:
+/// `r = sqrt(V / (pi l))`), so added mass per length with `r^2` and drag with
+/// `r`; passive joints, stops and locks are kept. For cylinders this is
+/// `Water::cylinders` of the perturbed segments (the same draws in the same
+/// order as before: mass and length per segment, then density, C_d, C_a).
+pub fn perturbed_n<const N: usize>(
+    chain: &PlanarChain<N>,
+    rel: f64,
+    rng: &mut ChaCha8Rng,
+) -> PlanarChain<N> {
     let mut f = || 1.0 + rng.random_range(-rel..=rel);
     let mut segs = chain.segments;
-    for s in segs.iter_mut() {
+    let mut scale = [(1.0, 1.0); N];
+    for (s, k) in segs.iter_mut().zip(scale.iter_mut()) {
         let (fm, fl) = (f(), f());
+        *k = (fm, fl);
         *s = Segment {
             length: s.length * fl,
             mass: s.mass * fm,
@@ -167,13 +203,23 @@ pub fn perturbed(chain: &PlanarChain<NSEG>, rel: f64, rng: &mut ChaCha8Rng) -> P
     }
     let mut out =
         PlanarChain::new(segs, chain.gravity, chain.pelvis_angle).with_joints(chain.joints);
+    if let Some(st) = chain.stops {
+        out = out.with_stops(st);
+    }
+    out.locked = chain.locked;
     if let Some(w) = &chain.water {
         let mut settings = w.settings;
-        settings.density *= f();
-        settings.drag_coefficient *= f();
-        settings.added_mass_coefficient *= f();
-        let tissue = SVector::from_fn(|i, _| chain.segments[i].mass / w.volume[i]);
-        out = out.with_water(Water::cylinders(&segs, &tissue, settings));
+        let (fr, fd, fa) = (f(), f(), f());
+        settings.density *= fr;
+        settings.drag_coefficient *= fd;
+        settings.added_mass_coefficient *= fa;
+        let volume = SVector::from_fn(|i, _| w.volume[i] * scale[i].0);
+        let radius = SVector::from_fn(|i, _| w.radius[i] * (scale[i].0 / scale[i].1).sqrt());
+        let mut pw = Water::from_geometry(volume, radius, settings);
+        // added mass from the chain's own (length-weighted mean) r^2
+        pw.added_mass =
+            SVector::from_fn(|i, _| w.added_mass[i] * fr * fa * scale[i].0 / scale[i].1);
+        out = out.with_water(pw);
     }
     out
 }
@@ -201,10 +247,10 @@ pub struct MonteCarlo {
     /// Smallest and largest last-cycle mean thrust (N; null without samples).
     pub thrust_range: [f64; 2],
     /// Widest achieved clinical range per joint over the samples (deg).
-    pub joints_deg: [[f64; 2]; NSEG],
+    pub joints_deg: Vec<[f64; 2]>,
     /// Worst crossing of each joint's limits over the samples (deg; <= 0:
     /// inside with that much to spare).
-    pub crossing_deg: [f64; NSEG],
+    pub crossing_deg: Vec<f64>,
     /// Samples were drawn and none crossed a clinical limit.
     pub safe: bool,
 }
@@ -231,6 +277,19 @@ pub fn monte_carlo_with_progress(
     clinical: &Bounds,
     progress: &mut dyn FnMut(usize),
 ) -> MonteCarlo {
+    monte_carlo_n::<NSEG, { 2 * NSEG + 3 }>(chain, law, x0, period, spec, clinical, progress)
+}
+
+/// [`monte_carlo_with_progress`] for a leg of `N` segments (`D = 2 N + 3`).
+pub fn monte_carlo_n<const N: usize, const D: usize>(
+    chain: &PlanarChain<N>,
+    law: &TorqueLaw<N>,
+    x0: (SVector<f64, N>, SVector<f64, N>),
+    period: f64,
+    spec: &UncertaintySpec,
+    clinical: &Bounds<N>,
+    progress: &mut dyn FnMut(usize),
+) -> MonteCarlo {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let mut mc = MonteCarlo {
         samples: spec.samples,
@@ -242,13 +301,13 @@ pub fn monte_carlo_with_progress(
         unsafe_samples: 0,
         failed_samples: 0,
         thrust_range: [f64::INFINITY, f64::NEG_INFINITY],
-        joints_deg: [[f64::INFINITY, f64::NEG_INFINITY]; NSEG],
-        crossing_deg: [f64::NEG_INFINITY; NSEG],
+        joints_deg: vec![[f64::INFINITY, f64::NEG_INFINITY]; N],
+        crossing_deg: vec![f64::NEG_INFINITY; N],
         safe: false,
     };
     for s in 0..spec.samples {
-        let c = perturbed(chain, spec.relative, &mut rng);
-        match replay(&c, law, x0, period, spec.cycles, clinical) {
+        let c = perturbed_n(chain, spec.relative, &mut rng);
+        match replay_n::<N, D>(&c, law, x0, period, spec.cycles, clinical) {
             Ok(r) => {
                 if r.max_crossing > mc.worst_crossing {
                     mc.worst_crossing = r.max_crossing;
@@ -259,7 +318,7 @@ pub fn monte_carlo_with_progress(
                 }
                 let t = r.mean_thrust_last_cycle;
                 mc.thrust_range = [mc.thrust_range[0].min(t), mc.thrust_range[1].max(t)];
-                for i in 0..NSEG {
+                for i in 0..N {
                     let (a, b) = (mc.joints_deg[i], r.joints_deg[i]);
                     mc.joints_deg[i] = [a[0].min(b[0]), a[1].max(b[1])];
                     mc.crossing_deg[i] = mc.crossing_deg[i].max(r.crossing_deg[i]);

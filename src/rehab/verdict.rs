@@ -80,7 +80,21 @@ pub fn joint_checks(
     nominal: &Replay,
     mc: &MonteCarlo,
 ) -> Vec<JointCheck> {
-    (0..NSEG)
+    let motions: Vec<String> = MOTIONS.iter().map(|m| m.to_string()).collect();
+    joint_checks_named(allowed, sources, &motions, nominal, mc)
+}
+
+/// [`joint_checks`] for a leg of `motions.len()` joints (proximal first,
+/// each in the clinical slot of its position: hip, knee, ankle, toes),
+/// each named by its motion (e.g. "prosthetic knee flexion").
+pub fn joint_checks_named(
+    allowed: &ClinicalLimits,
+    sources: &[String],
+    motions: &[String],
+    nominal: &Replay,
+    mc: &MonteCarlo,
+) -> Vec<JointCheck> {
+    (0..motions.len())
         .map(|i| {
             let n = nominal.joints_deg[i];
             let m = (mc.samples > mc.failed_samples).then_some(mc.joints_deg[i]);
@@ -94,7 +108,7 @@ pub fn joint_checks(
                 .get(i)
                 .map_or(f64::NEG_INFINITY, |[lo, hi]| (lo - n[0]).max(n[1] - hi));
             JointCheck {
-                joint: MOTIONS[i].to_string(),
+                joint: motions[i].clone(),
                 allowed_deg: allowed.get(i),
                 limit_source: sources[i].clone(),
                 nominal_deg: n,
@@ -110,12 +124,12 @@ pub fn joint_checks(
 /// An equation-(7) law `b + A cos(omega (t - d))` per joint.
 #[derive(Debug, Clone, Serialize)]
 pub struct CosineLaw {
-    /// Amplitudes `A` (N m).
-    pub amplitude: [f64; NSEG],
+    /// Amplitudes `A` (N m), one per joint of the leg.
+    pub amplitude: Vec<f64>,
     /// Delays `d` (s).
-    pub delay: [f64; NSEG],
+    pub delay: Vec<f64>,
     /// Offsets `b` (N m).
-    pub offset: [f64; NSEG],
+    pub offset: Vec<f64>,
     /// Angular frequency (rad/s).
     pub omega: f64,
 }
@@ -141,9 +155,12 @@ pub struct ScheduleReport {
     /// Margin inside every limit (deg).
     pub margin_deg: f64,
     /// Robust back-off beyond the margin per joint, floor and ceiling (deg).
-    pub backoff_deg: [[f64; 2]; NSEG],
-    /// Peak |torque| per joint (N m).
-    pub peak_torque: [f64; NSEG],
+    pub backoff_deg: Vec<[f64; 2]>,
+    /// Peak |torque| per joint of the leg (N m).
+    pub peak_torque: Vec<f64>,
+    /// The leg's joint names, proximal first (hip, knee, ankle, toes, or a
+    /// prosthetic joint).
+    pub joint_names: Vec<String>,
     /// Mean mechanical power of the torques (W).
     pub mean_power: f64,
     /// Mean thrust on the mesh (N).
@@ -226,6 +243,8 @@ pub struct LegReport {
     pub allowed: ClinicalLimits,
     /// Per joint, which source sets the floor / ceiling.
     pub limit_sources: [String; NSEG],
+    /// Segments of the leg (4 for an intact leg, fewer for an amputated one).
+    pub segments: usize,
     /// The schedule the tool prescribes.
     pub prescribed: ScheduleReport,
     /// The free optimum, for comparison.

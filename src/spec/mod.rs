@@ -17,6 +17,7 @@
 //! transcription, fit, rehab, full3d, sqp, io); only app and the binary
 //! import it.
 
+pub mod amputee;
 pub mod fit;
 pub mod full3d;
 pub mod legs;

@@ -127,6 +127,10 @@ pub struct RehabSpec {
     /// SQP Hessian model (default Gauss-Newton).
     #[serde(default)]
     pub hessian: HessianKind,
+    /// The operated leg is an amputated one (`spec::amputee`); the other
+    /// leg is intact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amputee: Option<crate::spec::amputee::AmputeeSpec>,
 }
 
 fn d_margin() -> f64 {
@@ -691,6 +695,23 @@ pub fn setup(
 ) -> Result<RehabSetup, InputError> {
     problem.check_name(file)?;
     let spec = problem.rehab.clone().expect("called for rehab problems");
+    if spec.amputee.is_some() {
+        // a programme reaches here; single weeks go to spec::amputee::setup
+        return Err(InputError::new(
+            file,
+            "rehab.weeks",
+            "a programme over weeks is not available for an amputee leg yet",
+            "give one rehab.week",
+        ));
+    }
+    if spec.protocol.ends_with("_amputation") {
+        return Err(InputError::new(
+            file,
+            "rehab.amputee",
+            format!("is missing: protocol `{}` is for an amputated leg", spec.protocol),
+            "describe the leg in rehab.amputee (level, residual_fraction, wound_healed, prosthesis)",
+        ));
+    }
     if problem.optimize.is_some() {
         return Err(InputError::new(
             file,
