@@ -586,3 +586,13 @@ fn multi_scenario_nlp_passes_the_nlp_harness() {
         .collect();
     common::nlp_check::check_all(&multi, &xr, &d, "multi-scenario");
 }
+
+/// Days since surgery are said as days, whole weeks as weeks (item 6 of
+/// the verdict issue: "TKA day 6" was printed as "week 0.857").
+#[test]
+fn time_since_surgery_is_said_in_the_unit_given() {
+    use swimleg::rehab::protocol::since_surgery;
+    assert_eq!(since_surgery(3.0), "week 3");
+    assert_eq!(since_surgery(6.0 / 7.0), "day 6");
+    assert_eq!(since_surgery(2.5), "week 2.5");
+}

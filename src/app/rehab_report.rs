@@ -37,7 +37,12 @@ fn inputs(setup: &RehabSetup, r: &RehabReport) -> Vec<(String, String)> {
     let mut v = vec![
         (
             "protocol and week".into(),
-            format!("{} ({}), week {}", r.protocol, r.condition, r.week),
+            format!(
+                "{} ({}), {}",
+                r.protocol,
+                r.condition,
+                crate::rehab::protocol::since_surgery(r.week)
+            ),
         ),
         (
             "stage limits, operated leg".into(),
@@ -177,10 +182,10 @@ pub fn report_input(
     Ok(ReportInput {
         name: problem.name.clone(),
         heading: format!(
-            "{} kick after {}, week {}",
+            "{} kick after {}, {}",
             format!("{:?}", s.kick.style).to_lowercase(),
             r.condition,
-            r.week
+            crate::rehab::protocol::since_surgery(r.week)
         ),
         protocol: r.protocol.clone(),
         week: r.week,

@@ -844,11 +844,11 @@ fn inputs_md(r: &RehabReport) -> String {
 pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> String {
     let s = &setup.spec;
     let mut m = format!(
-        "# {}: {} kick after {}, week {}\n\n",
+        "# {}: {} kick after {}, {}\n\n",
         problem.name,
         format!("{:?}", s.kick.style).to_lowercase(),
         r.condition,
-        crate::rehab::protocol::num(r.week)
+        crate::rehab::protocol::since_surgery(r.week)
     );
     m.push_str(&format!("**Verdict: {}**\n\n", r.verdict.headline()));
     m.push_str(&format!(

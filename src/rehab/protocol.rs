@@ -230,6 +230,17 @@ pub fn num(x: f64) -> String {
     }
 }
 
+/// Time since surgery as a clinician says it: "week 3", or "day 6" when
+/// the problem gave days (a week that is not whole).
+pub fn since_surgery(week: f64) -> String {
+    let days = week * 7.0;
+    if (week - week.round()).abs() < 1e-9 || (days - days.round()).abs() > 1e-6 {
+        format!("week {}", num(week))
+    } else {
+        format!("day {}", days.round())
+    }
+}
+
 impl ProtocolTable {
     /// The protocol `id` and its stage at `week` (after pool entry), or an
     /// error naming `field` (`rehab.week` or `rehab.day`).

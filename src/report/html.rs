@@ -148,11 +148,11 @@ pub fn page(input: &ReportInput, p: &Prescription, figs: &[PathBuf]) -> Result<S
         esc(&input.heading)
     ));
     h.push_str(&format!(
-        "<h1>{}</h1>\n<p class=\"note\">Problem <code>{}</code>. Protocol <code>{}</code>, week {}: {}</p>\n",
+        "<h1>{}</h1>\n<p class=\"note\">Problem <code>{}</code>. Protocol <code>{}</code>, {}: {}</p>\n",
         esc(&input.heading),
         esc(&input.name),
         esc(&input.protocol),
-        input.week,
+        crate::rehab::protocol::since_surgery(input.week),
         esc(&input.stage_source)
     ));
     h.push_str(&verdict(input));
