@@ -81,6 +81,13 @@ fn check_run(name: &str, joints: &[&str]) -> serde_json::Value {
     assert!(md.contains("**Verdict: SAFE"), "{md}");
     assert!(md.contains("Thrust and power per leg"));
     assert!(md.contains("## The amputated leg"));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.contains("class=\"verdict safe\">Verdict: SAFE"),
+        "{html}"
+    );
+    assert!(html.contains("<h2>The amputated leg</h2>"));
+    assert!(!html.contains("**"));
     let sol: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
     assert_eq!(

@@ -275,56 +275,97 @@ fn design<const N: usize, const D: usize>(
             previous = Some(r.x.clone());
             continue;
         }
-        let nominal = replay_n::<N, D>(&leg.chain, &law, x0, period, u.cycles, &clinical)
-            .map_err(|e| AppError::Failed(e.to_string()))?;
-        let verification = verify::<N, D>(leg, &nlp, &mesh, &r, &backoff)?;
-        let cosine_law = cosine.map(|c| CosineLaw {
-            amplitude: c.amplitude.iter().copied().collect(),
-            delay: c.delay.iter().copied().collect(),
-            offset: c.offset.iter().copied().collect(),
-            omega: leg.omega(),
-        });
-        let mut report = ScheduleReport {
-            label: label.to_string(),
-            status: r.status,
-            message: r.message.clone(),
-            iterations,
-            solve_seconds: seconds,
-            objective: r.objective,
-            robust_rounds: rounds,
-            margin_deg: s.margin_deg,
-            backoff_deg: backoff[..N].to_vec(),
-            peak_torque: (0..N)
-                .map(|i| mesh.values.iter().map(|v| v[i].abs()).fold(0.0, f64::max))
-                .collect(),
-            joint_names: leg.a.leg.joint_names(),
-            mean_power: nlp.mean_power(&r.x),
-            mean_thrust: nlp.mean_thrust(&r.x),
-            verification_safe: verification.0,
-            verification_reason: verification.1,
-            joints: joint_checks_named(&leg.limits, &leg.sources, &leg.motions, &nominal, &mc),
-            nominal,
-            monte_carlo: mc,
-            cosine: cosine_law,
-            safe: false,
-            reasons: vec![],
-        };
-        report.reasons = report.find_reasons();
-        if r.status == SqpStatus::Infeasible {
-            report.reasons[0] = format!(
-                "no feasible kick found at {:.2} N thrust for the amputated leg: the closest the solver got gives {:.2} N ({})",
-                s.target_thrust / 2.0,
-                report.mean_thrust,
-                r.message
-            );
-        }
-        report.safe = report.reasons.is_empty();
-        return Ok(Schedule {
-            report,
+        let round = Round {
             nlp,
-            x: r.x,
-        });
+            r,
+            mesh,
+            law,
+            cosine,
+            mc,
+        };
+        return finish::<N, D>(leg, label, round, (iterations, seconds, rounds, backoff));
     }
+}
+
+/// The last round of a schedule's design.
+struct Round<const N: usize> {
+    nlp: CollocationNlp<N>,
+    r: SqpResult,
+    mesh: TableTorque<N>,
+    law: TorqueLaw<N>,
+    cosine: Option<crate::torque::CosineTorque<N>>,
+    mc: MonteCarlo,
+}
+
+/// Replay the last round nominally, verify it and write its report;
+/// `effort` is (iterations, seconds, rounds, back-off) over the rounds.
+fn finish<const N: usize, const D: usize>(
+    leg: &Short<N>,
+    label: &str,
+    round: Round<N>,
+    effort: (usize, f64, usize, Backoff),
+) -> Result<Schedule<N>, AppError> {
+    let s = &leg.a.rehab.spec;
+    let (period, cycles) = (leg.a.rehab.plan.period, s.uncertainty.cycles);
+    let Round {
+        nlp,
+        r,
+        mesh,
+        law,
+        cosine,
+        mc,
+    } = round;
+    let (iterations, seconds, rounds, backoff) = effort;
+    let x0 = state::<N>(&r.x, 0);
+    let nominal = replay_n::<N, D>(&leg.chain, &law, x0, period, cycles, &leg.bounds(None))
+        .map_err(|e| AppError::Failed(e.to_string()))?;
+    let verification = verify::<N, D>(leg, &nlp, &mesh, &r, &backoff)?;
+    let cosine_law = cosine.map(|c| CosineLaw {
+        amplitude: c.amplitude.iter().copied().collect(),
+        delay: c.delay.iter().copied().collect(),
+        offset: c.offset.iter().copied().collect(),
+        omega: leg.omega(),
+    });
+    let mut report = ScheduleReport {
+        label: label.to_string(),
+        status: r.status,
+        message: r.message.clone(),
+        iterations,
+        solve_seconds: seconds,
+        objective: r.objective,
+        robust_rounds: rounds,
+        margin_deg: s.margin_deg,
+        backoff_deg: backoff[..N].to_vec(),
+        peak_torque: (0..N)
+            .map(|i| mesh.values.iter().map(|v| v[i].abs()).fold(0.0, f64::max))
+            .collect(),
+        joint_names: leg.a.leg.joint_names(),
+        mean_power: nlp.mean_power(&r.x),
+        mean_thrust: nlp.mean_thrust(&r.x),
+        verification_safe: verification.0,
+        verification_reason: verification.1,
+        joints: joint_checks_named(&leg.limits, &leg.sources, &leg.motions, &nominal, &mc),
+        nominal,
+        monte_carlo: mc,
+        cosine: cosine_law,
+        safe: false,
+        reasons: vec![],
+    };
+    report.reasons = report.find_reasons();
+    if r.status == SqpStatus::Infeasible {
+        report.reasons[0] = format!(
+            "no feasible kick found at {:.2} N thrust for the amputated leg: the closest the solver got gives {:.2} N ({})",
+            s.target_thrust / 2.0,
+            report.mean_thrust,
+            r.message
+        );
+    }
+    report.safe = report.reasons.is_empty();
+    Ok(Schedule {
+        report,
+        nlp,
+        x: r.x,
+    })
 }
 
 /// The optimiser's own check of the mesh solution: its torque table,
@@ -573,6 +614,12 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, App
     let md = summary_md(problem, &a.rehab, &report) + &leg_md(&a, &record, &report);
     let p = out.join("summary.md");
     crate::io::write_atomic(&p, md.as_bytes()).map_err(write_err(&p))?;
+    // the summary as a printable page; the four-segment report's
+    // prescription and figures replay both legs on one four-segment model
+    let title = format!("{}: amputee rehab kick", problem.name);
+    let page = crate::report::html::markdown_page(&title, &md, report.safe);
+    let p = out.join("report.html");
+    crate::io::write_atomic(&p, page.as_bytes()).map_err(write_err(&p))?;
     Ok(AmputeeRun {
         report,
         summary: md,

@@ -172,3 +172,93 @@ pub fn page(input: &ReportInput, p: &Prescription, figs: &[PathBuf]) -> Result<S
     h.push_str("</ul><p class=\"note\">Protocols vary by surgeon: always defer to the treating surgeon. Computed by swimleg from a planar model of the leg in water; the verdict covers the prescribed schedule only.</p></section>\n</body></html>\n");
     Ok(h)
 }
+
+/// `**bold**` spans of one escaped line as `<strong>`.
+fn inline_md(line: &str) -> String {
+    let parts: Vec<&str> = line.split("**").collect();
+    let mut h = String::new();
+    for (k, p) in parts.iter().enumerate() {
+        let t = esc(p);
+        // an odd piece lies between two `**`
+        if k % 2 == 1 && k + 1 < parts.len() {
+            h.push_str(&format!("<strong>{t}</strong>"));
+        } else {
+            if k % 2 == 1 {
+                h.push_str("**");
+            }
+            h.push_str(&t);
+        }
+    }
+    h
+}
+
+/// A markdown table's cells.
+fn cells(line: &str) -> Vec<String> {
+    let t = line.trim().trim_start_matches('|').trim_end_matches('|');
+    t.split('|').map(|c| inline_md(c.trim())).collect()
+}
+
+/// One self-contained printable page (the report's style sheet) of a
+/// summary in the markdown this tool writes: `#` headings, `|` tables,
+/// `- ` lists, paragraphs and `**bold**`; the verdict line (`**Verdict:
+/// ...**`) is shown as the report's verdict block.
+pub fn markdown_page(title: &str, md: &str, safe: bool) -> String {
+    let mut h = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>{CSS}</style></head><body>\n",
+        esc(title)
+    );
+    let (mut table, mut list) = (false, false);
+    for line in md.lines() {
+        let t = line.trim();
+        if table && !t.starts_with('|') {
+            h.push_str("</table>\n");
+            table = false;
+        }
+        if list && !t.starts_with("- ") {
+            h.push_str("</ul>\n");
+            list = false;
+        }
+        if let Some(x) = t.strip_prefix("## ") {
+            h.push_str(&format!("<h2>{}</h2>\n", inline_md(x)));
+        } else if let Some(x) = t.strip_prefix("# ") {
+            h.push_str(&format!("<h1>{}</h1>\n", inline_md(x)));
+        } else if t.starts_with("**Verdict:") {
+            let class = if safe { "safe" } else { "unsafe" };
+            let v = t.trim_matches('*');
+            h.push_str(&format!(
+                "<div id=\"verdict\" class=\"verdict {class}\">{}</div>\n",
+                esc(v)
+            ));
+        } else if t.starts_with('|') {
+            if t.starts_with("|---") {
+                continue;
+            }
+            let tag = if table { "td" } else { "th" };
+            if !table {
+                h.push_str("<table>\n");
+                table = true;
+            }
+            let row: String = cells(t)
+                .iter()
+                .map(|c| format!("<{tag}>{c}</{tag}>"))
+                .collect();
+            h.push_str(&format!("<tr>{row}</tr>\n"));
+        } else if let Some(x) = t.strip_prefix("- ") {
+            if !list {
+                h.push_str("<ul>\n");
+                list = true;
+            }
+            h.push_str(&format!("<li>{}</li>\n", inline_md(x)));
+        } else if !t.is_empty() {
+            h.push_str(&format!("<p>{}</p>\n", inline_md(t)));
+        }
+    }
+    if table {
+        h.push_str("</table>\n");
+    }
+    if list {
+        h.push_str("</ul>\n");
+    }
+    h.push_str("</body></html>\n");
+    h
+}
