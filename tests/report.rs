@@ -147,6 +147,23 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
     for (leg, dir) in ["operated", "healthy"].iter().enumerate() {
         check_leg(&sol, &out.join(dir), leg, cycles);
     }
+    // the passive ankle and toes inside their anatomical limits (AAOS,
+    // data/anatomical_rom.csv), nominally and in every Monte Carlo sample
+    let anatomical = swimleg::rehab::anatomy::limits();
+    for leg in sol["rehab"]["legs"].as_array().unwrap() {
+        let p = &leg["prescribed"];
+        for i in [2, 3] {
+            let [lo, hi] = anatomical.get(i).unwrap();
+            for which in ["nominal", "monte_carlo"] {
+                let r = arr(&p[which]["joints_deg"][i]);
+                assert!(
+                    lo <= r[0] && r[1] <= hi,
+                    "{} joint {i} {which}: {r:?} outside [{lo}, {hi}]",
+                    leg["role"]
+                );
+            }
+        }
+    }
     assert!(!pr["cues"].as_array().unwrap().is_empty());
     let notes = pr["intensity"].as_array().unwrap();
     assert!(notes
