@@ -33,11 +33,13 @@ use std::time::{Duration, Instant};
 
 pub use crate::spec::rehab::{setup, RehabSetup};
 
-/// A spinner on stderr, shown only on a terminal and once a run passes 2 s.
+/// A spinner on stderr, shown only on a terminal and once a run passes 2 s;
+/// clones share it (the two legs are solved in parallel).
+#[derive(Clone)]
 pub struct Progress {
     bar: ProgressBar,
     start: Instant,
-    shown: bool,
+    shown: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl Progress {
@@ -51,19 +53,20 @@ impl Progress {
         Self {
             bar,
             start: Instant::now(),
-            shown: false,
+            shown: Default::default(),
         }
     }
 
     /// Report what the run is doing.
     pub fn say(&mut self, msg: impl Into<String>) {
-        if !self.shown
+        use std::sync::atomic::Ordering;
+        if !self.shown.load(Ordering::Relaxed)
             && self.start.elapsed() > Duration::from_secs(2)
             && std::io::stderr().is_terminal()
+            && !self.shown.swap(true, Ordering::Relaxed)
         {
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
             self.bar.enable_steady_tick(Duration::from_millis(200));
-            self.shown = true;
         }
         self.bar.set_message(msg.into());
     }
@@ -652,12 +655,17 @@ pub struct RehabRun {
 /// Run and write every output of a rehab problem into `out`, quietly.
 pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<RehabRun, AppError> {
     let setup = setup(problem, file)?;
-    let mut progress = Progress::new();
+    let progress = Progress::new();
     let mut legs = Vec::new();
     let mut top: Option<Solution> = None;
     let mut starts = Vec::new();
-    for role in [Role::Operated, Role::Healthy] {
-        let leg = solve_leg_with(&setup, file, role, &mut progress)?;
+    // the legs are independent problems: solve them in parallel (rayon)
+    let (mut p1, mut p2) = (progress.clone(), progress.clone());
+    let (operated, healthy) = rayon::join(
+        || solve_leg_with(&setup, file, Role::Operated, &mut p1),
+        || solve_leg_with(&setup, file, Role::Healthy, &mut p2),
+    );
+    for (role, leg) in [(Role::Operated, operated?), (Role::Healthy, healthy?)] {
         let dir = out.join(role_name(role));
         for (s, sub, tag) in [
             (&leg.prescribed, dir.clone(), role_name(role).to_string()),
