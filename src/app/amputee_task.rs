@@ -554,14 +554,19 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
 /// Run and write every output of an amputee rehab problem into `out`.
 pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, AppError> {
     let a = crate::spec::amputee::setup(problem, file)?;
-    let mut progress = Progress::new();
-    let (operated, records) = match a.leg.len() {
-        1 => solve_amputated::<1, 5>(&a, &mut progress)?,
-        2 => solve_amputated::<2, 7>(&a, &mut progress)?,
-        3 => solve_amputated::<3, 9>(&a, &mut progress)?,
-        _ => solve_amputated::<4, 11>(&a, &mut progress)?,
-    };
-    let healthy = solve_leg_with(&a.rehab, file, Role::Healthy, &mut progress)?;
+    let progress = Progress::new();
+    // the legs are independent problems: solve them in parallel (rayon)
+    let (mut p1, mut p2) = (progress.clone(), progress.clone());
+    let (amputated, healthy) = rayon::join(
+        || match a.leg.len() {
+            1 => solve_amputated::<1, 5>(&a, &mut p1),
+            2 => solve_amputated::<2, 7>(&a, &mut p1),
+            3 => solve_amputated::<3, 9>(&a, &mut p1),
+            _ => solve_amputated::<4, 11>(&a, &mut p1),
+        },
+        || solve_leg_with(&a.rehab, file, Role::Healthy, &mut p2),
+    );
+    let ((operated, records), healthy) = (amputated?, healthy?);
     progress.finish();
     let dir = out.join(role_name(Role::Operated));
     for (rec, sub) in records.iter().zip([dir.clone(), dir.join("reference")]) {
