@@ -31,7 +31,7 @@ fn shipped(name: &str) -> (Problem, PathBuf) {
 /// Item 1: with stiffness and damping freed, a fit either reaches an interior
 /// stationary point or reports the bound that holds it.
 #[test]
-#[ignore = "open (issue 14): the bounded LM stops at max_iterations (cost 1.52, stiffness[hip] and damping[ankle] on bounds) before its KKT test passes; honest, but neither outcome this test requires"]
+#[ignore = "open (issue 14): max_iterations, not stationary (cost 1.52 after 200 iterations, 1.22 after 4000; relative offset 6.4 and 3.7): the passive terms act on the simulated angles, the optimum lies at the end of a long curved valley (along a Gauss-Newton-sized step the periodicity rows grow 6.5x the linear prediction); a box-constrained QP step reached 0.40 in 4000 but took up to 25x the simulations on the shipped 3-interval fits"]
 fn freed_stiffness_and_damping_find_the_interior_optimum_or_say_at_bound() {
     let (mut p, f) = shipped("fit_patient.json");
     let spec = p.fit.as_mut().unwrap();

@@ -1,26 +1,18 @@
 //! Levenberg-Marquardt with simple bounds, as an argmin [`Solver`], and the
 //! stationarity (KKT) test that decides whether a fit converged.
 //!
-//! Each iteration solves the damped, bounded linear least-squares problem
-//! `min |r + J dp|^2 + mu dp^T D dp` subject to `lower <= p + dp <= upper`
-//! (Marquardt's scaling `D = diag(J^T J)`): the unconstrained minimiser when
-//! it stays in the box, else a box-constrained QP on Clarabel, the bounds it
-//! reaches set exactly. The trial point costs one residual-only simulation;
-//! it is accepted when the actual decrease is a fair share of the predicted
-//! one (gain ratio), and only then is its Jacobian computed (one
-//! sensitivity simulation). The damping falls by 10 (3) when the gain ratio
-//! exceeds 0.75 (0.25) and grows by a doubling factor after each rejected
-//! step (Nielsen).
-//!
-//! Why the step is a QP: a step computed for the free values alone and then
-//! clipped onto the box (or halved until inside it) is not the minimiser
-//! of the model in the box. Near a bound (a damping or a stiffness going to
-//! zero) the clipped step's gain ratio is poor, the damping grows by
-//! factors of 2, 4, 8, 16 and then needs several good steps to come down:
-//! the fit creeps along the bound (0.6 % of the cost per cycle on the
-//! patient's freed stiffness and damping) and stops at its iteration limit.
-//! The QP's step is the model's minimiser in the box, so the gain ratio
-//! measures the model alone.
+//! Each iteration splits the values into those held at a bound by the
+//! gradient `g = J^T r` (at a lower bound with `g_i > 0`, at an upper bound
+//! with `g_i < 0`: the active set) and the free ones. It first tries the
+//! Gauss-Newton step of the free values (least squares by SVD), shortened
+//! into the box, with Armijo backtracking on residual-only simulations;
+//! when that fails, it solves the damped normal equations
+//! `(J_F^T J_F + mu D_F) dp_F = -g_F` (Marquardt's scaling `D = diag(J^T J)`)
+//! and accepts the projected step when the actual decrease is a fair share
+//! of the predicted one (gain ratio): the damping falls by 10 (3) when the
+//! gain ratio exceeds 0.75 (0.25) and grows by a doubling factor after each
+//! rejected step (Nielsen). An accepted point's Jacobian costs one
+//! sensitivity simulation.
 //!
 //! Convergence is the first-order (KKT) condition of the bounded problem,
 //! measured where statistics can read it: the Bates & Watts relative offset
@@ -175,46 +167,27 @@ impl BoundedLm {
         DVector::from_fn(p.len(), |i, _| p[i].clamp(self.lower[i], self.upper[i]))
     }
 
-    /// The damped normal matrix in Marquardt's units `z = sqrt(D) dp`,
-    /// `H = C J^T J C + mu I` with `C = D^{-1/2}`, and `C`'s diagonal.
-    fn damped_system(&self, j: &DMatrix<f64>) -> (DMatrix<f64>, DVector<f64>) {
-        let a = j.transpose() * j;
-        let dmax = a.diagonal().max().max(1e-300);
-        let c = DVector::from_fn(a.nrows(), |i, _| 1.0 / a[(i, i)].max(1e-12 * dmax).sqrt());
-        let mut h = DMatrix::from_fn(a.nrows(), a.ncols(), |i, k| c[i] * a[(i, k)] * c[k]);
-        for i in 0..h.nrows() {
-            h[(i, i)] += self.mu;
-        }
-        (h, c)
-    }
-
-    /// The damped step from `p` (residuals `r`, Jacobian `j`) that stays in
-    /// the box: the minimiser of `|r + J dp|^2 + mu dp^T D dp` subject to
-    /// `lower <= p + dp <= upper` (Marquardt's `D = diag(J^T J)`), with the
-    /// bounds the step reaches set exactly. The unconstrained minimiser
-    /// when it lies in the box, else the box-constrained QP on Clarabel.
+    /// The damped, projected step from `p` (residuals `r`, Jacobian `j`).
     fn step(&self, p: &DVector<f64>, r: &DVector<f64>, j: &DMatrix<f64>) -> Option<DVector<f64>> {
-        let (h, c) = self.damped_system(j);
-        let q = (j.transpose() * r).component_mul(&c);
-        let z = h.clone().cholesky()?.solve(&(-&q));
-        let trial = p + z.component_mul(&c);
-        if self.project(&trial) == trial {
-            return Some(trial);
+        let g = j.transpose() * r;
+        let active = active_set(&g, p.as_slice(), &self.lower, &self.upper);
+        let (jf, free) = free_columns(j, &active);
+        let mut a = jf.transpose() * &jf;
+        let dmax = a.diagonal().max().max(1e-300);
+        for i in 0..free.len() {
+            a[(i, i)] += self.mu * a[(i, i)].max(1e-12 * dmax);
         }
-        let lo = DVector::from_fn(p.len(), |i, _| (self.lower[i] - p[i]) / c[i]);
-        let hi = DVector::from_fn(p.len(), |i, _| (self.upper[i] - p[i]) / c[i]);
-        let (z, at) = box_qp(&h, &q, &lo, &hi)?;
-        let mut trial = p + z.component_mul(&c);
-        for (i, side) in at {
-            trial[i] = if side < 0 {
-                self.lower[i]
-            } else {
-                self.upper[i]
-            };
+        let gf = DVector::from_fn(free.len(), |i, _| -g[free[i]]);
+        let dpf = a.cholesky()?.solve(&gf);
+        let mut trial = p.clone();
+        for (k, &i) in free.iter().enumerate() {
+            trial[i] += dpf[k];
         }
         Some(self.project(&trial))
     }
+}
 
+impl BoundedLm {
     /// The projected Gauss-Newton step from `p` with Armijo backtracking
     /// (residual-only trials, halving up to 12 times): the accepted point
     /// with its residuals, Jacobian and cost, or `None` (then the damped
@@ -237,12 +210,12 @@ impl BoundedLm {
             for (k, &i) in free.iter().enumerate() {
                 trial[i] += t * dpf[k];
             }
-            // a Gauss-Newton step that leaves the box is not shortened
-            // into it (halving it towards a bound crept along the bound at
-            // a fraction of the step per iteration): the bounded damped
-            // step below takes over
+            // the Gauss-Newton step stays inside the box (as a line search
+            // on a cost that is infinite outside would); bounds are reached
+            // by the damped, projected steps below
             if self.project(&trial) != trial {
-                return None;
+                t *= 0.5;
+                continue;
             }
             let slope = g.dot(&(&trial - p));
             // not a descent direction (or NaN)
@@ -259,73 +232,6 @@ impl BoundedLm {
         }
         None
     }
-}
-
-/// `min 1/2 z^T H z + q^T z` subject to `lo <= z <= hi` (infinite entries:
-/// no bound) on Clarabel: the minimiser and the bounds it reaches (index,
-/// `-1` lower or `+1` upper: those whose multiplier exceeds their slack).
-fn box_qp(
-    h: &DMatrix<f64>,
-    q: &DVector<f64>,
-    lo: &DVector<f64>,
-    hi: &DVector<f64>,
-) -> Option<(DVector<f64>, Vec<(usize, i8)>)> {
-    use clarabel::algebra::CscMatrix;
-    use clarabel::solver::SupportedConeT::NonnegativeConeT;
-    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus};
-    let n = h.nrows();
-    // P: the upper triangle of H, column by column
-    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-    for k in 0..n {
-        for i in 0..=k {
-            rowval.push(i);
-            nzval.push(h[(i, k)]);
-        }
-        colptr.push(rowval.len());
-    }
-    let pm = CscMatrix::new(n, n, colptr, rowval, nzval);
-    // A z <= b: +z_i <= hi_i and -z_i <= -lo_i for the finite bounds
-    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-    let (mut b, mut rows) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        for (side, bound) in [(1i8, hi[i]), (-1i8, lo[i])] {
-            if bound.is_finite() {
-                rowval.push(b.len());
-                nzval.push(f64::from(side));
-                b.push(f64::from(side) * bound);
-                rows.push((i, side));
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    let am = CscMatrix::new(b.len(), n, colptr, rowval, nzval);
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .direct_solve_method("faer".to_string())
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
-        .max_iter(200)
-        .max_threads(1)
-        .build()
-        .ok()?;
-    let cones = [NonnegativeConeT(b.len())];
-    let mut solver = DefaultSolver::new(&pm, q.as_slice(), &am, &b, &cones, settings).ok()?;
-    solver.solve();
-    let sol = &solver.solution;
-    if !matches!(
-        sol.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
-        return None;
-    }
-    let at = rows
-        .iter()
-        .enumerate()
-        .filter(|&(k, _)| sol.z[k] > sol.s[k])
-        .map(|(_, &row)| row)
-        .collect();
-    Some((DVector::from_column_slice(&sol.x), at))
 }
 
 type LmState = IterState<DVector<f64>, (), DMatrix<f64>, (), (), f64>;
@@ -379,19 +285,14 @@ impl Solver<FitProblem<'_>, LmState> for BoundedLm {
             self.current = Some((rt, jt));
             return Ok((state.param(t).cost(ct), None));
         }
-        // the trial point costs a residual-only simulation; its
-        // Jacobian (a sensitivity simulation) only when it is accepted
-        let accepted = self.step(&p, &r, &j).and_then(|t| {
+        let trial = self.step(&p, &r, &j);
+        let accepted = trial.and_then(|t| {
             let dp = &t - &p;
             let predicted = cost - 0.5 * (&r + &j * &dp).norm_squared();
-            let ct = problem.cost(&t).ok()?;
-            let rho = (cost - ct) / predicted;
-            if !(predicted > 0.0 && ct < cost && rho > 1e-4) {
-                return None;
-            }
             let (rt, jt) = evaluate(problem, &t)?;
             let ct = 0.5 * rt.norm_squared();
-            Some((t, rt, jt, ct, rho))
+            let rho = (cost - ct) / predicted;
+            (predicted > 0.0 && ct < cost && rho > 1e-4).then_some((t, rt, jt, ct, rho))
         });
         match accepted {
             Some((t, rt, jt, ct, rho)) => {
