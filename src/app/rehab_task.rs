@@ -374,18 +374,7 @@ fn finish_schedule(
     };
     report.reasons = report.find_reasons();
     if r.status == SqpStatus::Infeasible {
-        let starts = if kind == Kind::Cosine {
-            "from the guess and from the free optimum"
-        } else {
-            "from the guess"
-        };
-        report.reasons[0] = format!(
-            "no feasible kick found at {:.2} N thrust per leg ({starts}): the closest the solver got gives {:.2} N with {} reached ({})",
-            spec.target_thrust / 2.0,
-            sol.mean_thrust.unwrap_or(0.0),
-            binding_limits(chain, &t.limits.relative, &sol.phi),
-            r.message
-        );
+        report.reasons[0] = infeasible_reason(setup, kind, &t, &r, &sol);
     }
     report.safe = report.reasons.is_empty();
     Ok(SolvedSchedule {
@@ -395,6 +384,28 @@ fn finish_schedule(
         transcribed: t,
         x: r.x,
     })
+}
+
+/// Why no kick was found, with the thrust reached and the limits that bind.
+fn infeasible_reason(
+    setup: &RehabSetup,
+    kind: Kind,
+    t: &Transcribed,
+    r: &crate::sqp::SqpResult,
+    sol: &Solution,
+) -> String {
+    let starts = if kind == Kind::Cosine {
+        "from the guess and from the free optimum"
+    } else {
+        "from the guess"
+    };
+    format!(
+        "no feasible kick found at {:.2} N thrust per leg ({starts}): the closest the solver got gives {:.2} N with {} reached ({})",
+        setup.spec.target_thrust / 2.0,
+        sol.mean_thrust.unwrap_or(0.0),
+        binding_limits(&setup.chain, &t.limits.relative, &sol.phi),
+        r.message
+    )
 }
 
 /// The back-off after a Monte Carlo: each floor or ceiling some sample
