@@ -210,11 +210,7 @@ fn run_problem(
         Task::Optimize if p.rehab.as_ref().is_some_and(|r| r.weeks.is_some()) => {
             app::programme_task::run_cli(&p, file, &out)
         }
-        Task::Optimize
-            if p.rehab
-                .as_ref()
-                .is_some_and(|r| r.amputee.is_some() && r.weeks.is_none()) =>
-        {
+        Task::Optimize if p.rehab.as_ref().is_some_and(|r| r.amputee.is_some()) => {
             app::amputee_task::run_cli(&p, file, &out)
         }
         Task::Optimize if p.rehab.is_some() => app::rehab_task::run_cli(&p, file, &out),

@@ -139,7 +139,7 @@ fn monte_carlo_is_reproducible_with_its_seed() {
 
 fn operated(p: &Problem, file: &Path) -> swimleg::rehab::verdict::LegReport {
     let s: RehabSetup = setup(p, file).unwrap();
-    solve_leg(&s, file, Role::Operated).unwrap().report
+    solve_leg(&s, Role::Operated).unwrap().report
 }
 
 /// Tightening the operated knee to 30 deg of flexion changes the prescribed

@@ -9,7 +9,9 @@
 //! are passive. Both legs' reports go into one verdict, and summary.md
 //! reports each leg's share of the thrust and of the power.
 
-use super::rehab_task::{leg_problem, solve_leg_with, summary_md, Progress, RehabReport};
+use super::rehab_task::{
+    leg_problem, robust_round, solve_leg_with, summary_md, Kind, Progress, RehabReport,
+};
 use super::solution::write_outputs;
 use super::{write_err, AppError};
 use crate::io::results::write_json;
@@ -24,7 +26,7 @@ use crate::rehab::verdict::{
 use crate::spec::amputee::AmputeeSetup;
 use crate::spec::ocp::{SolverSpec, VerificationSpec};
 use crate::spec::problem::Problem;
-use crate::spec::rehab::Role;
+use crate::spec::rehab::{Backoff, Role};
 use crate::sqp::nlp::Nlp;
 use crate::sqp::{SqpResult, SqpStatus};
 use crate::torque::{TableTorque, TorqueLaw};
@@ -35,18 +37,6 @@ use serde::Serialize;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
 use std::process::ExitCode;
-
-/// Robust back-off per joint slot (floor, ceiling), clinical degrees.
-type Backoff = [[f64; 2]; 4];
-
-/// Which schedule to design.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    /// Torques restricted to equation (7).
-    Cosine,
-    /// Free torques.
-    Free,
-}
 
 /// One designed schedule of the amputated leg.
 struct Schedule<const N: usize> {
@@ -183,28 +173,6 @@ fn state<const N: usize>(x: &[f64], p: usize) -> (SVector<f64, N>, SVector<f64, 
     )
 }
 
-/// The back-off after a Monte Carlo (as `rehab_task`'s): each floor or
-/// ceiling a sample crosses moves in by the crossing plus 0.5 deg.
-fn more_backoff(limits: &ClinicalLimits, mc: &MonteCarlo, now: &Backoff) -> Option<Backoff> {
-    if mc.samples == 0 {
-        return None;
-    }
-    let mut b = *now;
-    let mut any = false;
-    for (i, r) in mc.joints_deg.iter().enumerate() {
-        let Some([lo, hi]) = limits.get(i) else {
-            continue;
-        };
-        for (k, over) in [(0, lo - r[0]), (1, r[1] - hi)] {
-            if over > 0.0 {
-                b[i][k] += over + 0.5;
-                any = true;
-            }
-        }
-    }
-    any.then_some(b)
-}
-
 /// Design one schedule (robust back-off rounds for the prescribed one),
 /// replay it and run the Monte Carlo.
 fn design<const N: usize, const D: usize>(
@@ -260,17 +228,8 @@ fn design<const N: usize, const D: usize>(
                 u.samples
             ))
         });
-        let converged = r.status == SqpStatus::Converged;
-        let more = more_backoff(&leg.limits, &mc, &backoff);
-        if kind == Kind::Cosine
-            && s.robust
-            && converged
-            && !mc.safe
-            && rounds < 4
-            && mc.failed_samples == 0
-            && more.is_some_and(|b| leg.limits.shrunk(&b).to_bounds(s.margin_deg).is_ok())
-        {
-            backoff = more.expect("checked");
+        if let Some(b) = robust_round(s, kind, &r, rounds, &leg.limits, &mc, &backoff) {
+            backoff = b;
             rounds += 1;
             previous = Some(r.x.clone());
             continue;
@@ -564,7 +523,7 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, App
             3 => solve_amputated::<3, 9>(&a, &mut p1),
             _ => solve_amputated::<4, 11>(&a, &mut p1),
         },
-        || solve_leg_with(&a.rehab, file, Role::Healthy, &mut p2),
+        || solve_leg_with(&a.rehab, Role::Healthy, &mut p2),
     );
     let ((operated, records), healthy) = (amputated?, healthy?);
     progress.finish();

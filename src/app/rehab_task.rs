@@ -85,7 +85,7 @@ impl Default for Progress {
 
 /// Which schedule to design.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
+pub(super) enum Kind {
     /// Torques restricted to equation (7): the prescribed schedule.
     Cosine,
     /// Free torques: the reference.
@@ -128,14 +128,13 @@ fn side_of(spec: &RehabSpec, role: Role) -> Side {
 
 /// Solve one leg: the prescribed schedule, then the reference; the leg's
 /// verdict is the prescribed schedule's.
-pub fn solve_leg(setup: &RehabSetup, file: &Path, role: Role) -> Result<SolvedLeg, AppError> {
-    solve_leg_with(setup, file, role, &mut Progress::new())
+pub fn solve_leg(setup: &RehabSetup, role: Role) -> Result<SolvedLeg, AppError> {
+    solve_leg_with(setup, role, &mut Progress::new())
 }
 
 /// [`solve_leg`] reporting to `progress`.
 pub fn solve_leg_with(
     setup: &RehabSetup,
-    _file: &Path,
     role: Role,
     progress: &mut Progress,
 ) -> Result<SolvedLeg, AppError> {
@@ -238,17 +237,8 @@ fn solve_schedule(
         let mc = monte_carlo_with_progress(chain, &law, x0, plan.period, u, &clinical, &mut |k| {
             progress.say(format!("{what}: Monte Carlo {k}/{}", u.samples))
         });
-        let converged = r.status == SqpStatus::Converged;
-        let more = more_backoff(&range, &mc, &backoff);
-        if kind == Kind::Cosine
-            && spec.robust
-            && converged
-            && !mc.safe
-            && rounds < 4
-            && mc.failed_samples == 0
-            && more.is_some_and(|b| range.shrunk(&b).to_bounds(spec.margin_deg).is_ok())
-        {
-            backoff = more.expect("checked");
+        if let Some(b) = robust_round(spec, kind, &r, rounds, &range, &mc, &backoff) {
+            backoff = b;
             rounds += 1;
             previous = Some(r.x.clone());
             continue;
@@ -408,21 +398,47 @@ fn infeasible_reason(
     )
 }
 
+/// The back-off of the next robust round, if the schedule gets one: only
+/// the prescribed schedule, with `robust` on, converged, crossed by some
+/// Monte Carlo sample (none failing), within four rounds, and only while
+/// the shrunk limits still leave a range inside the margin. One rule for
+/// the four-segment legs and the amputated leg (`amputee_task`).
+pub(super) fn robust_round(
+    spec: &RehabSpec,
+    kind: Kind,
+    r: &SqpResult,
+    rounds: usize,
+    limits: &ClinicalLimits,
+    mc: &MonteCarlo,
+    now: &Backoff,
+) -> Option<Backoff> {
+    if kind != Kind::Cosine
+        || !spec.robust
+        || r.status != SqpStatus::Converged
+        || mc.safe
+        || rounds >= 4
+        || mc.failed_samples > 0
+    {
+        return None;
+    }
+    more_backoff(limits, mc, now).filter(|b| limits.shrunk(b).to_bounds(spec.margin_deg).is_ok())
+}
+
 /// The back-off after a Monte Carlo: each floor or ceiling some sample
 /// crosses moves in by the crossing plus 0.5 deg; `None` if none is crossed.
-fn more_backoff(range: &ClinicalLimits, mc: &MonteCarlo, now: &Backoff) -> Option<Backoff> {
+fn more_backoff(limits: &ClinicalLimits, mc: &MonteCarlo, now: &Backoff) -> Option<Backoff> {
     if mc.samples == 0 {
         return None;
     }
     let mut b = *now;
     let mut any = false;
-    for (i, bi) in b.iter_mut().enumerate() {
-        let (Some([lo, hi]), r) = (range.get(i), mc.joints_deg[i]) else {
+    for (i, r) in mc.joints_deg.iter().enumerate() {
+        let Some([lo, hi]) = limits.get(i) else {
             continue;
         };
         for (k, over) in [(0, lo - r[0]), (1, r[1] - hi)] {
             if over > 0.0 {
-                bi[k] += over + 0.5;
+                b[i][k] += over + 0.5;
                 any = true;
             }
         }
@@ -754,8 +770,8 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<RehabRun, AppEr
     // the legs are independent problems: solve them in parallel (rayon)
     let (mut p1, mut p2) = (progress.clone(), progress.clone());
     let (operated, healthy) = rayon::join(
-        || solve_leg_with(&setup, file, Role::Operated, &mut p1),
-        || solve_leg_with(&setup, file, Role::Healthy, &mut p2),
+        || solve_leg_with(&setup, Role::Operated, &mut p1),
+        || solve_leg_with(&setup, Role::Healthy, &mut p2),
     );
     for (role, leg) in [(Role::Operated, operated?), (Role::Healthy, healthy?)] {
         let dir = out.join(role_name(role));
