@@ -157,13 +157,13 @@ fn sqp_converges_at_the_degenerate_point() {
     let nlp = degenerate();
     let r = sqp::solve(&nlp, vec![-2.0, 3.0], &SqpSettings::default());
     assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
-    // at the weakly active bound, complementarity min(1 - x0, lambda_0) <=
-    // tol with stationarity lambda_0 = 2 (1 - x0) + r (|r| <= tol_dual)
-    // bound the distance: 1 - x0 <= max(tol, (tol + tol_dual) / 2)
+    // at the weakly active bound, complementarity (1 - x0) lambda_0 <= tol
+    // (IPOPT's product; s_c = 1 here) with stationarity lambda_0 =
+    // 2 (1 - x0) + r (|r| <= tol_dual) bounds the distance:
+    // 2 (1 - x0)^2 <= tol, so 1 - x0 <= sqrt(tol / 2) (the error an
+    // interior-point method leaves at a degenerate bound, IPOPT's too)
     let s = SqpSettings::default();
-    let bound = s
-        .tol_complementarity
-        .max((s.tol_complementarity + s.tol_dual) / 2.0);
+    let bound = (s.tol_complementarity / 2.0).sqrt();
     assert!(r.x[0] <= 1.0 + 1e-8 && 1.0 - r.x[0] <= bound, "{:?}", r.x);
     assert!(r.x[1].abs() < 1e-8, "{:?}", r.x);
     assert!(r.objective <= bound * bound, "{}", r.objective);

@@ -299,6 +299,12 @@ struct Solver<'a> {
     elastic_qp: Option<QpSubproblem>,
     eqp: EqpSolver,
     working: Option<Vec<(usize, Bound)>>,
+    /// The working set of the last QP step, and whether it repeated the one
+    /// before (with a full step): only then may a Newton step update the
+    /// working set, since a set still changing fails its checks and costs
+    /// factorisations.
+    last_qp_working: Option<Vec<(usize, Bound)>>,
+    working_settled: bool,
     merit: Merit,
     monitor: InfeasibilityMonitor,
     /// Adaptive proximal term (Levenberg-Marquardt-like).
@@ -380,6 +386,8 @@ impl<'a> Solver<'a> {
             elastic_qp: None,
             eqp: EqpSolver::new(nlp, s.inertia),
             working: None,
+            last_qp_working: None,
+            working_settled: false,
             merit: Merit::new(s.line_search),
             monitor: InfeasibilityMonitor::new(s.restoration),
             reg: s.regularization,
@@ -468,7 +476,8 @@ impl<'a> Solver<'a> {
                 Err(next) => rows = next,
             }
             pass += 1;
-            if pass >= self.s.newton_passes {
+            // a working set still changing gets one try, not its updates
+            if pass >= self.s.newton_passes || !self.working_settled {
                 return None;
             }
         };
@@ -718,10 +727,16 @@ impl<'a> Solver<'a> {
         self.working = match step.kind {
             StepKind::Qp => {
                 let thr = self.s.active_threshold * inf_norm(&step.lambda).max(1.0);
-                Some(eqp::working_set(self.nlp, &step.lambda, thr))
+                let ws = eqp::working_set(self.nlp, &step.lambda, thr);
+                self.working_settled = alpha >= 1.0 && self.last_qp_working.as_ref() == Some(&ws);
+                self.last_qp_working = Some(ws.clone());
+                Some(ws)
             }
             StepKind::Newton => self.working.take(),
-            StepKind::Elastic => None,
+            StepKind::Elastic => {
+                self.working_settled = false;
+                None
+            }
         };
         self.x = acc.x;
         self.e = acc.e;

@@ -3,9 +3,9 @@
 //! `L = f + lambda^T c`.
 //!
 //! A point is a KKT point when the violation, the scaled stationarity
-//! residual `||g + J^T lambda||_inf / s_d` and the complementarity
-//! `max_i min(slack_i, |lambda_i| / s_c)` (slack to the bound the
-//! multiplier's sign names) are below their tolerances.
+//! residual `||g + J^T lambda||_inf / s_d` and the complementarity (the
+//! scaled product of slack and multiplier, [`complementarity`]) are below
+//! their tolerances.
 //! None of it asks for unique multipliers or strict complementarity: a
 //! weakly active row (at its bound, multiplier 0) and redundant rows
 //! (dependent gradients) pass when the residuals do.
@@ -44,7 +44,7 @@ pub struct KktResiduals {
     pub primal: f64,
     /// Scaled `||g + J^T lambda||_inf`.
     pub dual: f64,
-    /// Largest `min(slack_i, |lambda_i| / s_c)` ([`complementarity`]).
+    /// Largest `min(s_i z_i, s_i, z_i)` ([`complementarity`]).
     pub complementarity: f64,
 }
 
@@ -79,14 +79,15 @@ pub fn dual_residual(nlp: &dyn Nlp, g: &[f64], jac: &[f64], lambda: &[f64], s_ma
     inf_norm(&r) / scale(lambda, s_max)
 }
 
-/// Complementarity residual: the largest `min(slack_i, |lambda_i| / s_c)`
-/// over the inequality rows with a multiplier, where `slack_i` is the
-/// distance of `c_i` to the bound the multiplier's sign names (0 when that
-/// bound is violated: the primal residual measures that). The natural
-/// (min-function) residual: it is scale-free in the pair, so neither a large
-/// multiplier on a row met to round-off nor a small interior-point
-/// multiplier on a row far from its bound counts, and at a weakly active
-/// bound it asks for the row at its bound or a multiplier of zero.
+/// Complementarity residual: the largest `min(s_i z_i, s_i, z_i)` over the
+/// inequality rows with a multiplier, where `z_i = |lambda_i| / s_c` and
+/// `s_i` is the distance of `c_i` to the bound the multiplier's sign names
+/// (0 when that bound is violated: the primal residual measures that).
+/// Below 1 it is IPOPT's product `s_i z_i` (Wächter and Biegler 2006,
+/// eq. 5, at mu = 0): at a weakly active bound an interior-point QP leaves
+/// `s_i ~ z_i ~ sqrt(gap)`, a KKT point to round-off whose min-function
+/// residual would stall at ~1e-6. Above 1 it is the natural (min-function)
+/// residual, so a large multiplier on a row met to round-off does not count.
 pub fn complementarity(c: &[f64], l: &[f64], u: &[f64], lambda: &[f64], s_max: f64) -> f64 {
     let s_c = scale(lambda, s_max);
     let mut worst = 0.0f64;
@@ -99,8 +100,14 @@ pub fn complementarity(c: &[f64], l: &[f64], u: &[f64], lambda: &[f64], s_max: f
         } else {
             c[i] - l[i]
         };
+        let (slack, lam) = (slack.max(0.0), lambda[i].abs() / s_c);
         // a multiplier on a bound that does not exist has infinite slack
-        worst = worst.max(slack.max(0.0).min(lambda[i].abs() / s_c));
+        let r = if slack.is_finite() {
+            (slack * lam).min(slack.min(lam))
+        } else {
+            lam
+        };
+        worst = worst.max(r);
     }
     worst
 }
