@@ -185,3 +185,19 @@ fn infeasible_limits_and_too_few_intervals_are_input_errors() {
     let e = transcribe(&spec, file, chain).err().expect("rejected");
     assert!(e.to_string().contains("optimize.final_state.phi[1]"), "{e}");
 }
+
+/// At N = 200 (Hermite-Simpson) B2's optimum has a weakly active bound: the
+/// interior-point QPs leave its slack and multiplier both near 1e-6, a KKT
+/// point to round-off that the termination test must recognise (it ran to
+/// the iteration limit at the optimum when complementarity was the
+/// min-function of slack and multiplier).
+#[test]
+fn b2_hermite_simpson_n200_converges_at_its_weakly_active_bound() {
+    check(
+        B2,
+        "problems/bench_b2.json",
+        "B2",
+        Scheme::HermiteSimpson,
+        200,
+    );
+}
