@@ -477,7 +477,9 @@ impl<'a> Solver<'a> {
             }
             pass += 1;
             // a working set still changing gets one try, not its updates
-            if pass >= self.s.newton_passes || !self.working_settled {
+            if pass >= self.s.newton_passes
+                || !(self.working_settled || vmax <= self.s.far_violation)
+            {
                 return None;
             }
         };
