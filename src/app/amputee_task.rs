@@ -9,8 +9,9 @@
 //! are passive. Both legs' reports go into one verdict, and summary.md
 //! reports each leg's share of the thrust and of the power.
 
+use super::rehab_report::cosine_of;
 use super::rehab_task::{
-    leg_problem, robust_round, solve_leg_with, summary_md, Kind, Progress, RehabReport,
+    leg_problem, robust_round, shares_md, solve_leg_with, summary_md, Kind, Progress, RehabReport,
 };
 use super::solution::write_outputs;
 use super::{write_err, AppError};
@@ -23,6 +24,7 @@ use crate::rehab::robust::{monte_carlo_n, repeat_table, replay_n, MonteCarlo};
 use crate::rehab::verdict::{
     joint_checks_named, role_name, CosineLaw, LegReport, ScheduleReport, PRESCRIBED, REFERENCE,
 };
+use crate::report::{CosineLeg, LegReplay};
 use crate::spec::amputee::AmputeeSetup;
 use crate::spec::ocp::{SolverSpec, VerificationSpec};
 use crate::spec::problem::Problem;
@@ -37,6 +39,7 @@ use serde::Serialize;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 /// One designed schedule of the amputated leg.
 struct Schedule<const N: usize> {
@@ -74,8 +77,7 @@ impl<const N: usize> Short<'_, N> {
 
     /// Torque caps: the section's on anatomical joints, 0 on prosthetic ones.
     fn caps(&self) -> SVector<f64, N> {
-        let p = &self.a.rehab.spec.intensity.peak_torque;
-        SVector::from_fn(|i, _| if self.a.prosthetic[i] { 0.0 } else { p[i] })
+        SVector::from_column_slice(&self.a.caps())
     }
 
     /// The collocation NLP of one round (the same rows as `leg_ocp`: a hip
@@ -372,7 +374,7 @@ fn verify<const N: usize, const D: usize>(
 fn solve_amputated<const N: usize, const D: usize>(
     a: &AmputeeSetup,
     progress: &mut Progress,
-) -> Result<(LegReport, [LegRecord; 2]), AppError> {
+) -> Result<Amputated, AppError> {
     let (limits, sources) = a.operated_limits();
     let leg = Short::<N> {
         a,
@@ -408,7 +410,24 @@ fn solve_amputated<const N: usize, const D: usize>(
         LegRecord::of(&leg, &prescribed),
         LegRecord::of(&leg, &reference),
     ];
-    Ok((report, records))
+    let replay = CosineLeg::<N, D>::shared(
+        leg.chain.clone(),
+        cosine_of(&report)?,
+        state::<N>(&prescribed.x, 0),
+    );
+    Ok(Amputated {
+        report,
+        records,
+        replay,
+    })
+}
+
+/// The amputated leg solved: its report, its trajectories and its
+/// prescribed schedule on its own model (for the report's replay).
+struct Amputated {
+    report: LegReport,
+    records: [LegRecord; 2],
+    replay: Arc<dyn LegReplay>,
 }
 
 /// The amputated leg's trajectory of one schedule (operated/solution.json).
@@ -488,6 +507,7 @@ pub struct AmputeeRecord {
 struct AmputeeSolution<'a> {
     rehab: &'a RehabReport,
     amputee: &'a AmputeeRecord,
+    prescription: &'a crate::report::prescription::Prescription,
 }
 
 /// A finished amputee run.
@@ -525,7 +545,8 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, App
         },
         || solve_leg_with(&a.rehab, Role::Healthy, &mut p2),
     );
-    let ((operated, records), healthy) = (amputated?, healthy?);
+    let (amputated, healthy) = (amputated?, healthy?);
+    let (operated, records) = (amputated.report, amputated.records);
     progress.finish();
     let dir = out.join(role_name(Role::Operated));
     for (rec, sub) in records.iter().zip([dir.clone(), dir.join("reference")]) {
@@ -566,24 +587,31 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, App
     std::fs::create_dir_all(out).map_err(write_err(out))?;
     let p = out.join("problem.json");
     write_json(&p, problem).map_err(write_err(&p))?;
+    let leg = leg_md(&a, &record, &report) + &shares_md(&report);
+    let sol = &healthy.prescribed.solution;
+    let (prescription, prescription_md) = super::amputee_report::write(
+        problem,
+        &a,
+        &report,
+        amputated.replay,
+        (sol.phi[0], sol.dphi[0]),
+        &leg,
+        out,
+    )?;
     let p = out.join("solution.json");
     write_json(
         &p,
         &AmputeeSolution {
             rehab: &report,
             amputee: &record,
+            prescription: &prescription,
         },
     )
     .map_err(write_err(&p))?;
-    let md = summary_md(problem, &a.rehab, &report) + &leg_md(&a, &record, &report);
+    let md =
+        summary_md(problem, &a.rehab, &report) + &leg_md(&a, &record, &report) + &prescription_md;
     let p = out.join("summary.md");
     crate::io::write_atomic(&p, md.as_bytes()).map_err(write_err(&p))?;
-    // the summary as a printable page; the four-segment report's
-    // prescription and figures replay both legs on one four-segment model
-    let title = format!("{}: amputee rehab kick", problem.name);
-    let page = crate::report::html::markdown_page(&title, &md, report.safe);
-    let p = out.join("report.html");
-    crate::io::write_atomic(&p, page.as_bytes()).map_err(write_err(&p))?;
     Ok(AmputeeRun {
         report,
         summary: md,
@@ -607,7 +635,7 @@ fn leg_md(a: &AmputeeSetup, rec: &AmputeeRecord, r: &RehabReport) -> String {
     for (i, (s, v)) in rec.segments.iter().enumerate() {
         m.push_str(&format!(
             "| {} | {:.3} | {:.3} | {:.3} | {:.4} | {:.2} | {} |\n",
-            rec.joints[i],
+            a.joint(i),
             s.length,
             s.mass,
             s.com,

@@ -4,6 +4,7 @@
 //!
 //! On top: may import every module; nothing imports app.
 
+pub mod amputee_report;
 pub mod amputee_task;
 pub mod bench;
 pub mod fit_task;

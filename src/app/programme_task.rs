@@ -23,11 +23,8 @@ fn week_row(week: f64, run: &RehabRun) -> WeekRow {
         folder: week_dir(week),
         stage: r.stage_note.clone().unwrap_or_else(|| r.source.clone()),
         allowed: r.legs[0].allowed,
-        arcs_deg: [
-            o.hip_flexion_deg,
-            o.knee_flexion_deg,
-            o.ankle_dorsiflexion_deg,
-        ],
+        // a programme is four-segment: every leg has the three joints
+        arcs_deg: std::array::from_fn(|j| o.arc(j).unwrap_or([f64::NAN; 2])),
         toe_excursion_cm: o.toe_excursion_cm,
         peak_torque_nm: [o.peak_torque_nm[0], o.peak_torque_nm[1]],
         mean_power_w: o.mean_power_w,

@@ -4,22 +4,33 @@
 
 use super::rehab_task::RehabReport;
 use super::AppError;
+use crate::model::amputee::INTACT_JOINTS;
 use crate::rehab::protocol::{ClinicalLimits, MOTIONS};
-use crate::rehab::verdict::role_name;
-use crate::report::{self, prescription::Prescription, PrescribedLeg, ReportInput, VerdictView};
+use crate::rehab::verdict::{role_name, CosineLaw, LegReport};
+use crate::report::{
+    self, prescription::Prescription, CosineLeg, PrescribedLeg, ReportInput, VerdictView,
+};
 use crate::spec::problem::Problem;
 use crate::spec::rehab::RehabSetup;
 use crate::spec::water::Posture;
-use crate::torque::CosineTorque;
-use nalgebra::SVector;
 use std::path::Path;
+
+/// A range in words, an open end said so: "0 to 120 deg", "at least 0 deg".
+fn range_words(a: f64, b: f64) -> String {
+    match (a.is_finite(), b.is_finite()) {
+        (true, true) => format!("{a:.0} to {b:.0} deg"),
+        (true, false) => format!("at least {a:.0} deg"),
+        (false, true) => format!("at most {b:.0} deg"),
+        (false, false) => "not limited".into(),
+    }
+}
 
 /// Limits as one line: "hip flexion -20 to 120 deg; knee flexion ...".
 fn limits_words(l: &ClinicalLimits) -> String {
     let v: Vec<String> = (0..4)
         .filter_map(|i| {
             l.get(i)
-                .map(|[a, b]| format!("{} {a:.0} to {b:.0} deg", MOTIONS[i]))
+                .map(|[a, b]| format!("{} {}", MOTIONS[i], range_words(a, b)))
         })
         .collect();
     if v.is_empty() {
@@ -29,8 +40,13 @@ fn limits_words(l: &ClinicalLimits) -> String {
     }
 }
 
-/// The inputs that shaped the result, for the report.
-fn inputs(setup: &RehabSetup, r: &RehabReport) -> Vec<(String, String)> {
+/// The inputs that shaped the result, for the report; `applied` is the
+/// operated leg's limits as applied.
+pub(super) fn inputs(
+    setup: &RehabSetup,
+    r: &RehabReport,
+    applied: &ClinicalLimits,
+) -> Vec<(String, String)> {
     let s = &setup.spec;
     let u = &s.uncertainty;
     let caps = &s.intensity.peak_torque;
@@ -63,10 +79,7 @@ fn inputs(setup: &RehabSetup, r: &RehabReport) -> Vec<(String, String)> {
                     )
                 }),
         ),
-        (
-            "operated leg, limits applied".into(),
-            limits_words(&setup.plan.ranges[0]),
-        ),
+        ("operated leg, limits applied".into(), limits_words(applied)),
         (
             "stage".into(),
             r.stage_note.clone().unwrap_or_else(|| r.source.clone()),
@@ -119,8 +132,11 @@ fn inputs(setup: &RehabSetup, r: &RehabReport) -> Vec<(String, String)> {
     v
 }
 
-/// The sources the report cites.
-fn sources(setup: &RehabSetup) -> Vec<String> {
+/// The four-segment leg model as the sources cite it.
+const MODEL_W: &str = "Leg model: Model W (../shared/benchmarks.md): segment data of a 75 kg adult, cylinders in still water (buoyancy, added mass, quadratic drag)";
+
+/// The sources the report cites, the leg model's last.
+pub(super) fn sources(setup: &RehabSetup, model: &str) -> Vec<String> {
     let p = &setup.plan;
     let mut s = vec![
         format!(
@@ -143,7 +159,7 @@ fn sources(setup: &RehabSetup) -> Vec<String> {
             b.protocol, b.joint, b.source
         ));
     }
-    s.push("Leg model: Model W (../shared/benchmarks.md): segment data of a 75 kg adult, cylinders in still water (buoyancy, added mass, quadratic drag)".into());
+    s.push(model.into());
     s
 }
 
@@ -155,31 +171,49 @@ pub fn report_input(
     starts: &[([f64; 4], [f64; 4])],
 ) -> Result<ReportInput, AppError> {
     let s = &setup.spec;
-    let caps: [f64; 4] =
-        std::array::from_fn(|j| s.intensity.peak_torque.get(j).copied().unwrap_or(0.0));
+    let side = format!("{:?}", s.operated_side).to_lowercase();
+    let caps: Vec<f64> = (0..4)
+        .map(|j| s.intensity.peak_torque.get(j).copied().unwrap_or(0.0))
+        .collect();
     let mut legs = Vec::new();
     for (l, x0) in r.legs.iter().zip(starts) {
-        let c = l.prescribed.cosine.as_ref().ok_or_else(|| {
-            AppError::Failed(format!(
-                "{} leg: the prescribed schedule has no eq. (7) law",
-                role_name(l.role)
-            ))
-        })?;
+        let x0 = (x0.0.into(), x0.1.into());
         legs.push(PrescribedLeg {
             role: l.role,
-            law: CosineTorque {
-                amplitude: SVector::from_column_slice(&c.amplitude),
-                omega: SVector::repeat(c.omega),
-                delay: SVector::from_column_slice(&c.delay),
-                offset: SVector::from_column_slice(&c.offset),
-            },
-            x0: (x0.0.into(), x0.1.into()),
+            name: report::leg_name(l.role, &side, false),
+            motions: MOTIONS.iter().map(|m| m.to_string()).collect(),
+            joints: INTACT_JOINTS.iter().map(|m| m.to_string()).collect(),
+            schedule: CosineLeg::<4, 11>::shared(setup.chain.clone(), cosine_of(l)?, x0),
             allowed: l.allowed,
             margin_deg: l.prescribed.margin_deg,
-            caps,
+            caps: caps.clone(),
         });
     }
     Ok(ReportInput {
+        inputs: inputs(setup, r, &setup.plan.ranges[0]),
+        sources: sources(setup, MODEL_W),
+        legs,
+        amputee: None,
+        sections: vec![],
+        ..common_input(problem, setup, r)
+    })
+}
+
+/// A leg's prescribed eq. (7) law, or why the report cannot be written.
+pub(super) fn cosine_of(l: &LegReport) -> Result<&CosineLaw, AppError> {
+    l.prescribed.cosine.as_ref().ok_or_else(|| {
+        AppError::Failed(format!(
+            "{} leg: the prescribed schedule has no eq. (7) law",
+            role_name(l.role)
+        ))
+    })
+}
+
+/// What every rehab report says of the run, before its legs, inputs and
+/// sources (empty here: the caller's).
+pub(super) fn common_input(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> ReportInput {
+    let s = &setup.spec;
+    ReportInput {
         name: problem.name.clone(),
         heading: format!(
             "{} kick after {}, {}",
@@ -196,23 +230,31 @@ pub fn report_input(
             headline: r.verdict.headline(),
             reasons: r.verdict.reasons.clone(),
         },
-        inputs: inputs(setup, r),
-        sources: sources(setup),
-        chain: setup.chain.clone(),
+        inputs: vec![],
+        sources: vec![],
         period: setup.plan.period,
         up: if setup.plan.posture == Posture::Supine {
             -1.0
         } else {
             1.0
         },
-        operated_side: format!("{:?}", s.operated_side).to_lowercase(),
         uncertainty: s.uncertainty.clone(),
-        legs,
-    })
+        legs: vec![],
+        amputee: None,
+        sections: vec![],
+    }
 }
 
 /// Compute the prescription and write the figures and report.html into
 /// `out`; returns the prescription and its summary.md section.
+pub fn write_report(input: &ReportInput, out: &Path) -> Result<(Prescription, String), AppError> {
+    let p = report::prescribe(input).map_err(AppError::Failed)?;
+    report::write(out, input, &p).map_err(AppError::Failed)?;
+    let md = report::markdown(&p.prescription, input.verdict.safe);
+    Ok((p.prescription, md))
+}
+
+/// [`write_report`] of a four-segment rehab run.
 /// `starts` holds each leg's prescribed schedule's state at `t = 0`.
 pub fn write(
     problem: &Problem,
@@ -221,9 +263,5 @@ pub fn write(
     starts: &[([f64; 4], [f64; 4])],
     out: &Path,
 ) -> Result<(Prescription, String), AppError> {
-    let input = report_input(problem, setup, r, starts)?;
-    let p = report::prescribe(&input).map_err(AppError::Failed)?;
-    report::write(out, &input, &p).map_err(AppError::Failed)?;
-    let md = report::markdown(&p.prescription, &input.operated_side, input.verdict.safe);
-    Ok((p.prescription, md))
+    write_report(&report_input(problem, setup, r, starts)?, out)
 }

@@ -342,6 +342,7 @@ fn stick_plot(
                 .filter_map(|p| chain.joint_positions(&(*p).into()).last().copied())
                 .map(|(x, y)| (x, up * y))
                 .collect(),
+            tip: "toe tip path",
         };
         plot::kick_figure(&p, &format!("{name}: optimal motion"), &[leg])
     } else {

@@ -23,8 +23,10 @@ pub struct KickLeg<'a> {
     pub name: &'a str,
     /// Stick figures over one cycle, in time order.
     pub frames: Vec<Vec<(f64, f64)>>,
-    /// The toe tip's path over the cycle.
+    /// The toe tip's path over the cycle (the leg's distal tip).
     pub toe_path: Vec<(f64, f64)>,
+    /// Its legend name, e.g. "toe tip path".
+    pub tip: &'a str,
 }
 
 /// Width of one leg's panel in pixels.
@@ -194,7 +196,7 @@ fn draw_leg<'a>(chart: &mut Chart<'a>, leg: &KickLeg) -> Result<(), PlotError> {
             4,
             series_color(1).stroke_width(2),
         )])?
-        .label("toe tip path")
+        .label(leg.tip)
         .legend(|(x, y)| {
             PathElement::new(vec![(x, y), (x + 20, y)], series_color(1).stroke_width(2))
         });

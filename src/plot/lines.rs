@@ -87,6 +87,10 @@ where
         let color = series_color(i);
         let style = color.stroke_width(2);
         let (lines, dots): (Vec<_>, Vec<_>) = runs(s, keep).into_iter().partition(|r| r.len() > 1);
+        // nothing to draw: no legend entry either (the index keeps the colours)
+        if lines.is_empty() && dots.is_empty() {
+            continue;
+        }
         if i >= dashed_from {
             chart.draw_series(
                 lines

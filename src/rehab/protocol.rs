@@ -235,6 +235,33 @@ struct AmputeeTable {
     levels: Vec<AmputeeLevel>,
 }
 
+/// The guidance of one amputation level in words, for the cues: the
+/// pool-entry criterion, the positioning precautions and the kick note
+/// (their sources are in the protocol, [`amputee_protocols`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AmputeeGuidance {
+    /// When pool work may start.
+    pub pool_entry: String,
+    /// The precautions, without their sources.
+    pub precautions: Vec<String>,
+    /// What the kick guidance says (a project assumption, marked so).
+    pub note: String,
+}
+
+/// The guidance of `level` (`transtibial`, `transfemoral`), if shipped.
+pub fn amputee_guidance(level: &str) -> Option<AmputeeGuidance> {
+    let t: AmputeeTable = serde_json::from_str(AMPUTEE_PROTOCOLS)
+        .expect("data/amputee_protocols.json parses (tested)");
+    t.levels
+        .into_iter()
+        .find(|l| l.id == level)
+        .map(|l| AmputeeGuidance {
+            pool_entry: l.pool_entry.text,
+            precautions: l.precautions.into_iter().map(|p| p.text).collect(),
+            note: l.kick_guidance.note,
+        })
+}
+
 /// The protocol id of an amputation level (`transtibial_amputation`, ...).
 pub fn amputee_protocol_id(level: &str) -> String {
     format!("{level}_amputation")

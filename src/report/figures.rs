@@ -2,16 +2,19 @@
 //! with the limit bands and the Monte Carlo envelope, joint torques in N m,
 //! and the kick as stick figures in the pool.
 
-use super::trace::{Envelope, Trace, CLINICAL_NAMES};
-use crate::model::NSEG;
+use super::trace::{Envelope, Trace};
 use crate::plot::{self, Band, EnvelopePanel, KickLeg, Panel, PlotError, Series};
 use crate::rehab::protocol::ClinicalLimits;
 use std::path::Path;
 
-/// One leg as the figures show it.
+/// One leg as the figures show it, at its own segment count.
 pub struct FigureLeg<'a> {
     /// Legend name, e.g. "operated (right)".
     pub name: String,
+    /// The clinical motion of each joint, hip first.
+    pub motions: &'a [String],
+    /// Which joints have muscle torque.
+    pub active: Vec<bool>,
     /// The prescribed schedule replayed on the nominal leg.
     pub trace: &'a Trace,
     /// Its Monte Carlo envelope.
@@ -22,14 +25,35 @@ pub struct FigureLeg<'a> {
     pub margin_deg: f64,
 }
 
-/// A clinical range of joint `j` (deg), if limited.
-fn range(l: &ClinicalLimits, j: usize) -> Option<[f64; 2]> {
-    l.get(j)
+/// `s` with its first letter in upper case.
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map_or(String::new(), |f| f.to_uppercase().chain(c).collect())
 }
 
-/// joint_angles.svg: one panel per joint, both legs on the same axes, each
-/// with its envelope; the operated leg's limits (and inside them the
-/// margin) and the healthy leg's limits as bands.
+/// The title of joint `j`'s panel: the motion when every leg that has the
+/// joint names it alike ("Knee flexion"), else each leg's with the leg
+/// ("Residual knee flexion, amputated (right) / knee flexion, intact (left)").
+fn panel_title(legs: &[FigureLeg], j: usize) -> String {
+    let named: Vec<(&str, &str)> = legs
+        .iter()
+        .filter_map(|l| l.motions.get(j).map(|m| (m.as_str(), l.name.as_str())))
+        .collect();
+    if named.windows(2).all(|w| w[0].0 == w[1].0) {
+        return capitalised(named.first().map_or("", |n| n.0));
+    }
+    let parts: Vec<String> = named.iter().map(|(m, n)| format!("{m}, {n}")).collect();
+    capitalised(&parts.join(" / "))
+}
+
+/// An empty slice for a leg without joint `j` (it keeps its colour index).
+const NONE: &[f64] = &[];
+
+/// joint_angles.svg: one panel per joint, each leg on the same axes where
+/// it has the joint, each with its envelope; the operated leg's limits (and
+/// inside them the margin) and the healthy leg's limits as bands. A leg
+/// without the joint keeps its place (and colour) with an empty curve.
 pub fn angles(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotError> {
     let names: Vec<[String; 4]> = legs
         .iter()
@@ -45,19 +69,13 @@ pub fn angles(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotEr
             ]
         })
         .collect();
-    let titles: Vec<String> = CLINICAL_NAMES
-        .iter()
-        .map(|n| {
-            let mut s = n.to_string();
-            s[..1].make_ascii_uppercase();
-            s
-        })
-        .collect();
-    let panels: Vec<EnvelopePanel> = (0..NSEG)
+    let joints = legs.iter().map(|l| l.motions.len()).max().unwrap_or(0);
+    let titles: Vec<String> = (0..joints).map(|j| panel_title(legs, j)).collect();
+    let panels: Vec<EnvelopePanel> = (0..joints)
         .map(|j| {
             let (mut bands, mut limit_lines) = (Vec::new(), Vec::new());
             for (k, l) in legs.iter().enumerate() {
-                if let Some([lo, hi]) = range(&l.allowed, j) {
+                if let Some([lo, hi]) = l.allowed.get(j) {
                     let allowed = Band {
                         name: &names[k][2],
                         lower: lo,
@@ -75,6 +93,7 @@ pub fn angles(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotEr
                     }
                 }
             }
+            let has = |l: &FigureLeg| j < l.motions.len();
             EnvelopePanel {
                 panel: Panel {
                     title: &titles[j],
@@ -88,8 +107,8 @@ pub fn angles(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotEr
                         .zip(&names)
                         .map(|(l, n)| Series {
                             name: &n[0],
-                            x: &l.trace.t,
-                            y: &l.trace.clinical[j],
+                            x: if has(l) { &l.trace.t } else { NONE },
+                            y: if has(l) { &l.trace.clinical[j] } else { NONE },
                         })
                         .collect(),
                     bands,
@@ -99,9 +118,9 @@ pub fn angles(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotEr
                     .zip(&names)
                     .map(|(l, n)| plot::Envelope {
                         name: &n[1],
-                        x: &l.envelope.t,
-                        lower: &l.envelope.lower[j],
-                        upper: &l.envelope.upper[j],
+                        x: if has(l) { &l.envelope.t } else { NONE },
+                        lower: if has(l) { &l.envelope.lower[j] } else { NONE },
+                        upper: if has(l) { &l.envelope.upper[j] } else { NONE },
                     })
                     .collect(),
                 limit_lines,
@@ -111,9 +130,10 @@ pub fn angles(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotEr
     plot::envelope_panel_plot(path, title, "time (s)", &panels)
 }
 
-/// torques.svg: the hip flexion and knee extension torques of both legs
-/// (N m); the passive ankle and toes carry no muscle torque and are left out
-/// when both legs keep them at zero.
+/// torques.svg: the joint torques of every leg (N m), a joint's panel only
+/// when some leg drives it; passive joints (no muscle: the ankle and toes
+/// of a kick, a prosthetic knee) and joints a leg lacks are left out as an
+/// empty curve that keeps the leg's colour.
 pub fn torques(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotError> {
     let titles = [
         "Hip: flexion torque (+) / extension torque (-)",
@@ -122,11 +142,16 @@ pub fn torques(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotE
         "Toes: extension torque (+) / flexion torque (-)",
     ];
     let names: Vec<String> = legs.iter().map(|l| l.name.clone()).collect();
-    let panels: Vec<Panel> = (0..NSEG)
-        .filter(|&j| {
-            legs.iter()
-                .any(|l| l.trace.torque[j].iter().any(|v| v.abs() > 1e-9))
-        })
+    let driven = |l: &FigureLeg, j: usize| {
+        l.active.get(j).copied().unwrap_or(false)
+            && l.trace
+                .torque
+                .get(j)
+                .is_some_and(|v| v.iter().any(|v| v.abs() > 1e-9))
+    };
+    let joints = legs.iter().map(|l| l.motions.len()).max().unwrap_or(0);
+    let panels: Vec<Panel> = (0..joints.min(titles.len()))
+        .filter(|&j| legs.iter().any(|l| driven(l, j)))
         .map(|j| Panel {
             title: titles[j],
             y_label: "torque (N m)",
@@ -135,8 +160,12 @@ pub fn torques(path: &Path, title: &str, legs: &[FigureLeg]) -> Result<(), PlotE
                 .zip(&names)
                 .map(|(l, n)| Series {
                     name: n,
-                    x: &l.trace.t,
-                    y: &l.trace.torque[j],
+                    x: if driven(l, j) { &l.trace.t } else { NONE },
+                    y: if driven(l, j) {
+                        &l.trace.torque[j]
+                    } else {
+                        NONE
+                    },
                 })
                 .collect(),
             bands: vec![],
@@ -178,6 +207,11 @@ pub fn kick(
                 name: &l.name,
                 frames,
                 toe_path,
+                tip: if l.motions.len() == 4 {
+                    "toe tip path"
+                } else {
+                    "tip path"
+                },
             }
         })
         .collect();

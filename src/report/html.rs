@@ -3,7 +3,7 @@
 //! inputs, the figures and the sources.
 
 use super::prescription::Prescription;
-use super::{leg_name, rows, ReportInput};
+use super::{comparison, rows, ReportInput};
 use std::path::{Path, PathBuf};
 
 /// The page's style sheet: screen and A4 print.
@@ -57,8 +57,8 @@ fn verdict(input: &ReportInput) -> String {
 }
 
 /// The prescription section: the table, the cues and the intensity notes.
-fn prescription(p: &Prescription, side: &str, safe: bool) -> String {
-    let n: Vec<String> = p.legs.iter().map(|l| leg_name(l.role, side)).collect();
+fn prescription(p: &Prescription, safe: bool) -> String {
+    let n: Vec<&str> = p.legs.iter().map(|l| l.name.as_str()).collect();
     let mut h = String::from("<section id=\"prescription\"><h2>Prescription</h2>\n");
     if !safe {
         h.push_str(&format!(
@@ -81,9 +81,10 @@ fn prescription(p: &Prescription, side: &str, safe: bool) -> String {
     }
     h.push_str("</ul>\n<table id=\"prescription-table\"><tr><th></th>");
     h.push_str(&format!(
-        "<th>{}</th><th>{}</th><th>operated as % of healthy</th></tr>\n",
-        esc(&n[0]),
-        esc(&n[n.len() - 1])
+        "<th>{}</th><th>{}</th><th>{}</th></tr>\n",
+        esc(n[0]),
+        esc(n[n.len() - 1]),
+        esc(&comparison(p))
     ));
     for r in rows(p) {
         h.push_str(&format!(
@@ -120,19 +121,39 @@ fn inputs(input: &ReportInput) -> String {
     h
 }
 
+/// The figures' captions: (HTML id, caption); an amputee run says which
+/// joints its amputated leg has and which are passive.
+fn captions(input: &ReportInput) -> [(&'static str, String); 3] {
+    let mut angles = "Joint angles in clinical degrees, both legs: the nominal prescribed kick (lines), the range over the Monte Carlo legs (shaded in the leg's colour), the allowed range (grey band) and inside it the range less the safety margin (green band); the healthy leg's allowed range is the third band.".to_string();
+    let mut torques = "Joint torques of the prescribed schedule (N m): positive hip torque flexes the hip, positive knee torque extends the knee. The ankle and toes are passive.".to_string();
+    if let Some(op) = input.legs.first().filter(|_| input.amputee.is_some()) {
+        let (legs, passive): (Vec<&str>, Vec<&str>) = (
+            op.motions.iter().map(String::as_str).collect(),
+            op.joints
+                .iter()
+                .zip(&op.caps)
+                .filter(|(_, &c)| c == 0.0)
+                .map(|(j, _)| j.as_str())
+                .collect(),
+        );
+        angles = format!("Joint angles in clinical degrees: the nominal prescribed kick of each leg (lines), the range over the Monte Carlo legs (shaded in the leg's colour), the amputated leg's allowed range (grey band) and inside it the range less the safety margin (green band), the intact leg's allowed range dashed. The amputated leg has {} joints ({}): the panels below them show the intact leg alone.", op.motions.len(), legs.join(", "));
+        torques = format!("Joint torques of the prescribed schedule (N m): positive hip torque flexes the hip, positive knee torque extends the knee. Passive joints have no muscle torque and are not drawn: the intact leg's ankle and toes{}.", if passive.is_empty() { String::new() } else { format!(", the amputated leg's {}", passive.join(", ")) });
+    }
+    [
+        ("fig-joint-angles", angles),
+        ("fig-torques", torques),
+        ("fig-kick", format!("The kick over the last cycle: nine stick figures from light (early) to dark (late), {} dashed, the hip as a red square. The model's pool has no surface or floor: the lines mark their directions.", if input.amputee.is_some() { "the path of each leg's tip (the intact toes; the end of the residual limb or prosthesis)" } else { "the toe tip's path" })),
+    ]
+}
+
 /// The figures with captions.
-fn figures(paths: &[PathBuf]) -> Result<String, String> {
-    let captions = [
-        ("fig-joint-angles", "Joint angles in clinical degrees, both legs: the nominal prescribed kick (lines), the range over the Monte Carlo legs (shaded in the leg's colour), the allowed range (grey band) and inside it the range less the safety margin (green band); the healthy leg's allowed range is the third band."),
-        ("fig-torques", "Joint torques of the prescribed schedule (N m): positive hip torque flexes the hip, positive knee torque extends the knee. The ankle and toes are passive."),
-        ("fig-kick", "The kick over the last cycle: nine stick figures from light (early) to dark (late), the toe tip's path dashed, the hip as a red square. The model's pool has no surface or floor: the lines mark their directions."),
-    ];
+fn figures(input: &ReportInput, paths: &[PathBuf]) -> Result<String, String> {
     let mut h = String::from("<section id=\"figures\" class=\"pagebreak\"><h2>Figures</h2>\n");
-    for (p, (id, cap)) in paths.iter().zip(captions) {
+    for (p, (id, cap)) in paths.iter().zip(captions(input)) {
         h.push_str(&format!(
             "<figure id=\"{id}\">{}<figcaption>{}</figcaption></figure>\n",
             inline_svg(p)?,
-            esc(cap)
+            esc(&cap)
         ));
     }
     h.push_str("</section>\n");
@@ -162,9 +183,16 @@ pub fn page(input: &ReportInput, p: &Prescription, figs: &[PathBuf]) -> Result<S
             esc(&input.precautions.join("; "))
         ));
     }
-    h.push_str(&prescription(p, &input.operated_side, input.verdict.safe));
+    h.push_str(&prescription(p, input.verdict.safe));
+    for (id, md) in &input.sections {
+        h.push_str(&format!(
+            "<section id=\"{}\">\n{}</section>\n",
+            esc(id),
+            markdown_body(md)
+        ));
+    }
     h.push_str(&inputs(input));
-    h.push_str(&figures(figs)?);
+    h.push_str(&figures(input, figs)?);
     h.push_str("<section id=\"sources\"><h2>Sources</h2><ul>");
     for s in &input.sources {
         h.push_str(&format!("<li>{}</li>", esc(s)));
@@ -207,6 +235,21 @@ pub fn markdown_page(title: &str, md: &str, safe: bool) -> String {
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>{CSS}</style></head><body>\n",
         esc(title)
     );
+    h.push_str(&markdown_html(md, Some(safe)));
+    h.push_str("</body></html>\n");
+    h
+}
+
+/// The HTML of a markdown section in the dialect of [`markdown_page`]
+/// (a verdict line, if any, as a plain paragraph).
+pub fn markdown_body(md: &str) -> String {
+    markdown_html(md, None)
+}
+
+/// Markdown to HTML; `safe` (the verdict) shows a `**Verdict: ...**` line
+/// as the verdict block.
+fn markdown_html(md: &str, safe: Option<bool>) -> String {
+    let mut h = String::new();
     let (mut table, mut list) = (false, false);
     for line in md.lines() {
         let t = line.trim();
@@ -222,7 +265,7 @@ pub fn markdown_page(title: &str, md: &str, safe: bool) -> String {
             h.push_str(&format!("<h2>{}</h2>\n", inline_md(x)));
         } else if let Some(x) = t.strip_prefix("# ") {
             h.push_str(&format!("<h1>{}</h1>\n", inline_md(x)));
-        } else if t.starts_with("**Verdict:") {
+        } else if let (true, Some(safe)) = (t.starts_with("**Verdict:"), safe) {
             let class = if safe { "safe" } else { "unsafe" };
             let v = t.trim_matches('*');
             h.push_str(&format!(
@@ -259,6 +302,5 @@ pub fn markdown_page(title: &str, md: &str, safe: bool) -> String {
     if list {
         h.push_str("</ul>\n");
     }
-    h.push_str("</body></html>\n");
     h
 }

@@ -13,31 +13,115 @@ pub mod programme;
 pub mod trace;
 
 use crate::model::PlanarChain;
-use crate::model::NSEG;
-use crate::rehab::protocol::ClinicalLimits;
+use crate::rehab::protocol::{AmputeeGuidance, ClinicalLimits};
 use crate::rehab::robust::UncertaintySpec;
-use crate::rehab::verdict::Role;
+use crate::rehab::verdict::{CosineLaw, Role};
 use crate::torque::{CosineTorque, TorqueLaw};
 use nalgebra::SVector;
 use prescription::Prescription;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use trace::{Envelope, Trace};
+
+/// A leg's prescribed schedule on its own model, at its own segment count:
+/// what the report replays ([`CosineLeg`] for `N` segments).
+pub trait LegReplay: std::fmt::Debug + Send + Sync {
+    /// The schedule replayed on the nominal leg for `cycles` periods.
+    fn trace(&self, period: f64, cycles: usize) -> Result<Trace, String>;
+    /// Its Monte Carlo envelope (`u.samples` perturbed legs, `u.cycles` periods).
+    fn envelope(&self, period: f64, u: &UncertaintySpec) -> Envelope;
+    /// The law `b + A cos(omega (t - d))` per joint: `[b, A, d]` (N m, N m, s).
+    fn law(&self) -> [Vec<f64>; 3];
+    /// The initial state `(phi, phi')` at `t = 0` (rad, rad/s).
+    fn start(&self) -> (Vec<f64>, Vec<f64>);
+}
+
+/// An equation-(7) schedule on an `N`-segment leg (`D = 2 N + 3`, the
+/// replay's state with its integrals).
+#[derive(Debug, Clone)]
+pub struct CosineLeg<const N: usize, const D: usize> {
+    /// The leg.
+    pub chain: PlanarChain<N>,
+    /// The schedule (joint torques).
+    pub law: CosineTorque<N>,
+    /// Its state `(phi, phi')` at `t = 0`.
+    pub x0: (SVector<f64, N>, SVector<f64, N>),
+}
+
+impl<const N: usize, const D: usize> CosineLeg<N, D> {
+    /// The reported law `c` (one entry per joint) on `chain` from `x0`.
+    pub fn shared(
+        chain: PlanarChain<N>,
+        c: &CosineLaw,
+        x0: (SVector<f64, N>, SVector<f64, N>),
+    ) -> Arc<dyn LegReplay> {
+        let law = CosineTorque {
+            amplitude: SVector::from_column_slice(&c.amplitude),
+            omega: SVector::repeat(c.omega),
+            delay: SVector::from_column_slice(&c.delay),
+            offset: SVector::from_column_slice(&c.offset),
+        };
+        Arc::new(Self { chain, law, x0 })
+    }
+}
+
+impl<const N: usize, const D: usize> LegReplay for CosineLeg<N, D> {
+    fn trace(&self, period: f64, cycles: usize) -> Result<Trace, String> {
+        let law = TorqueLaw::Cosine(self.law.clone());
+        trace::replay_trace::<N, D>(&self.chain, &law, self.x0, period, cycles)
+    }
+
+    fn envelope(&self, period: f64, u: &UncertaintySpec) -> Envelope {
+        let law = TorqueLaw::Cosine(self.law.clone());
+        trace::envelope::<N, D>(&self.chain, &law, self.x0, period, u)
+    }
+
+    fn law(&self) -> [Vec<f64>; 3] {
+        let l = &self.law;
+        [&l.offset, &l.amplitude, &l.delay].map(|v| v.iter().copied().collect())
+    }
+
+    fn start(&self) -> (Vec<f64>, Vec<f64>) {
+        (
+            self.x0.0.iter().copied().collect(),
+            self.x0.1.iter().copied().collect(),
+        )
+    }
+}
 
 /// One leg's prescribed schedule, as the verdict covers it.
 #[derive(Debug, Clone)]
 pub struct PrescribedLeg {
     /// Operated or healthy.
     pub role: Role,
-    /// The schedule `b + A cos(omega (t - d))` per joint (joint torques, N m).
-    pub law: CosineTorque<NSEG>,
-    /// Its initial state `(phi, phi')` at `t = 0`.
-    pub x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+    /// Its name in tables and legends, e.g. "operated (right)",
+    /// "amputated (right)" ([`leg_name`]).
+    pub name: String,
+    /// The clinical motion of each joint, hip first: "hip flexion", "knee
+    /// flexion", or "residual knee flexion", "prosthetic knee (passive)".
+    pub motions: Vec<String>,
+    /// Each joint's name for its torque: "hip", "knee", "prosthetic knee".
+    pub joints: Vec<String>,
+    /// The schedule on the leg's own model.
+    pub schedule: Arc<dyn LegReplay>,
     /// Clinical limits of the leg (deg).
     pub allowed: ClinicalLimits,
     /// Margin inside them the design kept (deg).
     pub margin_deg: f64,
     /// Peak torque caps per joint (N m; 0 = passive).
-    pub caps: [f64; NSEG],
+    pub caps: Vec<f64>,
+}
+
+/// What the cues of an amputee run draw on.
+#[derive(Debug, Clone)]
+pub struct AmputeeView {
+    /// `transtibial` or `transfemoral`.
+    pub level: String,
+    /// What the amputated leg ends in, as a cue says it: "the end of the
+    /// residual limb", "the swim foot".
+    pub tip: String,
+    /// The level's guidance (data/amputee_protocols.json).
+    pub guidance: AmputeeGuidance,
 }
 
 /// The verdict as the report states it.
@@ -72,18 +156,19 @@ pub struct ReportInput {
     pub inputs: Vec<(String, String)>,
     /// Sources, one per line.
     pub sources: Vec<String>,
-    /// The leg model (both legs share it).
-    pub chain: PlanarChain<NSEG>,
     /// Kick period (s).
     pub period: f64,
     /// +1 when the model's `y` points up (prone), -1 (supine).
     pub up: f64,
-    /// Operated side, "left" or "right".
-    pub operated_side: String,
     /// The uncertainty of the Monte Carlo.
     pub uncertainty: UncertaintySpec,
     /// Operated leg first, then healthy.
     pub legs: Vec<PrescribedLeg>,
+    /// The amputated leg's view, for an amputee run (its cues).
+    pub amputee: Option<AmputeeView>,
+    /// Further sections after the prescription, as (HTML id, markdown in
+    /// the summary's dialect).
+    pub sections: Vec<(String, String)>,
 }
 
 /// The prescription and what the figures draw.
@@ -111,27 +196,22 @@ pub fn prescribe(input: &ReportInput) -> Result<Prescribed, String> {
     u.cycles = cycles;
     let (mut traces, mut envelopes, mut legs) = (Vec::new(), Vec::new(), Vec::new());
     for leg in &input.legs {
-        let law = TorqueLaw::Cosine(leg.law.clone());
-        let tr = trace::replay_trace(&input.chain, &law, leg.x0, input.period, cycles)?;
-        envelopes.push(trace::envelope(
-            &input.chain,
-            &law,
-            leg.x0,
-            input.period,
-            &u,
-        ));
-        legs.push(prescription::leg_prescription(
-            leg.role,
-            &leg.law,
-            (leg.x0.0.into(), leg.x0.1.into()),
-            &tr,
-            leg.allowed,
-        ));
+        let tr = leg.schedule.trace(input.period, cycles)?;
+        envelopes.push(leg.schedule.envelope(input.period, &u));
+        legs.push(prescription::leg_prescription(leg, &tr));
         traces.push(tr);
     }
     let kick_hz = 1.0 / input.period;
-    let demand = prescription::demand(&legs[0], &legs[legs.len() - 1]);
-    let passive = input.legs[0].caps.map(|c| c == 0.0);
+    let (op, healthy) = (&legs[0], &legs[legs.len() - 1]);
+    let demand = prescription::demand(op, healthy);
+    let mut intensity = prescription::intensity_notes(&input.protocol, input.week, &demand, op);
+    let cues = match &input.amputee {
+        None => prescription::cues(kick_hz, op),
+        Some(a) => {
+            intensity.extend(prescription::amputee_intensity_notes(&demand, op));
+            prescription::amputee_cues(kick_hz, op, healthy, a)
+        }
+    };
     let prescription = Prescription {
         schedule:
             "equation (7): per joint b + A cos(omega (t - d)), the schedule the verdict covers"
@@ -139,8 +219,8 @@ pub fn prescribe(input: &ReportInput) -> Result<Prescribed, String> {
         kick_hz,
         kicks_per_minute: 60.0 * kick_hz,
         cycles,
-        cues: prescription::cues(kick_hz, &legs[0], passive),
-        intensity: prescription::intensity_notes(&input.protocol, input.week, &demand, &legs[0]),
+        cues,
+        intensity,
         operated_vs_healthy: demand,
         legs,
     };
@@ -151,17 +231,31 @@ pub fn prescribe(input: &ReportInput) -> Result<Prescribed, String> {
     })
 }
 
-/// Leg names for tables and legends.
-pub fn leg_name(role: Role, operated_side: &str) -> String {
+/// Leg names for tables and legends: "operated (right)", "healthy
+/// (left)"; for an amputee run "amputated (right)", "intact (left)".
+pub fn leg_name(role: Role, operated_side: &str, amputee: bool) -> String {
     let other = if operated_side == "left" {
         "right"
     } else {
         "left"
     };
-    match role {
-        Role::Operated => format!("operated ({operated_side})"),
-        Role::Healthy => format!("healthy ({other})"),
+    match (role, amputee) {
+        (Role::Operated, false) => format!("operated ({operated_side})"),
+        (Role::Healthy, false) => format!("healthy ({other})"),
+        (Role::Operated, true) => format!("amputated ({operated_side})"),
+        (Role::Healthy, true) => format!("intact ({other})"),
     }
+}
+
+/// The word of a leg's name before its side: "operated", "intact".
+pub fn leg_word(name: &str) -> &str {
+    name.split(" (").next().unwrap_or(name)
+}
+
+/// The comparison column's heading: "operated as % of healthy".
+pub fn comparison(p: &Prescription) -> String {
+    let (o, h) = (&p.legs[0], &p.legs[p.legs.len() - 1]);
+    format!("{} as % of {}", leg_word(&o.name), leg_word(&h.name))
 }
 
 /// Write joint_angles.svg, torques.svg, kick.svg and report.html into
@@ -173,7 +267,9 @@ pub fn write(out: &Path, input: &ReportInput, p: &Prescribed) -> Result<Vec<Path
         .zip(&p.traces)
         .zip(&p.envelopes)
         .map(|((l, t), e)| figures::FigureLeg {
-            name: leg_name(l.role, &input.operated_side),
+            name: l.name.clone(),
+            motions: &l.motions,
+            active: l.caps.iter().map(|&c| c != 0.0).collect(),
             trace: t,
             envelope: e,
             allowed: l.allowed,
@@ -234,55 +330,75 @@ fn pct(v: Option<f64>) -> String {
     v.map_or("-".to_string(), |p| format!("{p:.0}%"))
 }
 
+/// The four-segment leg's row names of the arcs, with their sign notes.
+const ARC_ROWS: [(&str, &str); 4] = [
+    ("hip flexion", "; - = extension"),
+    ("knee flexion", ""),
+    ("ankle dorsiflexion", "; - = plantarflexion"),
+    ("toe (MTP) extension", ""),
+];
+
+/// A row's name of joint `j` from each leg's own name of it (`None`: the
+/// leg has no such joint): one name when the legs agree, "amputated /
+/// intact" when they differ.
+fn row_name(o: Option<String>, h: Option<String>) -> Option<String> {
+    match (o, h) {
+        (Some(a), Some(b)) if a == b => Some(a),
+        (Some(a), Some(b)) => Some(format!("{a} / {b}")),
+        (a, b) => a.or(b),
+    }
+}
+
 /// The prescription table rows: (quantity, operated, healthy, operated as % of healthy).
 pub fn rows(p: &Prescription) -> Vec<[String; 4]> {
     let (o, h) = (&p.legs[0], &p.legs[p.legs.len() - 1]);
     let d = &p.operated_vs_healthy;
-    let mut r = vec![
-        [
-            "kick rate".to_string(),
-            format!("{:.2} Hz = {:.0} kicks/min", p.kick_hz, p.kicks_per_minute),
-            format!("{:.2} Hz = {:.0} kicks/min", p.kick_hz, p.kicks_per_minute),
-            String::new(),
-        ],
-        [
-            "hip flexion arc (deg; - = extension)".into(),
-            arc(o.hip_flexion_deg),
-            arc(h.hip_flexion_deg),
-            String::new(),
-        ],
-        [
-            "knee flexion arc (deg)".into(),
-            arc(o.knee_flexion_deg),
-            arc(h.knee_flexion_deg),
-            String::new(),
-        ],
-        [
-            "ankle dorsiflexion arc (deg; - = plantarflexion)".into(),
-            arc(o.ankle_dorsiflexion_deg),
-            arc(h.ankle_dorsiflexion_deg),
-            String::new(),
-        ],
-        [
-            "toe (MTP) extension arc (deg)".into(),
-            arc(o.toe_extension_deg),
-            arc(h.toe_extension_deg),
-            String::new(),
-        ],
-        [
-            "toe tip vertical excursion (cm)".into(),
-            format!("{:.1}", o.toe_excursion_cm),
-            format!("{:.1}", h.toe_excursion_cm),
-            String::new(),
-        ],
-    ];
-    for (j, n) in ["hip", "knee", "ankle", "toes"].iter().enumerate() {
-        if o.peak_torque_nm[j] > 1e-9 || h.peak_torque_nm[j] > 1e-9 {
+    let rate = format!("{:.2} Hz = {:.0} kicks/min", p.kick_hz, p.kicks_per_minute);
+    let mut r = vec![["kick rate".to_string(), rate.clone(), rate, String::new()]];
+    let joints = o.motions.len().max(h.motions.len());
+    let motion = |l: &prescription::LegPrescription, j: usize| {
+        l.motions.get(j).map(|m| {
+            if m == crate::rehab::protocol::MOTIONS[j] {
+                ARC_ROWS[j].0.to_string()
+            } else {
+                m.clone()
+            }
+        })
+    };
+    let cell = |l: &prescription::LegPrescription, j: usize| l.arc(j).map_or("-".into(), arc);
+    for (j, (_, sign)) in ARC_ROWS.iter().enumerate().take(joints) {
+        if let Some(n) = row_name(motion(o, j), motion(h, j)) {
+            let name = format!("{n} arc (deg{sign})");
+            r.push([name, cell(o, j), cell(h, j), String::new()]);
+        }
+    }
+    let tip = if o.motions.len() == 4 && h.motions.len() == 4 {
+        "toe tip vertical excursion (cm)"
+    } else {
+        "tip vertical excursion (cm; toe tip, or the end of the residual limb or prosthesis)"
+    };
+    r.push([
+        tip.into(),
+        format!("{:.1}", o.toe_excursion_cm),
+        format!("{:.1}", h.toe_excursion_cm),
+        String::new(),
+    ]);
+    let torque = |l: &prescription::LegPrescription, j: usize| match l.peak_torque_nm.get(j) {
+        None => "-".to_string(),
+        Some(_) if !l.active[j] => "0 (passive)".to_string(),
+        Some(t) => format!("{t:.1}"),
+    };
+    let peak = |l: &prescription::LegPrescription, j: usize| {
+        l.peak_torque_nm.get(j).copied().unwrap_or(0.0)
+    };
+    for j in 0..joints {
+        if peak(o, j) > 1e-9 || peak(h, j) > 1e-9 {
+            let n = row_name(o.joints.get(j).cloned(), h.joints.get(j).cloned());
             r.push([
-                format!("peak {n} torque (N m)"),
-                format!("{:.1}", o.peak_torque_nm[j]),
-                format!("{:.1}", h.peak_torque_nm[j]),
-                pct(d.peak_torque_pct[j]),
+                format!("peak {} torque (N m)", n.unwrap_or_default()),
+                torque(o, j),
+                torque(h, j),
+                pct(d.peak_torque_pct.get(j).copied().flatten()),
             ]);
         }
     }
@@ -307,7 +423,7 @@ pub const NOT_SAFE_NOTE: &str = "Not a prescription: the verdict is NOT SAFE. Th
 /// The prescription section of summary.md.
 /// `safe` is the verdict: a NOT SAFE schedule is shown as what was designed,
 /// not as something to do.
-pub fn markdown(p: &Prescription, operated_side: &str, safe: bool) -> String {
+pub fn markdown(p: &Prescription, safe: bool) -> String {
     let mut m = String::from("## Prescription\n\n");
     if !safe {
         m.push_str(&format!("**{NOT_SAFE_NOTE}**\n\n"));
@@ -316,15 +432,11 @@ pub fn markdown(p: &Prescription, operated_side: &str, safe: bool) -> String {
         "The prescribed schedule ({}), re-simulated for {} kick cycles on each leg.\n\n",
         p.schedule, p.cycles
     ));
-    let names: Vec<String> = p
-        .legs
-        .iter()
-        .map(|l| leg_name(l.role, operated_side))
-        .collect();
     m.push_str(&format!(
-        "| | {} | {} | operated as % of healthy |\n|---|---|---|---|\n",
-        names[0],
-        names[names.len() - 1]
+        "| | {} | {} | {} |\n|---|---|---|---|\n",
+        p.legs[0].name,
+        p.legs[p.legs.len() - 1].name,
+        comparison(p)
     ));
     for r in rows(p) {
         m.push_str(&format!("| {} | {} | {} | {} |\n", r[0], r[1], r[2], r[3]));

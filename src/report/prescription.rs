@@ -2,10 +2,9 @@
 //! prescribed (equation-(7)) schedule re-simulated on each leg.
 
 use super::trace::{min_max, toe_excursion, Trace, CLINICAL_NAMES};
-use crate::model::NSEG;
+use super::PrescribedLeg;
 use crate::rehab::protocol::ClinicalLimits;
 use crate::rehab::verdict::Role;
-use crate::torque::CosineTorque;
 use serde::Serialize;
 
 /// The shipped intensity bases (`data/intensity_basis.csv`).
@@ -16,43 +15,76 @@ pub const INTENSITY_BASIS: &str = include_str!("../../data/intensity_basis.csv")
 pub struct LegPrescription {
     /// Operated or healthy.
     pub role: Role,
+    /// Its name in tables, e.g. "operated (right)", "amputated (left)".
+    #[serde(skip)]
+    pub name: String,
+    /// The clinical motion of each joint, hip first ("hip flexion",
+    /// "residual knee flexion", "prosthetic knee (passive)").
+    pub motions: Vec<String>,
+    /// Each joint's name for its torque ("hip", "prosthetic knee").
+    #[serde(skip)]
+    pub joints: Vec<String>,
+    /// Which joints have muscle torque (the others are passive).
+    #[serde(skip)]
+    pub active: Vec<bool>,
     /// Hip flexion arc, smallest and largest (deg; negative is extension).
     pub hip_flexion_deg: [f64; 2],
-    /// Knee flexion arc (deg).
-    pub knee_flexion_deg: [f64; 2],
+    /// Knee flexion arc (deg; the residual or prosthetic knee's; absent
+    /// for a leg without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub knee_flexion_deg: Option<[f64; 2]>,
     /// Ankle dorsiflexion arc (deg; `q_3 - 90`, negative: plantarflexion).
-    pub ankle_dorsiflexion_deg: [f64; 2],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ankle_dorsiflexion_deg: Option<[f64; 2]>,
     /// Toe (MTP) extension arc (deg; `q_4`).
-    pub toe_extension_deg: [f64; 2],
-    /// Vertical excursion of the toe tip, highest minus lowest (cm).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub toe_extension_deg: Option<[f64; 2]>,
+    /// Vertical excursion of the leg's distal tip (the toe tip of a whole
+    /// leg), highest minus lowest (cm).
     pub toe_excursion_cm: f64,
     /// Peak joint torque per joint, `|b| + A` (N m).
-    pub peak_torque_nm: [f64; NSEG],
+    pub peak_torque_nm: Vec<f64>,
     /// Mean mechanical power of the leg's torques over the last cycle (W).
     pub mean_power_w: f64,
     /// The same per joint, `tau_j q_j'` (W).
-    pub joint_power_w: [f64; NSEG],
+    pub joint_power_w: Vec<f64>,
     /// Mean thrust of the leg over the last cycle (N).
     pub thrust_n: f64,
     /// The schedule per joint: offset `b` (N m).
-    pub torque_offset_nm: [f64; NSEG],
+    pub torque_offset_nm: Vec<f64>,
     /// Amplitude `A` (N m).
-    pub torque_amplitude_nm: [f64; NSEG],
+    pub torque_amplitude_nm: Vec<f64>,
     /// Delay `d` (s) of `b + A cos(omega (t - d))`.
-    pub torque_delay_s: [f64; NSEG],
+    pub torque_delay_s: Vec<f64>,
     /// The clinical ranges allowed (deg).
     pub allowed: ClinicalLimits,
     /// The schedule's initial angles `phi` (rad) at `t = 0`, where the replay starts.
-    pub initial_phi: [f64; NSEG],
+    pub initial_phi: Vec<f64>,
     /// Its initial rates `phi'` (rad/s).
-    pub initial_dphi: [f64; NSEG],
+    pub initial_dphi: Vec<f64>,
+}
+
+impl LegPrescription {
+    /// The arc of joint `j` (hip first; `None`: the leg has no such joint).
+    pub fn arc(&self, j: usize) -> Option<[f64; 2]> {
+        [
+            Some(self.hip_flexion_deg),
+            self.knee_flexion_deg,
+            self.ankle_dorsiflexion_deg,
+            self.toe_extension_deg,
+        ]
+        .get(j)
+        .copied()
+        .flatten()
+    }
 }
 
 /// The operated leg's demand as a percentage of the healthy leg's.
 #[derive(Debug, Clone, Serialize)]
 pub struct Demand {
-    /// Peak torque per joint (%; `null` where the healthy leg's is zero).
-    pub peak_torque_pct: [Option<f64>; NSEG],
+    /// Peak torque per joint of the operated leg (%; `null` where the
+    /// healthy leg's is zero or it has no such joint).
+    pub peak_torque_pct: Vec<Option<f64>>,
     /// Mean power (%).
     pub mean_power_pct: Option<f64>,
 }
@@ -88,31 +120,35 @@ pub struct Prescription {
 }
 
 /// Read one leg's prescription off its replayed trace.
-pub fn leg_prescription(
-    role: Role,
-    law: &CosineTorque<NSEG>,
-    x0: ([f64; NSEG], [f64; NSEG]),
-    trace: &Trace,
-    allowed: ClinicalLimits,
-) -> LegPrescription {
-    let arc = |j: usize| min_max(&trace.clinical[j]);
+pub fn leg_prescription(leg: &PrescribedLeg, trace: &Trace) -> LegPrescription {
+    let arc = |j: usize| trace.clinical.get(j).map(|v| min_max(v));
+    let [offset, amplitude, delay] = leg.schedule.law();
+    let (initial_phi, initial_dphi) = leg.schedule.start();
     LegPrescription {
-        role,
-        hip_flexion_deg: arc(0),
+        role: leg.role,
+        name: leg.name.clone(),
+        motions: leg.motions.clone(),
+        joints: leg.joints.clone(),
+        active: leg.caps.iter().map(|&c| c != 0.0).collect(),
+        hip_flexion_deg: arc(0).unwrap_or([f64::NAN; 2]),
         knee_flexion_deg: arc(1),
         ankle_dorsiflexion_deg: arc(2),
         toe_extension_deg: arc(3),
         toe_excursion_cm: 100.0 * toe_excursion(trace),
-        peak_torque_nm: std::array::from_fn(|j| law.offset[j].abs() + law.amplitude[j].abs()),
+        peak_torque_nm: offset
+            .iter()
+            .zip(&amplitude)
+            .map(|(b, a)| b.abs() + a.abs())
+            .collect(),
         mean_power_w: trace.mean_power,
-        joint_power_w: trace.joint_power,
+        joint_power_w: trace.joint_power.clone(),
         thrust_n: trace.mean_thrust,
-        torque_offset_nm: law.offset.into(),
-        torque_amplitude_nm: law.amplitude.into(),
-        torque_delay_s: law.delay.into(),
-        allowed,
-        initial_phi: x0.0,
-        initial_dphi: x0.1,
+        torque_offset_nm: offset,
+        torque_amplitude_nm: amplitude,
+        torque_delay_s: delay,
+        allowed: leg.allowed,
+        initial_phi,
+        initial_dphi,
     }
 }
 
@@ -124,9 +160,16 @@ fn pct(a: f64, b: f64) -> Option<f64> {
 /// The operated leg's demand relative to the healthy leg's.
 pub fn demand(operated: &LegPrescription, healthy: &LegPrescription) -> Demand {
     Demand {
-        peak_torque_pct: std::array::from_fn(|j| {
-            pct(operated.peak_torque_nm[j], healthy.peak_torque_nm[j])
-        }),
+        peak_torque_pct: operated
+            .peak_torque_nm
+            .iter()
+            .enumerate()
+            .map(|(j, &t)| {
+                let h = healthy.peak_torque_nm.get(j).copied().unwrap_or(0.0);
+                // a passive joint is asked for nothing: no comparison
+                pct(t, h).filter(|_| operated.active.get(j).copied().unwrap_or(true))
+            })
+            .collect(),
         mean_power_pct: pct(operated.mean_power_w, healthy.mean_power_w),
     }
 }
@@ -156,52 +199,67 @@ fn ankle_words([lo, hi]: [f64; 2]) -> String {
     }
 }
 
-/// Plain cues for the patient from the operated leg's numbers.
-pub fn cues(kick_hz: f64, leg: &LegPrescription, passive: [bool; NSEG]) -> Vec<String> {
-    let mut c = vec![format!(
+/// The kick rate as a cue.
+fn rate_cue(kick_hz: f64) -> String {
+    format!(
         "Kick {:.0} times a minute with each leg ({kick_hz:.2} Hz), the legs alternating.",
         60.0 * kick_hz
-    )];
-    let [hip, knee] = [leg.joint_power_w[0].abs(), leg.joint_power_w[1].abs()];
-    if hip + knee > 0.0 {
-        let share = 100.0 * hip / (hip + knee);
-        c.push(if share >= 50.0 {
-            format!("Kick from the hip: the hip does {share:.0}% of the work, the knee follows.")
+    )
+}
+
+/// Who does the work, hip or knee (`knee` names it), if both do any.
+fn work_cue(leg: &LegPrescription, knee: &str) -> Option<String> {
+    let p = |j: usize| leg.joint_power_w.get(j).map_or(0.0, |w| w.abs());
+    let (hip, kn) = (p(0), p(1));
+    (hip + kn > 0.0).then(|| {
+        let share = 100.0 * hip / (hip + kn);
+        if share >= 50.0 {
+            format!("Kick from the hip: the hip does {share:.0}% of the work, the {knee} follows.")
         } else {
             format!(
-                "The knee does most of the work ({:.0}%), the hip guides the kick.",
+                "The {knee} does most of the work ({:.0}%), the hip guides the kick.",
                 100.0 - share
             )
-        });
-    }
+        }
+    })
+}
+
+/// The thigh's arc as a cue (`thigh` names it).
+fn hip_cue(leg: &LegPrescription, thigh: &str) -> String {
     let [h0, h1] = leg.hip_flexion_deg;
-    c.push(format!(
-        "The thigh moves between {} and {}.",
+    format!(
+        "{thigh} moves between {} and {}.",
         hip_words(h0),
         hip_words(h1)
-    ));
-    let [k0, k1] = leg.knee_flexion_deg;
+    )
+}
+
+/// Plain cues for the patient from the operated leg's numbers.
+pub fn cues(kick_hz: f64, leg: &LegPrescription) -> Vec<String> {
+    let passive = |j: usize| !leg.active.get(j).copied().unwrap_or(false);
+    let mut c = vec![rate_cue(kick_hz)];
+    c.extend(work_cue(leg, "knee"));
+    c.push(hip_cue(leg, "The thigh"));
+    let [k0, k1] = leg.arc(1).unwrap_or([f64::NAN; 2]);
     let ceiling = leg
         .allowed
         .knee_flexion
         .map(|[_, hi]| format!(" (allowed: {hi:.0} deg)"))
         .unwrap_or_default();
-    c.push(format!(
-        "The knee bends from {k0:.0} to at most {k1:.0} deg{ceiling}; it never straightens fully."
-    ));
-    if k0 < 1.0 {
-        c.pop();
-        c.push(format!(
-            "The knee straightens fully and bends to at most {k1:.0} deg{ceiling}."
-        ));
-    }
-    let ankle = ankle_words(leg.ankle_dorsiflexion_deg);
-    c.push(if passive[2] {
+    c.push(if k0 < 1.0 {
+        format!("The knee straightens fully and bends to at most {k1:.0} deg{ceiling}.")
+    } else {
+        format!(
+            "The knee bends from {k0:.0} to at most {k1:.0} deg{ceiling}; it never straightens fully."
+        )
+    });
+    let ankle = ankle_words(leg.arc(2).unwrap_or([f64::NAN; 2]));
+    c.push(if passive(2) {
         format!("Let the ankle stay relaxed: the water moves the foot between {ankle}.")
     } else {
         format!("The ankle works between {ankle}.")
     });
-    if passive[3] {
+    if passive(3) {
         c.push("Let the toes stay relaxed.".to_string());
     }
     c.push(format!(
@@ -209,6 +267,97 @@ pub fn cues(kick_hz: f64, leg: &LegPrescription, passive: [bool; NSEG]) -> Vec<S
         leg.toe_excursion_cm, leg.thrust_n
     ));
     c
+}
+
+/// The amputated side's hip: does the kick reach extension?
+fn amputee_hip_cue(leg: &LegPrescription) -> String {
+    let h0 = leg.hip_flexion_deg[0];
+    if h0 < 0.0 {
+        format!("The kick takes the hip on the amputated side into {:.0} deg of extension: reaching hip extension supports the goal of preventing a hip flexion contracture.", -h0)
+    } else {
+        format!("The kick never extends the hip on the amputated side (least flexion {h0:.0} deg): it does not stretch the hip flexors, so the positioning against a hip flexion contracture (below) matters all the more.")
+    }
+}
+
+/// The amputated leg's knee, residual or prosthetic, if it has one.
+fn amputee_knee_cue(leg: &LegPrescription) -> Option<String> {
+    let [k0, k1] = leg.arc(1)?;
+    let name = leg.joints.get(1).map_or("knee", String::as_str);
+    Some(if !leg.active.get(1).copied().unwrap_or(false) {
+        format!("Let the {name} swing: it has no muscle, the water moves it between {k0:.0} and {k1:.0} deg of flexion (negative: past straight).")
+    } else if k0 >= 1.0 {
+        format!("The {name} bends between {k0:.0} and {k1:.0} deg of flexion and never reaches full extension in this kick (lowest flexion {k0:.0} deg). The guidance asks for a straight residual knee against a knee flexion contracture: this kick does not train knee extension, so check and work the residual knee's extension out of the water.")
+    } else {
+        format!("The {name} straightens fully and bends to at most {k1:.0} deg: the kick works it through full extension, against a knee flexion contracture.")
+    })
+}
+
+/// Plain cues for an amputee: the amputated leg's own joints (residual or
+/// prosthetic), the guidance of `data/amputee_protocols.json` (hip
+/// extension against a hip flexion contracture, the residual knee's
+/// extension, the healed wound before pool entry, positioning out of the
+/// water) and the split of the work between the legs.
+pub fn amputee_cues(
+    kick_hz: f64,
+    leg: &LegPrescription,
+    intact: &LegPrescription,
+    a: &super::AmputeeView,
+) -> Vec<String> {
+    let mut c = vec![rate_cue(kick_hz)];
+    let knee = leg.joints.get(1).map_or("knee", String::as_str);
+    if leg.active.get(1).copied().unwrap_or(false) {
+        c.extend(work_cue(leg, knee));
+    } else {
+        c.push("Kick from the hip: on the amputated side the hip does all the work.".into());
+    }
+    let thigh = if a.level == "transfemoral" {
+        "The residual thigh"
+    } else {
+        "The thigh"
+    };
+    c.push(hip_cue(leg, thigh));
+    c.push(amputee_hip_cue(leg));
+    c.extend(amputee_knee_cue(leg));
+    if let Some(ankle) = intact.arc(2) {
+        if !intact.active.get(2).copied().unwrap_or(true) {
+            c.push(format!(
+                "Let the intact leg's ankle and toes stay relaxed: the water moves its foot between {}.",
+                ankle_words(ankle)
+            ));
+        }
+    }
+    let total = leg.mean_power_w + intact.mean_power_w;
+    c.push(format!(
+        "Keep the kick small: {} travels {:.0} cm up and down. Each leg gives about {:.1} N of thrust; the intact leg does {:.0}% of the work of both legs.",
+        a.tip,
+        leg.toe_excursion_cm,
+        leg.thrust_n,
+        if total > 0.0 { 100.0 * intact.mean_power_w / total } else { f64::NAN }
+    ));
+    c.push(format!("Before each session: {}.", a.guidance.pool_entry));
+    for p in &a.guidance.precautions {
+        c.push(format!("Out of the water: {p}."));
+    }
+    c
+}
+
+/// Intensity notes of an amputated leg beyond [`intensity_notes`]: each
+/// anatomical joint asked for more peak torque than the intact leg's same
+/// joint, said so (no sourced strength basis for a residual limb).
+pub fn amputee_intensity_notes(d: &Demand, op: &LegPrescription) -> Vec<IntensityNote> {
+    let mut notes = Vec::new();
+    for (j, p) in d.peak_torque_pct.iter().enumerate() {
+        let (Some(p), Some(joint)) = (p, op.joints.get(j)) else {
+            continue;
+        };
+        if *p > 100.0 {
+            notes.push(IntensityNote {
+                text: format!("The {joint} is asked for {p:.0}% of the intact leg's peak torque at the same joint ({:.1} N m). Check the amputated side's strength before giving it.", op.peak_torque_nm[j]),
+                basis: "none sourced for a residual limb's strength; the cap is the problem file's rehab.intensity.peak_torque".into(),
+            });
+        }
+    }
+    notes
 }
 
 /// One row of `data/intensity_basis.csv`.
@@ -279,7 +428,7 @@ pub fn intensity_notes(
             .iter()
             .position(|n| n.starts_with(&b.joint))
             .unwrap_or(1);
-        let Some(p) = d.peak_torque_pct[j] else {
+        let Some(p) = d.peak_torque_pct.get(j).copied().flatten() else {
             continue;
         };
         let limit = 100.0 * b.strength_fraction;
@@ -307,7 +456,7 @@ pub fn intensity_notes(
         });
     }
     notes.push(IntensityNote {
-        text: format!("Mean power {:.1} W per leg (operated): reported, not judged.", op.mean_power_w),
+        text: format!("Mean power {:.1} W per leg ({}): reported, not judged.", op.mean_power_w, super::leg_word(&op.name)),
         basis: "no sourced threshold for mechanical power per leg after surgery (data/intensity_basis.csv)".to_string(),
     });
     notes

@@ -7,10 +7,9 @@
 //! dorsiflexion `= q_3 - 90` (negative: plantarflexion), toe extension `= q_4`.
 
 use crate::integrate::Dopri5Settings;
-use crate::model::NSEG;
 use crate::model::{PlanarChain, TorqueConvention};
 use crate::rehab::robust::UncertaintySpec;
-use crate::rehab::robust::{perturbed, SAMPLES_PER_CYCLE};
+use crate::rehab::robust::{perturbed_n, SAMPLES_PER_CYCLE};
 use crate::simulate::{output_times, simulate, Method};
 use crate::torque::TorqueLaw;
 use nalgebra::SVector;
@@ -22,28 +21,28 @@ use rayon::prelude::*;
 pub use crate::rehab::protocol::MOTIONS as CLINICAL_NAMES;
 
 /// Clinical angles (deg) of relative angles `q` (rad), hip first.
-pub fn clinical_deg(q: &SVector<f64, NSEG>) -> [f64; NSEG] {
+pub fn clinical_deg<const N: usize>(q: &SVector<f64, N>) -> [f64; N] {
     std::array::from_fn(|i| crate::rehab::protocol::clinical_deg(i, q[i]))
 }
 
-/// A schedule replayed on one leg.
+/// A schedule replayed on one leg of any segment count.
 #[derive(Debug, Clone)]
 pub struct Trace {
     /// Sample times (s).
     pub t: Vec<f64>,
-    /// Clinical angles per joint (deg), one vector per joint.
-    pub clinical: [Vec<f64>; NSEG],
-    /// Joint positions per sample (m, hip first, toe tip last), in the
-    /// model's frame.
+    /// Clinical angles per joint (deg), one vector per joint of the leg.
+    pub clinical: Vec<Vec<f64>>,
+    /// Joint positions per sample (m, hip first, the leg's distal tip
+    /// last), in the model's frame.
     pub joints: Vec<Vec<(f64, f64)>>,
     /// Joint torques per sample (N m), one vector per joint.
-    pub torque: [Vec<f64>; NSEG],
+    pub torque: Vec<Vec<f64>>,
     /// Mean thrust over the last cycle (N).
     pub mean_thrust: f64,
     /// Mean mechanical power of the torques over the last cycle (W).
     pub mean_power: f64,
     /// Mean power per joint over the last cycle, `tau_j q_j'` (W).
-    pub joint_power: [f64; NSEG],
+    pub joint_power: Vec<f64>,
 }
 
 /// Integrator settings of every replay (as the safety check's).
@@ -55,17 +54,18 @@ fn settings() -> Method {
     })
 }
 
-/// Replay joint torques `law` for `cycles` periods from `x0` on `chain`.
-pub fn replay_trace(
-    chain: &PlanarChain<NSEG>,
-    law: &TorqueLaw<NSEG>,
-    x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+/// Replay joint torques `law` for `cycles` periods from `x0` on `chain`
+/// (`N` segments, `D = 2 N + 3`: the state with its three integrals).
+pub fn replay_trace<const N: usize, const D: usize>(
+    chain: &PlanarChain<N>,
+    law: &TorqueLaw<N>,
+    x0: (SVector<f64, N>, SVector<f64, N>),
     period: f64,
     cycles: usize,
 ) -> Result<Trace, String> {
     let t_end = period * cycles as f64;
     let t = output_times(0.0, t_end, period / SAMPLES_PER_CYCLE as f64);
-    let tr = simulate::<NSEG, { 2 * NSEG + 3 }>(
+    let tr = simulate::<N, D>(
         chain,
         law,
         TorqueConvention::Joint,
@@ -76,26 +76,25 @@ pub fn replay_trace(
         settings(),
     )
     .map_err(|e| e.to_string())?;
-    let mut clinical: [Vec<f64>; NSEG] = Default::default();
-    let mut torque: [Vec<f64>; NSEG] = Default::default();
+    let mut clinical = vec![Vec::with_capacity(t.len()); N];
+    let mut torque = vec![Vec::with_capacity(t.len()); N];
     let mut joints = Vec::with_capacity(t.len());
-    let (mut work, mut n) = ([0.0; NSEG], 0usize);
+    let (mut work, mut n) = (vec![0.0; N], 0usize);
     let last_start = t_end - period;
     for k in 0..t.len() {
         let phi = SVector::from(tr.phi[k]);
         let c = clinical_deg(&chain.relative_angles(&phi));
-        let dq = PlanarChain::<NSEG>::relative_rates(&SVector::from(tr.dphi[k]));
-        for j in 0..NSEG {
+        let dq = PlanarChain::<N>::relative_rates(&SVector::from(tr.dphi[k]));
+        // the last cycle's samples, its end excluded (one period exactly)
+        let in_last = t[k] >= last_start - 1e-12 && k + 1 < t.len();
+        for j in 0..N {
             clinical[j].push(c[j]);
             torque[j].push(tr.torque[k][j]);
-            // the last cycle's samples, its end excluded (one period exactly)
-            if t[k] >= last_start - 1e-12 && k + 1 < t.len() {
+            if in_last {
                 work[j] += tr.torque[k][j] * dq[j];
             }
         }
-        if t[k] >= last_start - 1e-12 && k + 1 < t.len() {
-            n += 1;
-        }
+        n += usize::from(in_last);
         joints.push(chain.joint_positions(&phi));
     }
     let last = tr.window_means(last_start, t_end).unwrap_or([f64::NAN; 3]);
@@ -106,7 +105,7 @@ pub fn replay_trace(
         torque,
         mean_thrust: last[0],
         mean_power: last[2],
-        joint_power: work.map(|w| w / n.max(1) as f64),
+        joint_power: work.iter().map(|w| w / n.max(1) as f64).collect(),
     })
 }
 
@@ -134,41 +133,41 @@ pub fn toe_excursion(tr: &Trace) -> f64 {
 pub struct Envelope {
     /// Sample times (s), as the nominal trace's.
     pub t: Vec<f64>,
-    /// Lower edge per joint (deg).
-    pub lower: [Vec<f64>; NSEG],
+    /// Lower edge per joint of the leg (deg).
+    pub lower: Vec<Vec<f64>>,
     /// Upper edge per joint (deg).
-    pub upper: [Vec<f64>; NSEG],
+    pub upper: Vec<Vec<f64>>,
     /// Samples that integrated (the others are left out of the envelope).
     pub samples: usize,
 }
 
 /// Replay `law` on `spec.samples` perturbed legs, drawn as the safety
 /// check's Monte Carlo draws them (ChaCha8 from `spec.seed`, one
-/// `perturbed` leg after another), in parallel, and take the envelope.
-pub fn envelope(
-    chain: &PlanarChain<NSEG>,
-    law: &TorqueLaw<NSEG>,
-    x0: (SVector<f64, NSEG>, SVector<f64, NSEG>),
+/// `perturbed_n` leg after another), in parallel, and take the envelope.
+pub fn envelope<const N: usize, const D: usize>(
+    chain: &PlanarChain<N>,
+    law: &TorqueLaw<N>,
+    x0: (SVector<f64, N>, SVector<f64, N>),
     period: f64,
     spec: &UncertaintySpec,
 ) -> Envelope {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let legs: Vec<PlanarChain<NSEG>> = (0..spec.samples)
-        .map(|_| perturbed(chain, spec.relative, &mut rng))
+    let legs: Vec<PlanarChain<N>> = (0..spec.samples)
+        .map(|_| perturbed_n(chain, spec.relative, &mut rng))
         .collect();
     let traces: Vec<Trace> = legs
         .par_iter()
-        .filter_map(|c| replay_trace(c, law, x0, period, spec.cycles).ok())
+        .filter_map(|c| replay_trace::<N, D>(c, law, x0, period, spec.cycles).ok())
         .collect();
     let t = output_times(
         0.0,
         period * spec.cycles as f64,
         period / SAMPLES_PER_CYCLE as f64,
     );
-    let mut lower: [Vec<f64>; NSEG] = std::array::from_fn(|_| vec![f64::INFINITY; t.len()]);
-    let mut upper: [Vec<f64>; NSEG] = std::array::from_fn(|_| vec![f64::NEG_INFINITY; t.len()]);
+    let mut lower = vec![vec![f64::INFINITY; t.len()]; N];
+    let mut upper = vec![vec![f64::NEG_INFINITY; t.len()]; N];
     for tr in &traces {
-        for j in 0..NSEG {
+        for j in 0..N {
             for (k, &v) in tr.clinical[j].iter().enumerate().take(t.len()) {
                 lower[j][k] = lower[j][k].min(v);
                 upper[j][k] = upper[j][k].max(v);

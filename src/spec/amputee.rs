@@ -124,14 +124,51 @@ impl AmputeeSetup {
             .expect("N is the leg's segment count")
     }
 
-    /// The clinical name of joint `i`'s motion: "hip flexion", "knee
-    /// flexion", or the prosthetic joint's "prosthetic knee (passive)".
+    /// The clinical name of joint `i`'s motion: "hip flexion", the
+    /// transtibial leg's "residual knee flexion", or the prosthetic joint's
+    /// "prosthetic knee (passive)".
     pub fn motion(&self, i: usize) -> String {
         if self.prosthetic[i] {
             format!("{} (passive)", self.leg.segments[i].joint)
+        } else if self.residual_knee(i) {
+            "residual knee flexion".to_string()
         } else {
             crate::rehab::protocol::MOTIONS[i].to_string()
         }
+    }
+
+    /// The name of joint `i` for its torque: "hip", "residual knee",
+    /// "prosthetic knee".
+    pub fn joint(&self, i: usize) -> String {
+        if self.residual_knee(i) {
+            "residual knee".to_string()
+        } else {
+            self.leg.segments[i].joint.clone()
+        }
+    }
+
+    /// Joint `i` is the knee of a transtibial leg (it moves the residual shank).
+    fn residual_knee(&self, i: usize) -> bool {
+        i == 1 && !self.prosthetic[i] && self.level() == Level::Transtibial
+    }
+
+    /// The amputation level.
+    pub fn level(&self) -> Level {
+        self.rehab
+            .spec
+            .amputee
+            .as_ref()
+            .expect("an amputee setup has its section")
+            .level
+    }
+
+    /// Peak torque caps per joint (N m): the rehab section's on anatomical
+    /// joints, 0 on prosthetic (passive) ones.
+    pub fn caps(&self) -> Vec<f64> {
+        let p = &self.rehab.spec.intensity.peak_torque;
+        (0..self.leg.len())
+            .map(|i| if self.prosthetic[i] { 0.0 } else { p[i] })
+            .collect()
     }
 
     /// The operated leg's limits: the plan's on its anatomical joints,

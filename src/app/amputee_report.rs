@@ -1,0 +1,116 @@
+//! The amputee run's report: the prescription, cues and clinical figures of
+//! every rehab run (`rehab_report`, `crate::report`), each leg replayed at
+//! its own segment count, the amputated leg's joints named by what they are
+//! (residual or prosthetic) and its cues from the level's guidance
+//! (`data/amputee_protocols.json`).
+
+use super::rehab_report::{common_input, cosine_of, inputs, sources, write_report};
+use super::rehab_task::RehabReport;
+use super::AppError;
+use crate::model::amputee::{Level, INTACT_JOINTS};
+use crate::rehab::protocol::{amputee_guidance, MOTIONS};
+use crate::report::{
+    leg_name, prescription::Prescription, AmputeeView, CosineLeg, LegReplay, PrescribedLeg,
+};
+use crate::spec::amputee::AmputeeSetup;
+use crate::spec::problem::Problem;
+use nalgebra::SVector;
+use std::path::Path;
+use std::sync::Arc;
+
+/// The leg models the amputee report cites.
+const MODEL: &str = "Leg model: de Leva (1996) segment fractions scaled to the body mass and height (data/anthropometry_deleva1996.csv), cylinders in still water (buoyancy, added mass, quadratic drag); the residual limb the proximal part of a frustum after Mattes et al. (2000) (data/amputee_residual_limb.csv); a prosthesis as the problem file gives it";
+
+/// The level as the guidance names it.
+fn level_id(level: Level) -> &'static str {
+    match level {
+        Level::Transtibial => "transtibial",
+        Level::Transfemoral => "transfemoral",
+    }
+}
+
+/// What the amputated leg ends in, as a cue says it.
+fn tip(a: &AmputeeSetup) -> String {
+    if a.prosthetic.iter().any(|&p| p) {
+        "the end of the prosthesis".into()
+    } else {
+        "the end of the residual limb".into()
+    }
+}
+
+/// The four-segment run's input lines, with the legs named amputated and intact.
+fn amputee_inputs(a: &AmputeeSetup, r: &RehabReport) -> Vec<(String, String)> {
+    inputs(&a.rehab, r, &r.legs[0].allowed)
+        .into_iter()
+        .map(|(k, v)| {
+            let k = k
+                .replace("operated leg", "amputated leg")
+                .replace("healthy leg", "intact leg");
+            (k, v)
+        })
+        .collect()
+}
+
+/// Write the figures and report.html of an amputee run into `out`;
+/// returns the prescription and its summary.md section. `amputated` is the
+/// amputated leg's prescribed schedule on its own model, `intact_start` the
+/// intact leg's state at `t = 0`, `leg_md` the summary's section on the
+/// amputated leg (shown in the report after the prescription).
+pub fn write(
+    problem: &Problem,
+    a: &AmputeeSetup,
+    r: &RehabReport,
+    amputated: Arc<dyn LegReplay>,
+    intact_start: ([f64; 4], [f64; 4]),
+    leg_md: &str,
+    out: &Path,
+) -> Result<(Prescription, String), AppError> {
+    let s = &a.rehab.spec;
+    let side = format!("{:?}", s.operated_side).to_lowercase();
+    let n = a.leg.len();
+    let (op, intact) = (&r.legs[0], &r.legs[1]);
+    let x0 = (SVector::from(intact_start.0), SVector::from(intact_start.1));
+    let legs = vec![
+        PrescribedLeg {
+            role: op.role,
+            name: leg_name(op.role, &side, true),
+            motions: (0..n).map(|i| a.motion(i)).collect(),
+            joints: (0..n).map(|i| a.joint(i)).collect(),
+            schedule: amputated,
+            allowed: op.allowed,
+            margin_deg: op.prescribed.margin_deg,
+            caps: a.caps(),
+        },
+        PrescribedLeg {
+            role: intact.role,
+            name: leg_name(intact.role, &side, true),
+            motions: MOTIONS.iter().map(|m| m.to_string()).collect(),
+            joints: INTACT_JOINTS.iter().map(|m| m.to_string()).collect(),
+            schedule: CosineLeg::<4, 11>::shared(a.rehab.chain.clone(), cosine_of(intact)?, x0),
+            allowed: intact.allowed,
+            margin_deg: intact.prescribed.margin_deg,
+            caps: (0..4)
+                .map(|j| s.intensity.peak_torque.get(j).copied().unwrap_or(0.0))
+                .collect(),
+        },
+    ];
+    let level = level_id(a.level());
+    let guidance = amputee_guidance(level).ok_or_else(|| {
+        AppError::Failed(format!(
+            "no {level} guidance in data/amputee_protocols.json"
+        ))
+    })?;
+    let input = crate::report::ReportInput {
+        inputs: amputee_inputs(a, r),
+        sources: sources(&a.rehab, MODEL),
+        legs,
+        amputee: Some(AmputeeView {
+            level: level.into(),
+            tip: tip(a),
+            guidance,
+        }),
+        sections: vec![("amputated-leg".into(), leg_md.to_string())],
+        ..common_input(problem, &a.rehab, r)
+    };
+    write_report(&input, out)
+}
