@@ -286,7 +286,18 @@ fn amputee_knee_cue(leg: &LegPrescription) -> Option<String> {
     Some(if !leg.active.get(1).copied().unwrap_or(false) {
         format!("Let the {name} swing: it has no muscle, the water moves it between {k0:.0} and {k1:.0} deg of flexion (negative: past straight).")
     } else if k0 >= 1.0 {
-        format!("The {name} bends between {k0:.0} and {k1:.0} deg of flexion and never reaches full extension in this kick (lowest flexion {k0:.0} deg). The guidance asks for a straight residual knee against a knee flexion contracture: this kick does not train knee extension, so check and work the residual knee's extension out of the water.")
+        // the schedule b + A cos(...): its largest torque is b + |A|
+        let (b, a) = (leg.torque_offset_nm[1], leg.torque_amplitude_nm[1].abs());
+        let pull = if b + a < 0.0 {
+            format!(
+                " Its torque flexes it all cycle ({:.0} to {:.0} N m).",
+                b - a,
+                b + a
+            )
+        } else {
+            String::new()
+        };
+        format!("The {name} bends between {k0:.0} and {k1:.0} deg of flexion and never reaches full extension in this kick (lowest flexion {k0:.0} deg).{pull} The guidance asks for a straight residual knee against a knee flexion contracture: this kick does not train knee extension, so check and work the residual knee's extension out of the water.")
     } else {
         format!("The {name} straightens fully and bends to at most {k1:.0} deg: the kick works it through full extension, against a knee flexion contracture.")
     })
