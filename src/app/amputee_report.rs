@@ -4,7 +4,7 @@
 //! (residual or prosthetic) and its cues from the level's guidance
 //! (`data/amputee_protocols.json`).
 
-use super::rehab_report::{common_input, cosine_of, inputs, sources, write_report};
+use super::rehab_report::{common_input, cosine_of, inputs, intact_caps, sources, write_report};
 use super::rehab_task::RehabReport;
 use super::AppError;
 use crate::model::amputee::{Level, INTACT_JOINTS};
@@ -89,9 +89,7 @@ pub fn write(
             schedule: CosineLeg::<4, 11>::shared(a.rehab.chain.clone(), cosine_of(intact)?, x0),
             allowed: intact.allowed,
             margin_deg: intact.prescribed.margin_deg,
-            caps: (0..4)
-                .map(|j| s.intensity.peak_torque.get(j).copied().unwrap_or(0.0))
-                .collect(),
+            caps: intact_caps(&a.rehab),
         },
     ];
     let level = level_id(a.level());

@@ -172,9 +172,7 @@ pub fn report_input(
 ) -> Result<ReportInput, AppError> {
     let s = &setup.spec;
     let side = format!("{:?}", s.operated_side).to_lowercase();
-    let caps: Vec<f64> = (0..4)
-        .map(|j| s.intensity.peak_torque.get(j).copied().unwrap_or(0.0))
-        .collect();
+    let caps = intact_caps(setup);
     let mut legs = Vec::new();
     for (l, x0) in r.legs.iter().zip(starts) {
         let x0 = (x0.0.into(), x0.1.into());
@@ -197,6 +195,12 @@ pub fn report_input(
         sections: vec![],
         ..common_input(problem, setup, r)
     })
+}
+
+/// A four-segment leg's peak torque caps per joint (N m; 0 = passive).
+pub(super) fn intact_caps(setup: &RehabSetup) -> Vec<f64> {
+    let p = &setup.spec.intensity.peak_torque;
+    (0..4).map(|j| p.get(j).copied().unwrap_or(0.0)).collect()
 }
 
 /// A leg's prescribed eq. (7) law, or why the report cannot be written.
