@@ -127,17 +127,29 @@ fn captions(input: &ReportInput) -> [(&'static str, String); 3] {
     let mut angles = "Joint angles in clinical degrees, both legs: the nominal prescribed kick (lines), the range over the Monte Carlo legs (shaded in the leg's colour), the allowed range (grey band) and inside it the range less the safety margin (green band); the healthy leg's allowed range is the third band.".to_string();
     let mut torques = "Joint torques of the prescribed schedule (N m): positive hip torque flexes the hip, positive knee torque extends the knee. The ankle and toes are passive.".to_string();
     if let Some(op) = input.legs.first().filter(|_| input.amputee.is_some()) {
-        let (legs, passive): (Vec<&str>, Vec<&str>) = (
-            op.motions.iter().map(String::as_str).collect(),
-            op.joints
-                .iter()
-                .zip(&op.caps)
-                .filter(|(_, &c)| c == 0.0)
-                .map(|(j, _)| j.as_str())
-                .collect(),
-        );
-        angles = format!("Joint angles in clinical degrees: the nominal prescribed kick of each leg (lines), the range over the Monte Carlo legs (shaded in the leg's colour), the amputated leg's allowed range (grey band) and inside it the range less the safety margin (green band), the intact leg's allowed range dashed. The amputated leg has {} joints ({}): the panels below them show the intact leg alone.", op.motions.len(), legs.join(", "));
-        torques = format!("Joint torques of the prescribed schedule (N m): positive hip torque flexes the hip, positive knee torque extends the knee. Passive joints have no muscle torque and are not drawn: the intact leg's ankle and toes{}.", if passive.is_empty() { String::new() } else { format!(", the amputated leg's {}", passive.join(", ")) });
+        let motions: Vec<&str> = op.motions.iter().map(String::as_str).collect();
+        angles = format!("Joint angles in clinical degrees: the nominal prescribed kick of each leg (lines), the range over the Monte Carlo legs (shaded in the leg's colour), the amputated leg's allowed range (grey band) and inside it the range less the safety margin (green band), the intact leg's allowed range dashed. The amputated leg has {} joints ({}): the panels below them show the intact leg alone.", op.motions.len(), motions.join(", "));
+        let passive: Vec<String> = input
+            .legs
+            .iter()
+            .filter_map(|l| {
+                let p: Vec<&str> = l
+                    .joints
+                    .iter()
+                    .zip(&l.caps)
+                    .filter(|(_, &c)| c == 0.0)
+                    .map(|(j, _)| j.as_str())
+                    .collect();
+                (!p.is_empty())
+                    .then(|| format!("the {} leg's {}", super::leg_word(&l.name), p.join(", ")))
+            })
+            .collect();
+        let passive = if passive.is_empty() {
+            "none".to_string()
+        } else {
+            passive.join("; ")
+        };
+        torques = format!("Joint torques of the prescribed schedule (N m): positive hip torque flexes the hip, positive knee torque extends the knee. Passive joints have no muscle torque and are not drawn: {passive}.");
     }
     [
         ("fig-joint-angles", angles),
