@@ -587,7 +587,8 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, App
     std::fs::create_dir_all(out).map_err(write_err(out))?;
     let p = out.join("problem.json");
     write_json(&p, problem).map_err(write_err(&p))?;
-    let leg = leg_md(&a, &record, &report) + &shares_md(&report);
+    let leg = leg_md(&a, &record, &report)
+        + &shares_md(&report, crate::rehab::verdict::amputee_role_name);
     let sol = &healthy.prescribed.solution;
     let (prescription, prescription_md) = super::amputee_report::write(
         problem,

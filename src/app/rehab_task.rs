@@ -677,13 +677,17 @@ impl LegShare {
     }
 }
 
-/// The thrust and power split between the legs, as a table.
-pub fn shares_md(r: &RehabReport) -> String {
+/// The thrust and power split between the legs, as a table, each leg
+/// named by `leg_name` ("operated" / "healthy", or "amputated" / "intact").
+pub fn shares_md(
+    r: &RehabReport,
+    leg_name: fn(crate::spec::rehab::Role) -> &'static str,
+) -> String {
     let mut m = String::from("Thrust and power per leg (prescribed schedule):\n\n| leg | segments | mean thrust (N) | share of thrust | thrust, replay (N) | mean power (W) | share of power | largest peak torque (N m) |\n|---|---|---|---|---|---|---|---|\n");
     for s in &r.shares {
         m.push_str(&format!(
             "| {} | {} | {:.2} | {:.0}% | {:.2} | {:.1} | {:.0}% | {:.1} |\n",
-            role_name(s.role),
+            leg_name(s.role),
             s.segments,
             s.mean_thrust,
             100.0 * s.thrust_share,
@@ -992,7 +996,11 @@ pub fn summary_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> Str
     m.push('\n');
     m.push_str(&effort_md(r));
     m.push('\n');
-    m.push_str(&shares_md(r));
+    let leg_name = match s.amputee {
+        Some(_) => crate::rehab::verdict::amputee_role_name,
+        None => role_name,
+    };
+    m.push_str(&shares_md(r, leg_name));
     m.push_str("\nPrescribed schedule per leg (N m, t in s):\n\n");
     for l in &r.legs {
         if let Some(c) = &l.prescribed.cosine {

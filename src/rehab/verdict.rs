@@ -339,3 +339,11 @@ pub fn role_name(r: Role) -> &'static str {
         Role::Healthy => "healthy",
     }
 }
+
+/// A leg's name in an amputee run: the operated leg is the amputated one.
+pub fn amputee_role_name(r: Role) -> &'static str {
+    match r {
+        Role::Operated => "amputated",
+        Role::Healthy => "intact",
+    }
+}
