@@ -299,12 +299,6 @@ struct Solver<'a> {
     elastic_qp: Option<QpSubproblem>,
     eqp: EqpSolver,
     working: Option<Vec<(usize, Bound)>>,
-    /// The working set of the last QP step, and whether it repeated the one
-    /// before (with a full step): only then may a Newton step update the
-    /// working set, since a set still changing fails its checks and costs
-    /// factorisations.
-    last_qp_working: Option<Vec<(usize, Bound)>>,
-    working_settled: bool,
     merit: Merit,
     monitor: InfeasibilityMonitor,
     /// Adaptive proximal term (Levenberg-Marquardt-like).
@@ -386,8 +380,6 @@ impl<'a> Solver<'a> {
             elastic_qp: None,
             eqp: EqpSolver::new(nlp, s.inertia),
             working: None,
-            last_qp_working: None,
-            working_settled: false,
             merit: Merit::new(s.line_search),
             monitor: InfeasibilityMonitor::new(s.restoration),
             reg: s.regularization,
@@ -476,10 +468,7 @@ impl<'a> Solver<'a> {
                 Err(next) => rows = next,
             }
             pass += 1;
-            // a working set still changing gets one try, not its updates
-            if pass >= self.s.newton_passes
-                || !(self.working_settled || vmax <= self.s.far_violation)
-            {
+            if pass >= self.s.newton_passes {
                 return None;
             }
         };
@@ -729,16 +718,10 @@ impl<'a> Solver<'a> {
         self.working = match step.kind {
             StepKind::Qp => {
                 let thr = self.s.active_threshold * inf_norm(&step.lambda).max(1.0);
-                let ws = eqp::working_set(self.nlp, &step.lambda, thr);
-                self.working_settled = alpha >= 1.0 && self.last_qp_working.as_ref() == Some(&ws);
-                self.last_qp_working = Some(ws.clone());
-                Some(ws)
+                Some(eqp::working_set(self.nlp, &step.lambda, thr))
             }
             StepKind::Newton => self.working.take(),
-            StepKind::Elastic => {
-                self.working_settled = false;
-                None
-            }
+            StepKind::Elastic => None,
         };
         self.x = acc.x;
         self.e = acc.e;
