@@ -29,13 +29,21 @@ fn shipped(name: &str) -> (Problem, PathBuf) {
 }
 
 /// Item 1: with stiffness and damping freed, a fit either reaches an interior
-/// stationary point or reports the bound that holds it.
+/// stationary point or reports the bound that holds it. Truths besides the
+/// KKT test: the freed problem contains the fixed one (its optimum, with the
+/// passive terms at their starts, is a feasible point), so the freed cost is
+/// no higher; and the projected gradient `J^T r` (exact sensitivities,
+/// checked against differences in tests/fit.rs) vanishes against its size
+/// at that feasible point.
 #[test]
-#[ignore = "open (issue 14): max_iterations, not stationary (cost 1.52 after 200 iterations, 1.22 after 4000; relative offset 6.4 and 3.7): the passive terms act on the simulated angles, the optimum lies at the end of a long curved valley (along a Gauss-Newton-sized step the periodicity rows grow 6.5x the linear prediction); a box-constrained QP step reached 0.40 in 4000 but took up to 25x the simulations on the shipped 3-interval fits"]
 fn freed_stiffness_and_damping_find_the_interior_optimum_or_say_at_bound() {
     let (mut p, f) = shipped("fit_patient.json");
     let spec = p.fit.as_mut().unwrap();
     spec.solver.multistart.starts = 1;
+    let fixed = fitspec::setup(&p, &f, None).unwrap();
+    let rf = fit::run(&fixed, None);
+    assert_eq!(rf.status, FitStatus::Converged, "{}", rf.best.reason);
+    let spec = p.fit.as_mut().unwrap();
     let m = spec.model_parameters.get_or_insert_with(Default::default);
     let free_all = |start: Vec<f64>, upper: f64| ParamSpec {
         start: PerJoint::Each(start),
@@ -89,6 +97,40 @@ fn freed_stiffness_and_damping_find_the_interior_optimum_or_say_at_bound() {
     }
     // the replayed orbit closes
     assert!(r.replay.periodicity_defect.unwrap() < 1e-3);
+    // no worse than the fixed passive terms, a point of the freed problem
+    assert!(r.cost <= rf.cost, "freed {} > fixed {}", r.cost, rf.cost);
+    // the projected gradient vanishes, measured without units: the largest
+    // cosine between the residuals and a column of J not held by a bound,
+    // here and at the fixed fit's optimum seen as a point of the freed problem
+    let prob = fit::least_squares::FitProblem::new(&s, Default::default());
+    let cosines = |v: &[f64]| {
+        let e = prob.evaluate(v, true).unwrap();
+        let j = e.j.unwrap();
+        let g = j.transpose() * &e.r;
+        (0..s.free.len())
+            .map(|k| {
+                let f = &s.free[k];
+                let tol = |b: f64| 1e-9 * (1.0 + b.abs());
+                let held = (v[k] <= f.lower + tol(f.lower) && g[k] > 0.0)
+                    || (v[k] >= f.upper - tol(f.upper) && g[k] < 0.0);
+                let c = g[k].abs() / (j.column(k).norm() * e.r.norm());
+                if held {
+                    0.0
+                } else {
+                    c
+                }
+            })
+            .fold(0.0, f64::max)
+    };
+    let mut p_fixed: Vec<f64> = s.free.iter().map(|f| f.start).collect();
+    for (k, f) in s.free.iter().enumerate() {
+        if let Some(i) = fixed.free.iter().position(|x| x.name == f.name) {
+            p_fixed[k] = rf.best.params[i];
+        }
+    }
+    let (c_end, c_fixed) = (cosines(&best.params), cosines(&p_fixed));
+    eprintln!("largest free cosine {c_end:e}, at the fixed optimum {c_fixed:e}");
+    assert!(c_end <= 1e-3 * c_fixed, "{c_end:e} vs {c_fixed:e}");
 }
 
 /// Item 2: omega cannot be freed in a periodic fit; the fitted law, replayed

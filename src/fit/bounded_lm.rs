@@ -24,9 +24,9 @@
 //! is below the integration accuracy. A stall (the damping grows without a
 //! decrease) is not convergence: it is reported as such.
 
-use super::least_squares::FitProblem;
 use argmin::core::{
-    Error, IterState, Problem, Solver, State, TerminationReason, TerminationStatus, KV,
+    CostFunction, Error, IterState, Jacobian, Operator, Problem, Solver, State, TerminationReason,
+    TerminationStatus, KV,
 };
 use nalgebra::{DMatrix, DVector};
 
@@ -192,9 +192,9 @@ impl BoundedLm {
     /// (residual-only trials, halving up to 12 times): the accepted point
     /// with its residuals, Jacobian and cost, or `None` (then the damped
     /// step is tried).
-    fn gauss_newton_step(
+    fn gauss_newton_step<P: LsqProblem>(
         &self,
-        problem: &mut Problem<FitProblem>,
+        problem: &mut Problem<P>,
         p: &DVector<f64>,
         r: &DVector<f64>,
         j: &DMatrix<f64>,
@@ -236,9 +236,25 @@ impl BoundedLm {
 
 type LmState = IterState<DVector<f64>, (), DMatrix<f64>, (), (), f64>;
 
+/// A least-squares problem as argmin sees it: residuals, their Jacobian and
+/// the cost `1/2 |r|^2` (infinite where the residuals cannot be formed).
+pub trait LsqProblem:
+    Operator<Param = DVector<f64>, Output = DVector<f64>>
+    + Jacobian<Param = DVector<f64>, Jacobian = DMatrix<f64>>
+    + CostFunction<Param = DVector<f64>, Output = f64>
+{
+}
+
+impl<T> LsqProblem for T where
+    T: Operator<Param = DVector<f64>, Output = DVector<f64>>
+        + Jacobian<Param = DVector<f64>, Jacobian = DMatrix<f64>>
+        + CostFunction<Param = DVector<f64>, Output = f64>
+{
+}
+
 /// Residuals and Jacobian at `p`, `None` when the simulation fails.
-fn evaluate(
-    problem: &mut Problem<FitProblem>,
+fn evaluate<P: LsqProblem>(
+    problem: &mut Problem<P>,
     p: &DVector<f64>,
 ) -> Option<(DVector<f64>, DMatrix<f64>)> {
     let j = problem.jacobian(p).ok()?;
@@ -246,14 +262,14 @@ fn evaluate(
     r.iter().all(|v| v.is_finite()).then_some((r, j))
 }
 
-impl Solver<FitProblem<'_>, LmState> for BoundedLm {
+impl<P: LsqProblem> Solver<P, LmState> for BoundedLm {
     fn name(&self) -> &str {
         "Levenberg-Marquardt with bounds"
     }
 
     fn init(
         &mut self,
-        problem: &mut Problem<FitProblem>,
+        problem: &mut Problem<P>,
         state: LmState,
     ) -> Result<(LmState, Option<KV>), Error> {
         let p0 = state
@@ -270,7 +286,7 @@ impl Solver<FitProblem<'_>, LmState> for BoundedLm {
 
     fn next_iter(
         &mut self,
-        problem: &mut Problem<FitProblem>,
+        problem: &mut Problem<P>,
         state: LmState,
     ) -> Result<(LmState, Option<KV>), Error> {
         let p = state.get_param().cloned().expect("parameters set in init");

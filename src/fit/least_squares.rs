@@ -12,6 +12,7 @@
 //! rejected; a fit never leaves its bounds.
 
 use super::bounded_lm::{stationarity, BoundedLm};
+use super::periodic_orbit;
 use super::sensitivity::{integrate, ParamModel, NX};
 use super::setup::{theta, AngleKind, ColumnMap, FitMethod, FitSetup};
 use crate::integrate::{Dopri5Settings, IntegrationError};
@@ -464,6 +465,29 @@ fn classify(
     (status, reason, ro, bounds)
 }
 
+/// Levenberg-Marquardt with bounds on `problem` from `start`: the best
+/// parameters, iterations and why it stopped.
+fn lm_solve(
+    problem: FitProblem,
+    setup: &FitSetup,
+    start: Vec<f64>,
+    observer: Option<HistoryObserver>,
+) -> Result<(Vec<f64>, u64, TerminationStatus), Error> {
+    let s = setup.solver;
+    let (lo, hi) = setup.value_bounds();
+    let lm = BoundedLm::new(lo, hi, s.tolerance, setup.resolution());
+    let mut ex = Executor::new(problem, lm)
+        .configure(|st| {
+            st.param(DVector::from_vec(start))
+                .max_iters(s.max_iterations)
+        })
+        .timer(false);
+    if let Some(o) = observer {
+        ex = ex.add_observer(o, ObserverMode::Always);
+    }
+    ex.run().map(|res| best_of(res.state()))
+}
+
 /// Run one start with the setup's method.
 pub fn run_start(
     setup: &FitSetup,
@@ -479,20 +503,22 @@ pub fn run_start(
         norm: false,
         progress,
     };
-    let p0 = DVector::from_vec(start.clone());
     type Outcome = (Vec<f64>, u64, TerminationStatus);
     let outcome: Result<Outcome, Error> = if s.method == FitMethod::GaussNewton {
-        let (lo, hi) = setup.value_bounds();
-        Executor::new(
-            problem,
-            BoundedLm::new(lo, hi, s.tolerance, setup.resolution()),
-        )
-        .configure(|st| st.param(p0).max_iters(s.max_iterations))
-        .add_observer(observer, ObserverMode::Always)
-        .timer(false)
-        .run()
-        .map(|res| best_of(res.state()))
+        // freed model parameters in a periodic fit: reach the bounded
+        // optimum on the periodic orbit first, then polish the full problem
+        let staged = periodic_orbit::applies(setup)
+            .then(|| {
+                periodic_orbit::staged_start(setup, counters, &start, |fixed, p| {
+                    let o = lm_solve(FitProblem::new(fixed, counters.clone()), fixed, p, None);
+                    o.ok().map(|(p, it, _)| (p, it))
+                })
+            })
+            .flatten();
+        let (p0, spent) = staged.unwrap_or((start.clone(), 0));
+        lm_solve(problem, setup, p0, Some(observer)).map(|(p, it, term)| (p, it + spent, term))
     } else {
+        let p0 = DVector::from_vec(start.clone());
         let norm0 = problem.residuals_or_inf(&start).norm();
         // initial simplex: the start and one step per parameter
         let np = start.len();

@@ -8,6 +8,8 @@
 //! - [`sensitivity`]: forward sensitivities through Dormand-Prince, exact Jacobians;
 //! - [`least_squares`]: the argmin problem, its solvers and statuses, multi-start;
 //! - [`bounded_lm`]: Levenberg-Marquardt with bounds and the KKT test;
+//! - [`periodic_orbit`]: periodic fits with freed model parameters solved
+//!   on the periodic orbit (the initial state eliminated by Newton);
 //! - [`identifiability`]: standard errors, correlations, warnings;
 //! - [`start`]: an inverse-dynamics start for fits far from a given guess.
 //!
@@ -18,6 +20,7 @@ pub mod bounded_lm;
 pub mod data;
 pub mod identifiability;
 pub mod least_squares;
+pub mod periodic_orbit;
 pub mod sensitivity;
 pub mod setup;
 pub mod start;
