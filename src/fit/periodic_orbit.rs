@@ -4,9 +4,10 @@
 //! With joint stiffness, damping or the mass scales freed, the penalty form
 //! of periodicity (residuals `w (x(t0 + T) - x(t0))`, weight 1000) makes a
 //! long curved valley: the periodic orbit moves strongly with the passive
-//! terms, so even 1/2000 of a Gauss-Newton step raises the periodicity rows
-//! far beyond the linear prediction and the damped steps crawl (cost 1.52
-//! after 200 iterations on `fit_patient.json`, never stationary). Here the
+//! terms: from the fixed-parameter optimum of `fit_patient.json`, 1/2048 of
+//! the Gauss-Newton step doubles the cost (1.35 to 2.8, against a predicted
+//! decrease of 0.001), and the damped steps crawl (cost 1.52 after 200
+//! iterations, never stationary). Here the
 //! eight initial-state values are eliminated instead: for given torques and
 //! model parameters `theta`, Newton's method on `x0 = Phi(x0, theta)` (the
 //! state after one period) finds the orbit, warm-started from the last one;
