@@ -61,6 +61,26 @@ impl Default for UncertaintySpec {
 /// Output samples per kick cycle of a replay.
 pub const SAMPLES_PER_CYCLE: usize = 400;
 
+/// The sample times of a replay over `cycles` periods ([`SAMPLES_PER_CYCLE`]
+/// per period, both ends included), shared by the verdict and the report.
+pub fn replay_times(period: f64, cycles: usize) -> Vec<f64> {
+    output_times(
+        0.0,
+        period * cycles as f64,
+        period / SAMPLES_PER_CYCLE as f64,
+    )
+}
+
+/// The integrator of every replay (the verdict's and the report's):
+/// Dormand-Prince with relative and absolute tolerance 1e-9.
+pub fn replay_method() -> Method {
+    Method::Adaptive(Dopri5Settings {
+        rtol: 1e-9,
+        atol: 1e-9,
+        ..Default::default()
+    })
+}
+
 /// A one-period table repeated `cycles` times (each later cycle starts at
 /// its own first interval, its first row being the previous cycle's last time).
 pub fn repeat_table<const N: usize>(
@@ -122,12 +142,7 @@ pub fn replay_n<const N: usize, const D: usize>(
 ) -> Result<Replay, IntegrationError> {
     assert_eq!(D, 2 * N + 3, "the replay state carries the three integrals");
     let t_end = period * cycles as f64;
-    let t = output_times(0.0, t_end, period / SAMPLES_PER_CYCLE as f64);
-    let settings = Dopri5Settings {
-        rtol: 1e-9,
-        atol: 1e-9,
-        ..Default::default()
-    };
+    let t = replay_times(period, cycles);
     let tr = simulate::<N, D>(
         chain,
         law,
@@ -136,7 +151,7 @@ pub fn replay_n<const N: usize, const D: usize>(
         x0.0,
         x0.1,
         &t,
-        Method::Adaptive(settings),
+        replay_method(),
     )?;
     let mut crossing = vec![f64::NEG_INFINITY; N];
     let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; N];

@@ -6,11 +6,10 @@
 //! in degrees: hip flexion `= q_1`, knee flexion `= -q_2`, ankle
 //! dorsiflexion `= q_3 - 90` (negative: plantarflexion), toe extension `= q_4`.
 
-use crate::integrate::Dopri5Settings;
 use crate::model::{PlanarChain, TorqueConvention};
 use crate::rehab::robust::UncertaintySpec;
-use crate::rehab::robust::{perturbed_n, SAMPLES_PER_CYCLE};
-use crate::simulate::{output_times, simulate, Method};
+use crate::rehab::robust::{perturbed_n, replay_method, replay_times};
+use crate::simulate::simulate;
 use crate::torque::TorqueLaw;
 use nalgebra::SVector;
 use rand::SeedableRng;
@@ -45,15 +44,6 @@ pub struct Trace {
     pub joint_power: Vec<f64>,
 }
 
-/// Integrator settings of every replay (as the safety check's).
-fn settings() -> Method {
-    Method::Adaptive(Dopri5Settings {
-        rtol: 1e-9,
-        atol: 1e-9,
-        ..Default::default()
-    })
-}
-
 /// Replay joint torques `law` for `cycles` periods from `x0` on `chain`
 /// (`N` segments, `D = 2 N + 3`: the state with its three integrals).
 pub fn replay_trace<const N: usize, const D: usize>(
@@ -64,7 +54,7 @@ pub fn replay_trace<const N: usize, const D: usize>(
     cycles: usize,
 ) -> Result<Trace, String> {
     let t_end = period * cycles as f64;
-    let t = output_times(0.0, t_end, period / SAMPLES_PER_CYCLE as f64);
+    let t = replay_times(period, cycles);
     let tr = simulate::<N, D>(
         chain,
         law,
@@ -73,7 +63,7 @@ pub fn replay_trace<const N: usize, const D: usize>(
         x0.0,
         x0.1,
         &t,
-        settings(),
+        replay_method(),
     )
     .map_err(|e| e.to_string())?;
     let mut clinical = vec![Vec::with_capacity(t.len()); N];
@@ -159,11 +149,7 @@ pub fn envelope<const N: usize, const D: usize>(
         .par_iter()
         .filter_map(|c| replay_trace::<N, D>(c, law, x0, period, spec.cycles).ok())
         .collect();
-    let t = output_times(
-        0.0,
-        period * spec.cycles as f64,
-        period / SAMPLES_PER_CYCLE as f64,
-    );
+    let t = replay_times(period, spec.cycles);
     let mut lower = vec![vec![f64::INFINITY; t.len()]; N];
     let mut upper = vec![vec![f64::NEG_INFINITY; t.len()]; N];
     for tr in &traces {
