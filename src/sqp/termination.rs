@@ -102,12 +102,8 @@ pub fn complementarity(c: &[f64], l: &[f64], u: &[f64], lambda: &[f64], s_max: f
         };
         let (slack, lam) = (slack.max(0.0), lambda[i].abs() / s_c);
         // a multiplier on a bound that does not exist has infinite slack
-        let r = if slack.is_finite() {
-            (slack * lam).min(slack.min(lam))
-        } else {
-            lam
-        };
-        worst = worst.max(r);
+        // (and counts as lam: the product is infinite, the min is lam)
+        worst = worst.max((slack * lam).min(slack.min(lam)));
     }
     worst
 }
