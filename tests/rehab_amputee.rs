@@ -253,6 +253,11 @@ fn transfemoral_backstroke_with_prosthesis_is_designed_and_verified() {
     assert_eq!(op["joints"][1]["joint"], "prosthetic knee (passive)");
 }
 
+/// The problem's `rehab.amputee` section, to edit.
+fn amputee(q: &mut Problem) -> &mut swimleg::spec::amputee::AmputeeSpec {
+    q.rehab.as_mut().unwrap().amputee.as_mut().unwrap()
+}
+
 /// One-line errors before anything is solved, naming the field.
 #[test]
 fn bad_amputee_fields_name_the_field() {
@@ -268,15 +273,7 @@ fn bad_amputee_fields_name_the_field() {
         assert_eq!(e.lines().count(), 1, "{e}");
     };
     check(
-        &|q| {
-            q.rehab
-                .as_mut()
-                .unwrap()
-                .amputee
-                .as_mut()
-                .unwrap()
-                .wound_healed = false
-        },
+        &|q| amputee(q).wound_healed = false,
         "rehab.amputee.wound_healed",
     );
     check(
@@ -284,28 +281,11 @@ fn bad_amputee_fields_name_the_field() {
         "rehab.protocol",
     );
     check(
-        &|q| {
-            q.rehab
-                .as_mut()
-                .unwrap()
-                .amputee
-                .as_mut()
-                .unwrap()
-                .residual_fraction = 1.3;
-        },
+        &|q| amputee(q).residual_fraction = 1.3,
         "rehab.amputee.residual_fraction",
     );
     check(
-        &|q| {
-            q.rehab
-                .as_mut()
-                .unwrap()
-                .amputee
-                .as_mut()
-                .unwrap()
-                .prosthesis[1]
-                .mass = -1.0;
-        },
+        &|q| amputee(q).prosthesis[1].mass = -1.0,
         "rehab.amputee.prosthesis[1]",
     );
     check(
