@@ -4,7 +4,10 @@
 //! (`B1`/`B2`, `trapezoidal`/`hs`). For profiling (`perf record`) and for
 //! trying settings: `HESSIAN=exact` (a `solver.hessian` value) and
 //! `REG=1e-6` (the proximal regularisation) override the problem's;
-//! `NEWTON=0` turns the working-set Newton steps off. The first argument
+//! `NEWTON=0` turns the working-set Newton steps off, `INEXACT=v` takes
+//! them short of the QP's solution below violation `v` (0: never), `PASSES=n`, `NEWTON_MIN_STEP=a` and
+//! `NEWTON_GROWTH=k` set their working-set updates, shortest step and
+//! length growth. The first argument
 //! may also be a problem file (a kick design: `FREQ=1.2 THRUST=4` retune it
 //! as the kick grid does).
 
@@ -71,6 +74,24 @@ fn main() {
         .and_then(|v| v.parse().ok())
     {
         t.settings.newton_max_violation = m;
+    }
+    if let Some(m) = std::env::var("PASSES").ok().and_then(|v| v.parse().ok()) {
+        t.settings.newton_passes = m;
+    }
+    if let Some(m) = std::env::var("NEWTON_MIN_STEP")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        t.settings.newton_min_step = m;
+    }
+    if let Some(m) = std::env::var("NEWTON_GROWTH")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        t.settings.newton_max_growth = m;
+    }
+    if let Some(m) = std::env::var("INEXACT").ok().and_then(|v| v.parse().ok()) {
+        t.settings.newton_inexact_violation = m;
     }
     if std::env::var("NEWTON").is_ok_and(|v| v == "0") {
         t.settings.newton = false;

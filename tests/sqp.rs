@@ -5,6 +5,7 @@
 
 use swimleg::app::kick_grid;
 use swimleg::ocp::Scheme;
+use swimleg::sqp::eqp::{Bound, EqpSolver, InertiaSettings, QpCheck};
 use swimleg::sqp::nlp::{HessianModel, Nlp};
 use swimleg::sqp::termination::{kkt_residuals, TerminationSettings};
 use swimleg::sqp::{self, SqpSettings, SqpStatus, StepKind};
@@ -169,6 +170,81 @@ fn sqp_converges_at_the_degenerate_point() {
     assert!(r.objective <= bound * bound, "{}", r.objective);
     // a convex quadratic: the first QP step is exact
     assert!(r.iterations <= 2, "{} iterations", r.iterations);
+}
+
+/// The working-set Newton step at `x` on `rows` of `nlp`, and what the
+/// check of it as the full QP's solution says.
+fn newton_check(nlp: &Small, x: [f64; 2], rows: &[(usize, Bound)]) -> (Vec<f64>, QpCheck) {
+    let m = nlp.l.len();
+    let (mut g, mut c) = ([0.0; 2], vec![0.0; m]);
+    let mut jac = vec![0.0; 2 * m];
+    let mut hess = [0.0; 3];
+    nlp.gradient(&x, &mut g);
+    nlp.constraints(&x, &mut c);
+    nlp.jacobian_values(&x, &mut jac);
+    nlp.hessian_values(&x, &vec![0.0; m], HessianModel::Exact, &mut hess);
+    let mut eqp = EqpSolver::new(nlp, InertiaSettings::default());
+    let st = eqp
+        .solve(nlp, rows, &g, &c, &jac, &hess)
+        .expect("factorises");
+    let check = st.check_qp_solution(nlp, rows, &c, &jac, 1e-10);
+    (st.d, check)
+}
+
+#[test]
+fn newton_step_on_dependent_working_rows_is_the_qp_solution_when_they_agree() {
+    // x1 = 0 and 2 x1 = 0: dependent gradients, one solution d1 = -x1; from
+    // (0.5, 0.1) the Newton step (exact for this quadratic) is (0.5, -0.1),
+    // which also keeps x0 <= 1
+    let nlp = degenerate();
+    let rows = [(1, Bound::Equality), (2, Bound::Equality)];
+    let (d, check) = newton_check(&nlp, [0.5, 0.1], &rows);
+    assert_eq!(check, QpCheck::Solution);
+    assert!(
+        (d[0] - 0.5).abs() < 1e-9 && (d[1] + 0.1).abs() < 1e-9,
+        "{d:?}"
+    );
+    // x0 <= 1 held as well: the step is the same (the bound is weakly
+    // active at the solution, multiplier 0: the right sign)
+    let rows = [
+        (0, Bound::Upper),
+        (1, Bound::Equality),
+        (2, Bound::Equality),
+    ];
+    let (d, check) = newton_check(&nlp, [0.5, 0.1], &rows);
+    assert_eq!(check, QpCheck::Solution);
+    assert!((d[0] - 0.5).abs() < 1e-9, "{d:?}");
+}
+
+#[test]
+fn newton_step_on_inconsistent_working_rows_is_never_taken() {
+    // x1 = 0 and x1 + x1^2 = 0 linearised at x1 = 0.1: d1 = -0.1 and
+    // d1 = -0.11 / 1.2, parallel gradients, no common step
+    let nlp = Small::new(
+        vec![0.0, 0.0],
+        vec![0.0, 0.0],
+        |x| (x[0] - 1.0).powi(2) + x[1] * x[1],
+        |x| [2.0 * (x[0] - 1.0), 2.0 * x[1]],
+        |_| [2.0, 0.0, 2.0],
+        |x, c| {
+            c[0] = x[1];
+            c[1] = x[1] + x[1] * x[1];
+        },
+        |x| vec![[0.0, 1.0], [0.0, 1.0 + 2.0 * x[1]]],
+        |_| vec![[0.0; 3], [0.0, 0.0, 2.0]],
+        vec![true, false],
+    );
+    let rows = [(0, Bound::Equality), (1, Bound::Equality)];
+    let (_, check) = newton_check(&nlp, [0.0, 0.1], &rows);
+    assert_eq!(check, QpCheck::Inconsistent);
+    // the SQP still solves the problem (x1 = 0 meets both rows)
+    let r = sqp::solve(&nlp, vec![0.0, 0.1], &SqpSettings::default());
+    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+    assert!(
+        (r.x[0] - 1.0).abs() < 1e-8 && r.x[1].abs() < 1e-8,
+        "{:?}",
+        r.x
+    );
 }
 
 /// `min x0^2 + x1^2` on the circle `x0^2 + x1^2 = 4`... with `x0 <= 3` and

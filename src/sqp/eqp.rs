@@ -18,12 +18,18 @@
 //! shift `delta` grows as in Wächter and Biegler (2006, Sec. 3.1) and is
 //! remembered, decreasing, for the next step.
 //!
-//! The caller accepts the step only if it is the QP's solution: every row
+//! The step is the QP's solution when every row of `W` is met, every row
 //! outside `W` satisfied by the linearisation, and every active inequality
-//! multiplier of the right sign ([`EqpStep::is_qp_solution`]); otherwise
-//! the interior-point QP (Clarabel) decides the step and a new working set.
+//! multiplier of the right sign ([`EqpStep::check_qp_solution`]). When it
+//! is not, the working set is updated as a primal-dual active-set method
+//! does and solved again; after a few updates the caller either takes the
+//! last step on the merit function's word (the update carries over to the
+//! next iteration) or lets the interior-point QP (Clarabel) decide. A
+//! working set the step cannot meet (dependent, inconsistent rows) never
+//! gives a step.
 
 use super::nlp::Nlp;
+use super::termination::inf_norm;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::sparse::linalg::cholesky::{
@@ -33,6 +39,10 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
+
+/// Relative KKT residual at which iterative refinement stops (a few
+/// hundred times round-off: the step's own accuracy is far coarser).
+const REFINED: f64 = 1e-13;
 
 /// Which bound of an NLP row a working-set entry holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -324,7 +334,10 @@ impl EqpSolver {
         };
         let mut x = rhs.to_vec();
         solve(&mut x);
-        // iterative refinement against the system without -delta_c
+        // iterative refinement against the system without -delta_c, until
+        // the residual is at round-off or stops shrinking
+        let scale = 1.0 + inf_norm(rhs);
+        let mut last = f64::INFINITY;
         for _ in 0..self.settings.refinement_steps {
             let mut r = rhs.to_vec();
             for (pair, &v) in p.idx.iter().zip(&vals) {
@@ -339,10 +352,11 @@ impl EqpSolver {
                     r[j] -= v * x[i];
                 }
             }
-            let scale = 1.0 + rhs.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            if r.iter().all(|v| v.abs() <= 1e-15 * scale) {
+            let res = inf_norm(&r);
+            if res <= REFINED * scale || res > 0.5 * last {
                 break;
             }
+            last = res;
             solve(&mut r);
             for (xi, ri) in x.iter_mut().zip(&r) {
                 *xi += ri;
@@ -356,14 +370,27 @@ impl EqpSolver {
     }
 }
 
+/// What [`EqpStep::check_qp_solution`] found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum QpCheck {
+    /// The step solves the full QP.
+    Solution,
+    /// It does not yet: the working set of one primal-dual active-set
+    /// update (wrong-signed rows dropped, broken rows added at the bound
+    /// they break).
+    Update(Vec<(usize, Bound)>),
+    /// The step does not meet its own working rows: they are linearly
+    /// dependent and inconsistent (too many bounds held at once), so no
+    /// step solves the QP on this working set.
+    Inconsistent,
+}
+
 impl EqpStep {
-    /// Whether the step solves the full (inequality) QP: every row outside
-    /// `rows` within `tol` of its bounds after the linearised step, and every
-    /// working inequality's multiplier of the right sign (`lambda >= 0` on an
-    /// upper bound, `<= 0` on a lower one, for `L = f + lambda^T c`).
-    /// `Ok(())` if so, else `Err` with the working set of one primal
-    /// active-set update: the wrong-signed rows dropped, the broken rows
-    /// added at the bound they break.
+    /// Whether the step solves the full (inequality) QP: every working row
+    /// met and every row outside `rows` within `tol` of its bounds after the
+    /// linearised step, and every working inequality's multiplier of the
+    /// right sign (`lambda >= 0` on an upper bound, `<= 0` on a lower one,
+    /// for `L = f + lambda^T c`).
     pub fn check_qp_solution(
         &self,
         nlp: &dyn Nlp,
@@ -371,17 +398,18 @@ impl EqpStep {
         c: &[f64],
         jac: &[f64],
         tol: f64,
-    ) -> Result<(), Vec<(usize, Bound)>> {
+    ) -> QpCheck {
         let (l, u) = nlp.constraint_bounds();
-        let mut lin = c.to_vec();
-        for (k, &(r, col)) in nlp.jacobian_pattern().iter().enumerate() {
-            lin[r] += jac[k] * self.d[col];
-        }
+        let lin = linearised(nlp, c, jac, &self.d);
         let mut in_set = vec![false; c.len()];
         let mut next = Vec::with_capacity(rows.len());
         let mut ok = true;
         for &(i, b) in rows {
             in_set[i] = true;
+            let target = if b == Bound::Upper { u[i] } else { l[i] };
+            if (lin[i] - target).abs() > tol {
+                return QpCheck::Inconsistent;
+            }
             let right_sign = match b {
                 Bound::Equality => true,
                 Bound::Upper => self.lambda[i] >= 0.0,
@@ -405,26 +433,44 @@ impl EqpStep {
             }
         }
         if ok {
-            Ok(())
+            QpCheck::Solution
         } else {
             next.sort_unstable();
-            Err(next)
+            QpCheck::Update(next)
         }
     }
 }
 
+/// The linearised constraints `c + J d` after a step `d`.
+pub fn linearised(nlp: &dyn Nlp, c: &[f64], jac: &[f64], d: &[f64]) -> Vec<f64> {
+    let mut lin = c.to_vec();
+    for (k, &(r, col)) in nlp.jacobian_pattern().iter().enumerate() {
+        lin[r] += jac[k] * d[col];
+    }
+    lin
+}
+
 /// The working set a QP solution defines: every equality row, and every
-/// inequality row whose multiplier is nonzero (`|lambda_i| > threshold`), at
-/// the bound its sign names.
-pub fn working_set(nlp: &dyn Nlp, lambda: &[f64], threshold: f64) -> Vec<(usize, Bound)> {
+/// inequality row whose multiplier is nonzero (`|lambda_i| > threshold`) and
+/// exceeds the row's slack at the linearised step (`lin`: `c + J d`), at the
+/// bound its sign names. An interior-point QP leaves inactive rows with
+/// multipliers of order gap/slack, active ones with slacks of order
+/// gap/multiplier, so the comparison separates them where a threshold on
+/// the multiplier alone does not (the indicator of El-Bakry et al. 1996).
+pub fn working_set(
+    nlp: &dyn Nlp,
+    lambda: &[f64],
+    lin: &[f64],
+    threshold: f64,
+) -> Vec<(usize, Bound)> {
     let (l, u) = nlp.constraint_bounds();
     let mut rows = Vec::new();
     for i in 0..l.len() {
         if l[i] == u[i] {
             rows.push((i, Bound::Equality));
-        } else if lambda[i] > threshold && u[i].is_finite() {
+        } else if lambda[i] > threshold && u[i].is_finite() && u[i] - lin[i] < lambda[i] {
             rows.push((i, Bound::Upper));
-        } else if lambda[i] < -threshold && l[i].is_finite() {
+        } else if lambda[i] < -threshold && l[i].is_finite() && lin[i] - l[i] < -lambda[i] {
             rows.push((i, Bound::Lower));
         }
     }

@@ -110,15 +110,18 @@ impl Merit {
 
     /// Backtracking from `first` (halving): the first step length whose
     /// merit (`trial(alpha)`) passes, with what `trial` returned, or `None`
-    /// below [`LineSearchSettings::min_step`].
+    /// once it would fall below `min_step` (for a QP step
+    /// [`LineSearchSettings::min_step`], for a Newton step the SQP's own
+    /// floor).
     pub fn backtrack<T>(
         &self,
         m: &MeritModel,
         first: f64,
+        min_step: f64,
         mut trial: impl FnMut(f64) -> (T, f64),
     ) -> Option<(f64, T)> {
         let mut a = first;
-        while a > self.s.min_step {
+        while a >= min_step {
             let (t, phi) = trial(a);
             if self.accepts(m, a, phi) {
                 return Some((a, t));
@@ -139,13 +142,13 @@ mod tests {
         // a = 1, slope -8: a = 1 passes, as any a in (0, 2)
         let mut m = Merit::new(LineSearchSettings::default());
         let model = m.model(4.0, 0.0, -8.0, 0.0);
-        let r = m.backtrack(&model, 1.0, |a| ((), 4.0 * (1.0 - a) * (1.0 - a)));
+        let r = m.backtrack(&model, 1.0, 1e-10, |a| ((), 4.0 * (1.0 - a) * (1.0 - a)));
         assert_eq!(r.map(|r| r.0), Some(1.0));
         // an overshooting step (minimum at a = 1/8): halved until the
         // Armijo test holds: a = 1/4 gives phi = 4 (1 - 2)^2... use the exact values
         let phi = |a: f64| 4.0 * (1.0 - 8.0 * a).powi(2);
         let model = m.model(4.0, 0.0, -64.0, 0.0);
-        let (a, _) = m.backtrack(&model, 1.0, |a| ((), phi(a))).unwrap();
+        let (a, _) = m.backtrack(&model, 1.0, 1e-10, |a| ((), phi(a))).unwrap();
         // first halving with phi(a) <= phi_ref - 1e-4 * a * 64
         let mut expect = 1.0;
         while phi(expect) > 4.0 - 1e-4 * expect * 64.0 + 1e-12 * 5.0 {
@@ -188,6 +191,25 @@ mod tests {
     fn line_search_gives_up_on_an_ascent_direction() {
         let mut m = Merit::new(LineSearchSettings::default());
         let model = m.model(1.0, 0.0, -1.0, 0.0);
-        assert!(m.backtrack(&model, 1.0, |a| ((), 1.0 + a)).is_none());
+        assert!(m.backtrack(&model, 1.0, 1e-10, |a| ((), 1.0 + a)).is_none());
+    }
+
+    #[test]
+    fn backtracking_stops_at_its_floor() {
+        // the overshooting parabola of the first test: phi(a) = 4 (1 - 8 a)^2
+        // fails at 1/2 and 1/4 and passes at 1/8 (phi = 0), which a floor
+        // of 0.1 (a Newton step's) still reaches and a floor of 0.2 does not
+        let mut m = Merit::new(LineSearchSettings::default());
+        let model = m.model(4.0, 0.0, -64.0, 0.0);
+        let phi = |a: f64| 4.0 * (1.0 - 8.0 * a).powi(2);
+        let mut tried = Vec::new();
+        let r = m.backtrack(&model, 0.5, 0.1, |a| {
+            tried.push(a);
+            ((), phi(a))
+        });
+        assert_eq!(r.map(|r| r.0), Some(0.125));
+        assert_eq!(tried, vec![0.5, 0.25, 0.125]);
+        let r = m.backtrack(&model, 0.5, 0.2, |a| ((), phi(a)));
+        assert!(r.is_none());
     }
 }

@@ -34,7 +34,7 @@ pub mod restoration;
 pub mod termination;
 
 use augmented::AugmentedHessian;
-use eqp::{Bound, EqpSolver, InertiaSettings};
+use eqp::{linearised, Bound, EqpSolver, InertiaSettings, QpCheck};
 use linesearch::{LineSearchSettings, Merit, MeritModel};
 use nlp::{HessianModel, Nlp};
 use qp::{QpOutcome, QpSubproblem};
@@ -69,8 +69,24 @@ pub struct SqpSettings {
     /// Newton steps are tried while the violation is below this.
     pub newton_max_violation: f64,
     /// Working-set updates (drop wrong-signed rows, add broken ones) a
-    /// Newton step may make before the QP decides instead.
+    /// Newton step may make before it is taken as it is or the QP decides.
     pub newton_passes: usize,
+    /// While the violation is below this, a Newton step that is still not
+    /// the QP's solution after `newton_passes` updates is taken if the line
+    /// search accepts it, the next update carried over to the next
+    /// iteration (a primal-dual active-set method globalised by the merit
+    /// function); otherwise (and always at 0) the QP decides.
+    pub newton_inexact_violation: f64,
+    /// Shortest Newton step length the line search may backtrack to
+    /// before the QP decides instead (1: the full step or nothing).
+    pub newton_min_step: f64,
+    /// A Newton step longer (max norm) than this times the last accepted
+    /// step is not tried: where the reduced Hessian is nearly singular the
+    /// inertia correction alone leaves steps hundreds of times longer than
+    /// the QP's, which the line search cannot shorten enough. Each accepted
+    /// step lets the next one grow by this factor (a trust region that
+    /// only expands).
+    pub newton_max_growth: f64,
     /// An inequality row is in the working set when its multiplier exceeds
     /// this times `max(1, ||lambda||_inf)`.
     pub active_threshold: f64,
@@ -107,6 +123,9 @@ impl Default for SqpSettings {
             newton: true,
             newton_max_violation: 10.0,
             newton_passes: 4,
+            newton_inexact_violation: 1.0,
+            newton_min_step: 0.1,
+            newton_max_growth: 10.0,
             active_threshold: 1e-6,
             inertia: InertiaSettings::default(),
             regularization: 1e-8,
@@ -421,7 +440,7 @@ impl<'a> Solver<'a> {
     fn iterate(&mut self, it: usize) -> Flow {
         let (v1, vmax) = violation(&self.e.c, &self.l, &self.u);
         if let Some(step) = self.newton_step(vmax) {
-            if let Some(acc) = self.line_search(&step, v1, vmax, false) {
+            if let Some(acc) = self.line_search(&step, v1, vmax, self.s.newton_min_step) {
                 return self.accept(it, step, acc);
             }
         }
@@ -429,18 +448,23 @@ impl<'a> Solver<'a> {
             Ok(step) => step,
             Err(stop) => return stop.with_iterations(it - 1),
         };
-        match self.line_search(&step, v1, vmax, true) {
+        match self.line_search(&step, v1, vmax, self.s.line_search.min_step) {
             Some(acc) => self.accept(it, step, acc),
             None => self.line_search_failed(it, &step, vmax),
         }
     }
 
     /// The working-set Newton step, when a working set is known, the point
-    /// is near feasibility and the step solves the full QP.
+    /// is near feasibility and the step solves the full QP (or, below
+    /// [`SqpSettings::newton_inexact_violation`], is the last of the
+    /// working-set updates); `None` on a working set the step cannot meet.
     fn newton_step(&mut self, vmax: f64) -> Option<Step> {
         if !self.s.newton || vmax > self.s.newton_max_violation {
             return None;
         }
+        let max_norm = self.history.last().map_or(f64::INFINITY, |h| {
+            self.s.newton_max_growth * h.step_norm.max(1e-3)
+        });
         let mut rows = self.working.clone()?;
         let nlp = self.nlp;
         nlp.hessian_values(
@@ -464,15 +488,22 @@ impl<'a> Solver<'a> {
                 )
                 .ok()?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
-                Ok(()) => break st,
-                Err(next) => rows = next,
+                QpCheck::Solution => break st,
+                QpCheck::Inconsistent => return None,
+                QpCheck::Update(next) => rows = next,
             }
             pass += 1;
             if pass >= self.s.newton_passes {
-                return None;
+                if vmax >= self.s.newton_inexact_violation {
+                    return None;
+                }
+                break st;
             }
         };
         self.working = Some(rows);
+        if inf_norm(&st.d) > max_norm {
+            return None;
+        }
         Some(Step {
             d: st.d,
             lambda: st.lambda,
@@ -568,14 +599,8 @@ impl<'a> Solver<'a> {
     }
 
     /// Line search on the l1 merit: the full step, a second-order
-    /// correction, then (if `backtrack`) halving.
-    fn line_search(
-        &mut self,
-        step: &Step,
-        v1: f64,
-        vmax: f64,
-        backtrack: bool,
-    ) -> Option<Accepted> {
+    /// correction, then halving down to `min_step`.
+    fn line_search(&mut self, step: &Step, v1: f64, vmax: f64, min_step: f64) -> Option<Accepted> {
         self.merit.update_penalty(inf_norm(&step.lambda));
         let gd: f64 = self.e.g.iter().zip(&step.d).map(|(a, b)| a * b).sum();
         // predicted decrease of the linearised violation (0 with elastic slack left)
@@ -609,12 +634,9 @@ impl<'a> Solver<'a> {
                 return Some(acc);
             }
         }
-        if !backtrack {
-            return None;
-        }
         let dn = inf_norm(&step.d);
         self.merit
-            .backtrack(&model, self.s.line_search.backtrack, |a| {
+            .backtrack(&model, self.s.line_search.backtrack, min_step, |a| {
                 let xt = self.step_to(&step.d, a);
                 let (et, ph) = self.trial(&xt);
                 ((xt, et), ph)
@@ -718,7 +740,8 @@ impl<'a> Solver<'a> {
         self.working = match step.kind {
             StepKind::Qp => {
                 let thr = self.s.active_threshold * inf_norm(&step.lambda).max(1.0);
-                Some(eqp::working_set(self.nlp, &step.lambda, thr))
+                let lin = linearised(self.nlp, &self.e.c, &self.e.jac, &step.d);
+                Some(eqp::working_set(self.nlp, &step.lambda, &lin, thr))
             }
             StepKind::Newton => self.working.take(),
             StepKind::Elastic => None,
