@@ -1,0 +1,34 @@
+//! A clinician's case the SQP did not finish before (issue 12): an adult
+//! leg from mass and height, two weeks after an ACL reconstruction. Every
+//! schedule of both legs must end at a KKT point, and the prescribed one
+//! must be SAFE.
+
+use std::path::Path;
+use swimleg::app::rehab_task::{setup, solve_leg};
+use swimleg::spec::problem::load;
+use swimleg::spec::rehab::Role;
+use swimleg::sqp::SqpStatus;
+
+#[test]
+fn adult_acl_kick_converges_on_both_legs_and_is_safe() {
+    let file = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/rehab_acl_adult.json"
+    ));
+    let p = load(file).unwrap();
+    let s = setup(&p, file).unwrap();
+    for role in [Role::Operated, Role::Healthy] {
+        let leg = solve_leg(&s, role).unwrap().report;
+        for sched in [&leg.prescribed, &leg.reference] {
+            assert_eq!(
+                sched.status,
+                SqpStatus::Converged,
+                "{role:?} {}: {} after {} iterations",
+                sched.label,
+                sched.message,
+                sched.iterations
+            );
+        }
+        assert!(leg.safe, "{role:?}: {}", leg.reason);
+    }
+}
