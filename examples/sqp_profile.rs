@@ -17,6 +17,13 @@ use swimleg::spec::ocp::transcribe;
 use swimleg::spec::problem::parse;
 use swimleg::sqp;
 
+/// Set `value` from the environment variable `name` when it parses.
+fn override_from_env<T: std::str::FromStr>(name: &str, value: &mut T) {
+    if let Some(v) = std::env::var(name).ok().and_then(|v| v.parse().ok()) {
+        *value = v;
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let bench = args.get(1).map(String::as_str).unwrap_or("B1");
@@ -63,36 +70,14 @@ fn main() {
         spec.solver.hessian = serde_json::from_str(&format!("\"{h}\"")).expect("hessian kind");
     }
     let mut t = transcribe(&spec, file, p.chain(file).expect("chain")).expect("transcribes");
-    if let Some(r) = std::env::var("REG").ok().and_then(|v| v.parse().ok()) {
-        t.settings.regularization = r;
-    }
-    if let Some(m) = std::env::var("MEMORY").ok().and_then(|v| v.parse().ok()) {
-        t.settings.line_search.memory = m;
-    }
-    if let Some(m) = std::env::var("NEWTON_VIOL")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        t.settings.newton_max_violation = m;
-    }
-    if let Some(m) = std::env::var("PASSES").ok().and_then(|v| v.parse().ok()) {
-        t.settings.newton_passes = m;
-    }
-    if let Some(m) = std::env::var("NEWTON_MIN_STEP")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        t.settings.newton_min_step = m;
-    }
-    if let Some(m) = std::env::var("NEWTON_GROWTH")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        t.settings.newton_max_growth = m;
-    }
-    if let Some(m) = std::env::var("INEXACT").ok().and_then(|v| v.parse().ok()) {
-        t.settings.newton_inexact_violation = m;
-    }
+    let st = &mut t.settings;
+    override_from_env("REG", &mut st.regularization);
+    override_from_env("MEMORY", &mut st.line_search.memory);
+    override_from_env("NEWTON_VIOL", &mut st.newton_max_violation);
+    override_from_env("PASSES", &mut st.newton_passes);
+    override_from_env("NEWTON_MIN_STEP", &mut st.newton_min_step);
+    override_from_env("NEWTON_GROWTH", &mut st.newton_max_growth);
+    override_from_env("INEXACT", &mut st.newton_inexact_violation);
     if std::env::var("NEWTON").is_ok_and(|v| v == "0") {
         t.settings.newton = false;
     }
