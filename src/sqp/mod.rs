@@ -462,6 +462,8 @@ impl<'a> Solver<'a> {
         if !self.s.newton || vmax > self.s.newton_max_violation {
             return None;
         }
+        // the last step counts as at least 1e-3, so that a stalled iterate
+        // (steps at round-off) may still take a Newton step
         let max_norm = self.history.last().map_or(f64::INFINITY, |h| {
             self.s.newton_max_growth * h.step_norm.max(1e-3)
         });
