@@ -78,7 +78,7 @@ pub struct InertiaSettings {
     /// system removes its effect from the step.
     pub dual_regularization: f64,
     /// Most iterative-refinement steps against the unregularised system
-    /// (they stop once the residual is at round-off).
+    /// (they stop once the residual is at round-off or stops halving).
     pub refinement_steps: usize,
 }
 
