@@ -4,17 +4,14 @@
 //! (residual or prosthetic) and its cues from the level's guidance
 //! (`data/amputee_protocols.json`).
 
-use super::rehab_report::{common_input, cosine_of, inputs, intact_caps, sources, write_report};
+use super::rehab_report::{common_input, four_segment_leg, inputs, sources, write_report};
 use super::rehab_task::RehabReport;
 use super::AppError;
-use crate::model::amputee::{Level, INTACT_JOINTS};
-use crate::rehab::protocol::{amputee_guidance, MOTIONS};
-use crate::report::{
-    leg_name, prescription::Prescription, AmputeeView, CosineLeg, LegReplay, PrescribedLeg,
-};
+use crate::model::amputee::Level;
+use crate::rehab::protocol::amputee_guidance;
+use crate::report::{leg_name, prescription::Prescription, AmputeeView, LegReplay, PrescribedLeg};
 use crate::spec::amputee::AmputeeSetup;
 use crate::spec::problem::Problem;
-use nalgebra::SVector;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -69,7 +66,6 @@ pub fn write(
     let side = format!("{:?}", s.operated_side).to_lowercase();
     let n = a.leg.len();
     let (op, intact) = (&r.legs[0], &r.legs[1]);
-    let x0 = (SVector::from(intact_start.0), SVector::from(intact_start.1));
     let legs = vec![
         PrescribedLeg {
             role: op.role,
@@ -81,16 +77,7 @@ pub fn write(
             margin_deg: op.prescribed.margin_deg,
             caps: a.caps(),
         },
-        PrescribedLeg {
-            role: intact.role,
-            name: leg_name(intact.role, &side, true),
-            motions: MOTIONS.iter().map(|m| m.to_string()).collect(),
-            joints: INTACT_JOINTS.iter().map(|m| m.to_string()).collect(),
-            schedule: CosineLeg::<4, 11>::shared(a.rehab.chain.clone(), cosine_of(intact)?, x0),
-            allowed: intact.allowed,
-            margin_deg: intact.prescribed.margin_deg,
-            caps: intact_caps(&a.rehab),
-        },
+        four_segment_leg(&a.rehab, intact, &side, true, intact_start)?,
     ];
     let level = level_id(a.level());
     let guidance = amputee_guidance(level).ok_or_else(|| {

@@ -172,21 +172,12 @@ pub fn report_input(
 ) -> Result<ReportInput, AppError> {
     let s = &setup.spec;
     let side = format!("{:?}", s.operated_side).to_lowercase();
-    let caps = intact_caps(setup);
-    let mut legs = Vec::new();
-    for (l, x0) in r.legs.iter().zip(starts) {
-        let x0 = (x0.0.into(), x0.1.into());
-        legs.push(PrescribedLeg {
-            role: l.role,
-            name: report::leg_name(l.role, &side, false),
-            motions: MOTIONS.iter().map(|m| m.to_string()).collect(),
-            joints: INTACT_JOINTS.iter().map(|m| m.to_string()).collect(),
-            schedule: CosineLeg::<4, 11>::shared(setup.chain.clone(), cosine_of(l)?, x0),
-            allowed: l.allowed,
-            margin_deg: l.prescribed.margin_deg,
-            caps: caps.clone(),
-        });
-    }
+    let legs = r
+        .legs
+        .iter()
+        .zip(starts)
+        .map(|(l, &x0)| four_segment_leg(setup, l, &side, false, x0))
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(ReportInput {
         inputs: inputs(setup, r, &setup.plan.ranges[0]),
         sources: sources(setup, MODEL_W),
@@ -197,8 +188,31 @@ pub fn report_input(
     })
 }
 
+/// The report's view of a four-segment leg `l` (Model W's chain, the
+/// intact joints, the problem's torque caps) replaying its prescribed eq.
+/// (7) law from `x0`; `amputee` names it amputated / intact.
+pub(super) fn four_segment_leg(
+    setup: &RehabSetup,
+    l: &LegReport,
+    side: &str,
+    amputee: bool,
+    x0: ([f64; 4], [f64; 4]),
+) -> Result<PrescribedLeg, AppError> {
+    let x0 = (x0.0.into(), x0.1.into());
+    Ok(PrescribedLeg {
+        role: l.role,
+        name: report::leg_name(l.role, side, amputee),
+        motions: MOTIONS.iter().map(|m| m.to_string()).collect(),
+        joints: INTACT_JOINTS.iter().map(|m| m.to_string()).collect(),
+        schedule: CosineLeg::<4, 11>::shared(setup.chain.clone(), cosine_of(l)?, x0),
+        allowed: l.allowed,
+        margin_deg: l.prescribed.margin_deg,
+        caps: intact_caps(setup),
+    })
+}
+
 /// A four-segment leg's peak torque caps per joint (N m; 0 = passive).
-pub(super) fn intact_caps(setup: &RehabSetup) -> Vec<f64> {
+fn intact_caps(setup: &RehabSetup) -> Vec<f64> {
     let p = &setup.spec.intensity.peak_torque;
     (0..4).map(|j| p.get(j).copied().unwrap_or(0.0)).collect()
 }
