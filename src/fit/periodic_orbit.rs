@@ -41,19 +41,27 @@ const MAX_PREDICTION: f64 = 0.2;
 /// Largest chord step of the initial state (rad, rad/s).
 const MAX_STEP: f64 = 0.5;
 
-/// The Newton (or chord) update `x0 -= M^-1 r_p`.
-fn step(
-    x0: &mut [f64],
-    m: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
-    rp: &DVector<f64>,
-) -> Result<(), Error> {
-    let dx = m
-        .solve(rp)
-        .ok_or_else(|| Error::msg("the periodic orbit is not isolated"))?;
+/// The LU factors of `M`, the periodicity rows' Jacobian in `x0`.
+type OrbitLu = nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>;
+
+/// `M^-1 b` (a vector or the columns of a matrix); an error when `M` is
+/// singular: the orbit is not isolated.
+fn solve_m<C: nalgebra::Dim>(
+    m: &OrbitLu,
+    b: &nalgebra::OMatrix<f64, nalgebra::Dyn, C>,
+) -> Result<nalgebra::OMatrix<f64, nalgebra::Dyn, C>, Error>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<nalgebra::Dyn, C>,
+{
+    m.solve(b)
+        .ok_or_else(|| Error::msg("the periodic orbit is not isolated"))
+}
+
+/// The Newton (or chord) update `x0 -= dx`.
+fn step(x0: &mut [f64], dx: &DVector<f64>) {
     for (v, d) in x0.iter_mut().zip(dx.iter()) {
         *v -= d;
     }
-    Ok(())
 }
 
 /// Whether the free value with theta index `i` is a model parameter (mass,
@@ -115,7 +123,7 @@ struct Orbit {
 struct Linear {
     j: DMatrix<f64>,
     tangent: DMatrix<f64>,
-    m: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    m: OrbitLu,
 }
 
 /// The fit on its periodic orbit as an argmin problem in the values other
@@ -256,9 +264,7 @@ impl<'a> OrbitProblem<'a> {
             if rp.amax() <= tol {
                 let jo = j.select_columns(self.outer.iter());
                 let jx = j.rows(0, nd).select_columns(self.state.iter());
-                let tangent = -m
-                    .solve(&jo.rows(nd, 8).into_owned())
-                    .ok_or_else(|| Error::msg("the periodic orbit is not isolated"))?;
+                let tangent = -solve_m(&m, &jo.rows(nd, 8).into_owned())?;
                 let jr = jo.rows(0, nd) + jx * &tangent;
                 let o = Orbit {
                     th: th.to_vec(),
@@ -270,7 +276,7 @@ impl<'a> OrbitProblem<'a> {
                 *self.last.borrow_mut() = Some(o.clone());
                 return Ok(o);
             }
-            step(&mut x0, &m, &rp)?;
+            step(&mut x0, &solve_m(&m, &rp)?);
             if x0.iter().any(|v| !v.is_finite()) {
                 break;
             }
@@ -285,7 +291,7 @@ impl<'a> OrbitProblem<'a> {
         &self,
         th: &[f64],
         mut x0: Vec<f64>,
-        m: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+        m: &OrbitLu,
     ) -> Result<(Option<DVector<f64>>, Vec<f64>), Error> {
         let s = self.full.setup;
         let nd = s.times.len() * s.columns.len();
@@ -306,15 +312,11 @@ impl<'a> OrbitProblem<'a> {
                 break;
             }
             best = (size, x0.clone());
-            let dx = m
-                .solve(&rp)
-                .ok_or_else(|| Error::msg("the periodic orbit is not isolated"))?;
+            let dx = solve_m(m, &rp)?;
             if dx.amax() > MAX_STEP {
                 break;
             }
-            for (v, d) in x0.iter_mut().zip(dx.iter()) {
-                *v -= d;
-            }
+            step(&mut x0, &dx);
         }
         Ok((None, best.1))
     }
