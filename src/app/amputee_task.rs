@@ -587,8 +587,8 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, App
     std::fs::create_dir_all(out).map_err(write_err(out))?;
     let p = out.join("problem.json");
     write_json(&p, problem).map_err(write_err(&p))?;
-    let leg = leg_md(&a, &record, &report)
-        + &shares_md(&report, crate::rehab::verdict::amputee_role_name);
+    let leg_section = leg_md(&a, &record, &report);
+    let leg = leg_section.clone() + &shares_md(&report, crate::rehab::verdict::amputee_role_name);
     let sol = &healthy.prescribed.solution;
     let (prescription, prescription_md) = super::amputee_report::write(
         problem,
@@ -609,8 +609,7 @@ pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<AmputeeRun, App
         },
     )
     .map_err(write_err(&p))?;
-    let md =
-        summary_md(problem, &a.rehab, &report) + &leg_md(&a, &record, &report) + &prescription_md;
+    let md = summary_md(problem, &a.rehab, &report) + &leg_section + &prescription_md;
     let p = out.join("summary.md");
     crate::io::write_atomic(&p, md.as_bytes()).map_err(write_err(&p))?;
     Ok(AmputeeRun {
