@@ -202,7 +202,7 @@ pub fn prescribe(input: &ReportInput) -> Result<Prescribed, String> {
         traces.push(tr);
     }
     let kick_hz = 1.0 / input.period;
-    let (op, healthy) = (&legs[0], &legs[legs.len() - 1]);
+    let (op, healthy) = prescription::operated_and_healthy(&legs);
     let demand = prescription::demand(op, healthy);
     let mut intensity = prescription::intensity_notes(&input.protocol, input.week, &demand, op);
     let cues = match &input.amputee {
@@ -254,7 +254,7 @@ pub fn leg_word(name: &str) -> &str {
 
 /// The comparison column's heading: "operated as % of healthy".
 pub fn comparison(p: &Prescription) -> String {
-    let (o, h) = (&p.legs[0], &p.legs[p.legs.len() - 1]);
+    let (o, h) = prescription::operated_and_healthy(&p.legs);
     format!("{} as % of {}", leg_word(&o.name), leg_word(&h.name))
 }
 
@@ -351,7 +351,7 @@ fn row_name(o: Option<String>, h: Option<String>) -> Option<String> {
 
 /// The prescription table rows: (quantity, operated, healthy, operated as % of healthy).
 pub fn rows(p: &Prescription) -> Vec<[String; 4]> {
-    let (o, h) = (&p.legs[0], &p.legs[p.legs.len() - 1]);
+    let (o, h) = prescription::operated_and_healthy(&p.legs);
     let d = &p.operated_vs_healthy;
     let rate = format!("{:.2} Hz = {:.0} kicks/min", p.kick_hz, p.kicks_per_minute);
     let mut r = vec![["kick rate".to_string(), rate.clone(), rate, String::new()]];
@@ -432,10 +432,11 @@ pub fn markdown(p: &Prescription, safe: bool) -> String {
         "The prescribed schedule ({}), re-simulated for {} kick cycles on each leg.\n\n",
         p.schedule, p.cycles
     ));
+    let (o, h) = prescription::operated_and_healthy(&p.legs);
     m.push_str(&format!(
         "| | {} | {} | {} |\n|---|---|---|---|\n",
-        p.legs[0].name,
-        p.legs[p.legs.len() - 1].name,
+        o.name,
+        h.name,
         comparison(p)
     ));
     for r in rows(p) {

@@ -98,6 +98,12 @@ pub struct IntensityNote {
     pub basis: String,
 }
 
+/// The operated leg (first) and the healthy or intact one (last) of a
+/// prescription's `legs`.
+pub fn operated_and_healthy(legs: &[LegPrescription]) -> (&LegPrescription, &LegPrescription) {
+    (&legs[0], &legs[legs.len() - 1])
+}
+
 /// The prescription of a rehab run.
 #[derive(Debug, Clone, Serialize)]
 pub struct Prescription {
