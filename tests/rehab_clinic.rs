@@ -28,6 +28,9 @@ fn adult_acl_kick_converges_on_both_legs_and_is_safe() {
                 sched.message,
                 sched.iterations
             );
+            // one count per solve: each robust round at least once
+            assert_eq!(sched.solve_iterations.iter().sum::<usize>(), sched.iterations);
+            assert!(sched.solve_iterations.len() > sched.robust_rounds);
         }
         assert!(leg.safe, "{role:?}: {}", leg.reason);
     }

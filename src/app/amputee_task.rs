@@ -11,7 +11,8 @@
 
 use super::rehab_report::cosine_of;
 use super::rehab_task::{
-    leg_problem, robust_round, shares_md, solve_leg_with, summary_md, Kind, Progress, RehabReport,
+    leg_problem, robust_round, shares_md, solve_leg_with, summary_md, Effort, Kind, Progress,
+    RehabReport,
 };
 use super::solution::write_outputs;
 use super::{write_err, AppError};
@@ -202,7 +203,7 @@ fn design<const N: usize, const D: usize>(
     }
     .settings();
     let mut backoff: Backoff = [[0.0; 2]; 4];
-    let (mut rounds, mut iterations, mut seconds) = (0usize, 0usize, 0.0f64);
+    let (mut rounds, mut solves, mut seconds) = (0usize, Vec::new(), 0.0f64);
     let mut previous: Option<Vec<f64>> = start.map(<[f64]>::to_vec);
     loop {
         let nlp = leg.nlp(kind, &backoff);
@@ -213,7 +214,7 @@ fn design<const N: usize, const D: usize>(
         let x0 = previous.take().unwrap_or_else(|| leg.guess(&nlp));
         let t0 = std::time::Instant::now();
         let r = crate::sqp::solve(&nlp, x0, &settings);
-        iterations += r.iterations;
+        solves.push(r.iterations);
         seconds += t0.elapsed().as_secs_f64();
         let mesh = table(&nlp, s.transcription, &r.x);
         let cosine = (kind == Kind::Cosine).then(|| {
@@ -244,7 +245,13 @@ fn design<const N: usize, const D: usize>(
             cosine,
             mc,
         };
-        return finish::<N, D>(leg, label, round, (iterations, seconds, rounds, backoff));
+        let effort = Effort {
+            solves,
+            seconds,
+            rounds,
+            backoff,
+        };
+        return finish::<N, D>(leg, label, round, effort);
     }
 }
 
@@ -259,12 +266,12 @@ struct Round<const N: usize> {
 }
 
 /// Replay the last round nominally, verify it and write its report;
-/// `effort` is (iterations, seconds, rounds, back-off) over the rounds.
+/// `effort` is what the rounds took.
 fn finish<const N: usize, const D: usize>(
     leg: &Short<N>,
     label: &str,
     round: Round<N>,
-    effort: (usize, f64, usize, Backoff),
+    effort: Effort,
 ) -> Result<Schedule<N>, AppError> {
     let s = &leg.a.rehab.spec;
     let (period, cycles) = (leg.a.rehab.plan.period, s.uncertainty.cycles);
@@ -276,7 +283,12 @@ fn finish<const N: usize, const D: usize>(
         cosine,
         mc,
     } = round;
-    let (iterations, seconds, rounds, backoff) = effort;
+    let Effort {
+        solves,
+        seconds,
+        rounds,
+        backoff,
+    } = effort;
     let x0 = state::<N>(&r.x, 0);
     let nominal = replay_n::<N, D>(&leg.chain, &law, x0, period, cycles, &leg.bounds(None))
         .map_err(|e| AppError::Failed(e.to_string()))?;
@@ -291,7 +303,8 @@ fn finish<const N: usize, const D: usize>(
         label: label.to_string(),
         status: r.status,
         message: r.message.clone(),
-        iterations,
+        iterations: solves.iter().sum(),
+        solve_iterations: solves,
         solve_seconds: seconds,
         objective: r.objective,
         robust_rounds: rounds,
@@ -388,8 +401,7 @@ fn solve_amputated<const N: usize, const D: usize>(
     if prescribed.report.status != SqpStatus::Converged {
         let first = prescribed.report.clone();
         prescribed = design::<N, D>(&leg, Kind::Cosine, Some(&reference.x), progress)?;
-        prescribed.report.iterations += first.iterations;
-        prescribed.report.solve_seconds += first.solve_seconds;
+        prescribed.report.count_earlier_attempt(&first);
     }
     let mut limit_sources: [String; 4] = Default::default();
     for (i, s) in leg.sources.iter().enumerate() {

@@ -149,9 +149,7 @@ pub fn solve_leg_with(
     if prescribed.report.status != SqpStatus::Converged {
         let first = prescribed.report.clone();
         prescribed = solve_schedule(setup, role, Kind::Cosine, Some(&reference.x), progress)?;
-        // both attempts count
-        prescribed.report.iterations += first.iterations;
-        prescribed.report.solve_seconds += first.solve_seconds;
+        prescribed.report.count_earlier_attempt(&first);
     }
     let i = match role {
         Role::Operated => 0,
@@ -199,7 +197,7 @@ fn solve_schedule(
         REFERENCE
     };
     let mut backoff: Backoff = [[0.0; 2]; NSEG];
-    let (mut rounds, mut iterations, mut seconds) = (0usize, 0usize, 0.0f64);
+    let (mut rounds, mut solves, mut seconds) = (0usize, Vec::new(), 0.0f64);
     let mut previous: Option<Vec<f64>> = start.map(<[f64]>::to_vec);
     loop {
         let mut ocp = spec.leg_ocp(plan, role, &backoff);
@@ -214,12 +212,12 @@ fn solve_schedule(
             t.x0 = x;
         }
         let mut r = solve(&t);
-        iterations += r.iterations;
+        solves.push(r.iterations);
         seconds += r.seconds;
         if spec.scenarios > 0 && r.status == SqpStatus::Converged {
             progress.say(format!("{what}: {} scenarios at once", spec.scenarios + 1));
             let (rs, n) = solve_scenarios(setup, &ocp, &r.x)?;
-            iterations += n;
+            solves.push(n);
             seconds += rs.seconds;
             r = rs;
         }
@@ -254,7 +252,7 @@ fn solve_schedule(
             mc,
         };
         let effort = Effort {
-            iterations,
+            solves,
             seconds,
             rounds,
             backoff,
@@ -276,11 +274,15 @@ struct Round {
 }
 
 /// What the design of a schedule took, over its rounds.
-struct Effort {
-    iterations: usize,
-    seconds: f64,
-    rounds: usize,
-    backoff: Backoff,
+pub(crate) struct Effort {
+    /// SQP iterations of each solve.
+    pub solves: Vec<usize>,
+    /// Solve time (s).
+    pub seconds: f64,
+    /// Robust back-off rounds run.
+    pub rounds: usize,
+    /// The last round's back-off.
+    pub backoff: Backoff,
 }
 
 /// Replay the last round nominally and write its report and reasons.
@@ -335,7 +337,8 @@ fn finish_schedule(
         .to_string(),
         status: r.status,
         message: r.message.clone(),
-        iterations: effort.iterations,
+        iterations: effort.solves.iter().sum(),
+        solve_iterations: effort.solves.clone(),
         solve_seconds: effort.seconds,
         objective: r.objective,
         robust_rounds: effort.rounds,
@@ -905,11 +908,11 @@ fn effort_md(r: &RehabReport) -> String {
                 .map(|(n, t)| format!("{n} {t:.1}"))
                 .collect();
             m.push_str(&format!(
-                "| {} | {} | {} ({} it, {:.1} s) | {} | {} | {:.1} | {:.2} / {:.2} | {mc_text} |\n",
+                "| {} | {} | {} ({}, {:.1} s) | {} | {} | {:.1} | {:.2} / {:.2} | {mc_text} |\n",
                 role_name(l.role),
                 s.label,
                 s.status,
-                s.iterations,
+                s.iterations_text(),
                 s.solve_seconds,
                 backoff_text(s),
                 torques.join(", "),

@@ -145,6 +145,10 @@ pub struct ScheduleReport {
     pub message: String,
     /// SQP iterations over all rounds.
     pub iterations: usize,
+    /// SQP iterations of each solve, in the order run (an earlier attempt
+    /// from the problem's guess that did not converge, each robust round,
+    /// each scenario re-solve); they sum to `iterations`.
+    pub solve_iterations: Vec<usize>,
     /// Solve time over all rounds (s).
     pub solve_seconds: f64,
     /// Effort J.
@@ -186,6 +190,27 @@ pub struct ScheduleReport {
 }
 
 impl ScheduleReport {
+    /// Count an earlier attempt at this schedule (one that did not
+    /// converge) in the iterations and time it took.
+    pub fn count_earlier_attempt(&mut self, first: &ScheduleReport) {
+        self.iterations += first.iterations;
+        self.solve_seconds += first.solve_seconds;
+        let mut solves = first.solve_iterations.clone();
+        solves.append(&mut self.solve_iterations);
+        self.solve_iterations = solves;
+    }
+
+    /// "159 it: 41 + 60 + 58" (the total, and each solve when there were
+    /// several).
+    pub fn iterations_text(&self) -> String {
+        if self.solve_iterations.len() > 1 {
+            let each: Vec<String> = self.solve_iterations.iter().map(usize::to_string).collect();
+            format!("{} it: {}", self.iterations, each.join(" + "))
+        } else {
+            format!("{} it", self.iterations)
+        }
+    }
+
     /// The reasons this schedule is not safe, from its own fields.
     pub fn find_reasons(&self) -> Vec<String> {
         let mut r = Vec::new();
