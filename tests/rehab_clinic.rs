@@ -29,9 +29,39 @@ fn adult_acl_kick_converges_on_both_legs_and_is_safe() {
                 sched.iterations
             );
             // one count per solve: each robust round at least once
-            assert_eq!(sched.solve_iterations.iter().sum::<usize>(), sched.iterations);
+            assert_eq!(
+                sched.solve_iterations.iter().sum::<usize>(),
+                sched.iterations
+            );
             assert!(sched.solve_iterations.len() > sched.robust_rounds);
         }
         assert!(leg.safe, "{role:?}: {}", leg.reason);
+    }
+}
+
+/// Issue 12's bound on the SQP's effort in the shipped rehab problems:
+/// every solve of every schedule of both legs of rehab_knee and rehab_hip
+/// (the prescribed schedule's robust back-off rounds each count as one
+/// solve) within 80 SQP iterations, each schedule at a KKT point.
+#[test]
+fn every_leg_solve_of_rehab_knee_and_rehab_hip_takes_at_most_80_iterations() {
+    for name in ["rehab_knee", "rehab_hip"] {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("problems")
+            .join(format!("{name}.json"));
+        let p = load(&file).unwrap();
+        let s = setup(&p, &file).unwrap();
+        for role in [Role::Operated, Role::Healthy] {
+            let leg = solve_leg(&s, role).unwrap().report;
+            for sched in [&leg.prescribed, &leg.reference] {
+                assert_eq!(sched.status, SqpStatus::Converged, "{name} {role:?}");
+                assert!(
+                    sched.solve_iterations.iter().all(|&n| n <= 80),
+                    "{name} {role:?} {}: solves of {:?} iterations",
+                    sched.label,
+                    sched.solve_iterations
+                );
+            }
+        }
     }
 }

@@ -81,11 +81,18 @@ pub struct SqpSettings {
     /// before the QP decides instead (1: the full step or nothing).
     pub newton_min_step: f64,
     /// A Newton step longer (max norm) than this times the last accepted
-    /// step is not tried: where the reduced Hessian is nearly singular the
-    /// inertia correction alone leaves steps hundreds of times longer than
-    /// the QP's, which the line search cannot shorten enough. Each accepted
-    /// step lets the next one grow by this factor (a trust region that
-    /// only expands).
+    /// step is not tried as it is: where the reduced Hessian is nearly
+    /// singular the inertia correction alone leaves steps hundreds of times
+    /// longer than the QP's, which the line search cannot shorten enough.
+    /// A step that is the QP's solution (on the exact Hessian) is shortened
+    /// to this length and tried; one that is not (after the working-set
+    /// updates) is not tried. Each accepted step lets the next one grow by
+    /// this factor (a trust region that only expands). Measured: refusing
+    /// the QP's own solution left rehab_hip's healthy back-off round at 142
+    /// QP steps (its Newton steps, 40-65 long against steps of 1-9, were
+    /// each the QP's solution with a positive-definite reduced Hessian);
+    /// shortened, it takes 23. The 72-problem kick grid converges on the
+    /// same 67 problems either way (2717 iterations against 2719).
     pub newton_max_growth: f64,
     /// An inequality row is in the working set when its multiplier exceeds
     /// this times `max(1, ||lambda||_inf)`.
@@ -458,6 +465,8 @@ impl<'a> Solver<'a> {
     /// is near feasibility and the step solves the full QP (or, below
     /// [`SqpSettings::newton_inexact_violation`], is the last of the
     /// working-set updates); `None` on a working set the step cannot meet.
+    /// A QP solution longer than [`SqpSettings::newton_max_growth`] allows
+    /// is shortened to that length; any other step that long is `None`.
     fn newton_step(&mut self, vmax: f64) -> Option<Step> {
         if !self.s.newton || vmax > self.s.newton_max_violation {
             return None;
@@ -477,7 +486,8 @@ impl<'a> Solver<'a> {
         );
         let tol = self.s.tol_primal.max(1e-3 * vmax);
         let mut pass = 0;
-        let st = loop {
+        let mut solution = false;
+        let mut st = loop {
             let st = self
                 .eqp
                 .solve(
@@ -490,7 +500,10 @@ impl<'a> Solver<'a> {
                 )
                 .ok()?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
-                QpCheck::Solution => break st,
+                QpCheck::Solution => {
+                    solution = true;
+                    break st;
+                }
                 QpCheck::Inconsistent => return None,
                 QpCheck::Update(next) => rows = next,
             }
@@ -503,8 +516,12 @@ impl<'a> Solver<'a> {
             }
         };
         self.working = Some(rows);
-        if inf_norm(&st.d) > max_norm {
-            return None;
+        let norm = inf_norm(&st.d);
+        if norm > max_norm {
+            if !solution {
+                return None;
+            }
+            self.shorten(&mut st, max_norm / norm);
         }
         Some(Step {
             d: st.d,
@@ -513,6 +530,17 @@ impl<'a> Solver<'a> {
             qp_iterations: 0,
             slack: 0.0,
         })
+    }
+
+    /// Shorten a Newton step to the fraction `t` of itself, its multipliers
+    /// moved the same fraction from the current ones.
+    fn shorten(&self, st: &mut eqp::EqpStep, t: f64) {
+        for v in st.d.iter_mut() {
+            *v *= t;
+        }
+        for (lq, &lo) in st.lambda.iter_mut().zip(&self.lambda) {
+            *lq = lo + t * (*lq - lo);
+        }
     }
 
     /// QP Hessian values (in [`Self::qp_pattern`]) of the model at the
