@@ -355,3 +355,24 @@ fn kick_design_grid_converges_on_a_coarse_mesh() {
         }
     }
 }
+
+/// The 1.4 Hz, 5 N kick (Hermite-Simpson, N = 50): at its optimum the
+/// working rows are nearly dependent, and the Newton step on the QP's
+/// working set, solved with the usual dual regularisation, misses those
+/// rows by 2e-8. Before the second solve with the smaller regularisation
+/// the SQP cycled there to max_iterations (200); now it converges at the
+/// optimum CasADi + IPOPT reach from the same guess (J = 657.205950324,
+/// ../shared/peers/ipopt/kick_ocp.py, run beside ours on 2026-12-20).
+#[test]
+fn a_kick_with_dependent_working_rows_converges_at_ipopts_optimum() {
+    let r = kick_grid::solve_one(1.4, 5.0, 50, Scheme::HermiteSimpson);
+    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+    let ipopt = 657.205950324;
+    assert!(
+        ((r.objective - ipopt) / ipopt).abs() <= 1e-6,
+        "J {} against IPOPT's {ipopt}",
+        r.objective
+    );
+    // issue 12: at most 1.5 times IPOPT's 42 iterations
+    assert!(r.iterations <= 63, "{} iterations", r.iterations);
+}

@@ -77,6 +77,14 @@ pub struct InertiaSettings {
     /// Clarabel and OSQP); iterative refinement on the unregularised
     /// system removes its effect from the step.
     pub dual_regularization: f64,
+    /// The same, for a second solve when the first step does not meet its
+    /// working rows ([`EqpSolver::solve_dependent`]): on linearly dependent
+    /// rows the regularised solve leaves residuals of `delta_c` times
+    /// multipliers in the hundreds, which refinement removes too slowly.
+    /// Measured on the 72-problem kick grid: with this second solve at
+    /// 1e-13, 71 problems converge (67 without), in 1763 SQP iterations
+    /// (2717); the first solve at 1e-13 for every step converged on 68.
+    pub dependent_regularization: f64,
     /// Most iterative-refinement steps against the unregularised system
     /// (they stop once the residual is at round-off or stops halving).
     pub refinement_steps: usize,
@@ -92,6 +100,7 @@ impl Default for InertiaSettings {
             grow_first: 100.0,
             shrink: 1.0 / 3.0,
             dual_regularization: 1e-10,
+            dependent_regularization: 1e-13,
             refinement_steps: 10,
         }
     }
@@ -209,6 +218,35 @@ impl EqpSolver {
         jac: &[f64],
         hess: &[f64],
     ) -> Result<EqpStep, String> {
+        let reg = self.settings.dual_regularization;
+        self.solve_with(nlp, rows, (g, c, jac, hess), reg)
+    }
+
+    /// [`Self::solve`] with [`InertiaSettings::dependent_regularization`]:
+    /// for a working set whose first step did not meet its rows.
+    pub fn solve_dependent(
+        &mut self,
+        nlp: &dyn Nlp,
+        rows: &[(usize, Bound)],
+        g: &[f64],
+        c: &[f64],
+        jac: &[f64],
+        hess: &[f64],
+    ) -> Result<EqpStep, String> {
+        let reg = self.settings.dependent_regularization;
+        self.solve_with(nlp, rows, (g, c, jac, hess), reg)
+    }
+
+    /// The working-set step with static regularisation `dual_reg` (relative
+    /// to the largest Hessian entry); `point` is `(g, c, jac, hess)`.
+    fn solve_with(
+        &mut self,
+        nlp: &dyn Nlp,
+        rows: &[(usize, Bound)],
+        point: (&[f64], &[f64], &[f64], &[f64]),
+        dual_reg: f64,
+    ) -> Result<EqpStep, String> {
+        let (g, c, jac, hess) = point;
         if self.pattern.is_none() {
             self.pattern = Some(self.build_pattern(nlp)?);
         }
@@ -229,7 +267,7 @@ impl EqpSolver {
         let mut factorizations = 0;
         loop {
             factorizations += 1;
-            if let Some(sol) = self.factor_and_solve(hess, jac, delta, &active, &rhs)? {
+            if let Some(sol) = self.factor_and_solve(hess, jac, (delta, dual_reg), &active, &rhs)? {
                 if delta > 0.0 {
                     self.last_delta = delta;
                 }
@@ -266,20 +304,21 @@ impl EqpSolver {
         }
     }
 
-    /// One LDL^T factorisation with shift `delta`; `Ok(None)` when the
-    /// inertia is wrong (or a pivot is zero).
+    /// One LDL^T factorisation with Hessian shift and static dual
+    /// regularisation `(delta, dual_reg)`; `Ok(None)` when the inertia is
+    /// wrong (or a pivot is zero).
     fn factor_and_solve(
         &self,
         hess: &[f64],
         jac: &[f64],
-        delta: f64,
+        (delta, dual_reg): (f64, f64),
         active: &[bool],
         rhs: &[f64],
     ) -> Result<Option<Vec<f64>>, String> {
         let p = self.pattern.as_ref().expect("pattern built");
         let n = self.n;
         let hmax = hess.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-        let delta_c = self.settings.dual_regularization * hmax;
+        let delta_c = dual_reg * hmax;
         let mut vals = Vec::with_capacity(p.idx.len());
         vals.extend_from_slice(&hess[..p.n_hess]);
         vals.extend(std::iter::repeat_n(delta, n));

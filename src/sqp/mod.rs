@@ -487,22 +487,25 @@ impl<'a> Solver<'a> {
         let tol = self.s.tol_primal.max(1e-3 * vmax);
         let mut pass = 0;
         let mut solution = false;
+        // once per Newton step: a working set whose step misses its rows is
+        // solved again with the smaller regularisation of dependent rows
+        let mut dependent = false;
         let mut st = loop {
-            let st = self
-                .eqp
-                .solve(
-                    nlp,
-                    &rows,
-                    &self.e.g,
-                    &self.e.c,
-                    &self.e.jac,
-                    &self.hess_exact,
-                )
-                .ok()?;
+            let (g, c, jac, hess) = (&self.e.g, &self.e.c, &self.e.jac, &self.hess_exact);
+            let st = if dependent {
+                self.eqp.solve_dependent(nlp, &rows, g, c, jac, hess)
+            } else {
+                self.eqp.solve(nlp, &rows, g, c, jac, hess)
+            }
+            .ok()?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
                 QpCheck::Solution => {
                     solution = true;
                     break st;
+                }
+                QpCheck::Inconsistent if !dependent => {
+                    dependent = true;
+                    continue;
                 }
                 QpCheck::Inconsistent => return None,
                 QpCheck::Update(next) => rows = next,
