@@ -5,7 +5,7 @@
 
 use swimleg::app::kick_grid;
 use swimleg::ocp::Scheme;
-use swimleg::sqp::eqp::{Bound, EqpSolver, InertiaSettings, QpCheck};
+use swimleg::sqp::eqp::{Bound, EqpSolver, InertiaSettings, PointValues, QpCheck, Regularization};
 use swimleg::sqp::nlp::{HessianModel, Nlp};
 use swimleg::sqp::termination::{kkt_residuals, TerminationSettings};
 use swimleg::sqp::{self, SqpSettings, SqpStatus, StepKind};
@@ -184,8 +184,14 @@ fn newton_check(nlp: &Small, x: [f64; 2], rows: &[(usize, Bound)]) -> (Vec<f64>,
     nlp.jacobian_values(&x, &mut jac);
     nlp.hessian_values(&x, &vec![0.0; m], HessianModel::Exact, &mut hess);
     let mut eqp = EqpSolver::new(nlp, InertiaSettings::default());
+    let at = PointValues {
+        g: &g,
+        c: &c,
+        jac: &jac,
+        hess: &hess,
+    };
     let st = eqp
-        .solve(nlp, rows, &g, &c, &jac, &hess)
+        .solve(nlp, rows, &at, Regularization::Usual)
         .expect("factorises");
     let check = st.check_qp_solution(nlp, rows, &c, &jac, 1e-10);
     (st.d, check)

@@ -25,8 +25,10 @@
 //! does and solved again; after a few updates the caller either takes the
 //! last step on the merit function's word (the update carries over to the
 //! next iteration) or lets the interior-point QP (Clarabel) decide. A
-//! working set the step cannot meet (dependent, inconsistent rows) never
-//! gives a step.
+//! working set whose step misses its own rows (nearly dependent rows, where
+//! the static regularisation leaves residuals) is solved once more with a
+//! smaller regularisation ([`Regularization::Dependent`]); if it still
+//! misses them, it never gives a step.
 
 use super::nlp::Nlp;
 use super::termination::inf_norm;
@@ -78,7 +80,7 @@ pub struct InertiaSettings {
     /// system removes its effect from the step.
     pub dual_regularization: f64,
     /// The same, for a second solve when the first step does not meet its
-    /// working rows ([`EqpSolver::solve_dependent`]): on linearly dependent
+    /// working rows ([`Regularization::Dependent`]): on linearly dependent
     /// rows the regularised solve leaves residuals of `delta_c` times
     /// multipliers in the hundreds, which refinement removes too slowly.
     /// Measured on the 72-problem kick grid: with this second solve at
@@ -104,6 +106,29 @@ impl Default for InertiaSettings {
             refinement_steps: 10,
         }
     }
+}
+
+/// The NLP's values at the point of a working-set step.
+#[derive(Debug, Clone, Copy)]
+pub struct PointValues<'a> {
+    /// Objective gradient.
+    pub g: &'a [f64],
+    /// Constraint values.
+    pub c: &'a [f64],
+    /// Jacobian values (NLP pattern order).
+    pub jac: &'a [f64],
+    /// Exact Lagrangian Hessian values (NLP pattern order).
+    pub hess: &'a [f64],
+}
+
+/// Which static regularisation of the constraint block a solve uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Regularization {
+    /// [`InertiaSettings::dual_regularization`].
+    Usual,
+    /// [`InertiaSettings::dependent_regularization`]: for a working set
+    /// whose first step did not meet its rows.
+    Dependent,
 }
 
 /// The result of one working-set step.
@@ -205,48 +230,21 @@ impl EqpSolver {
         })
     }
 
-    /// Solve the working-set KKT system at the point with objective gradient
-    /// `g`, constraint values `c`, Jacobian values `jac` and exact Hessian
-    /// values `hess` (NLP pattern order). `Err` when no shift up to
+    /// Solve the working-set KKT system at the point `at` with the static
+    /// regularisation `reg`. `Err` when no shift up to
     /// [`InertiaSettings::max`] gives the right inertia.
     pub fn solve(
         &mut self,
         nlp: &dyn Nlp,
         rows: &[(usize, Bound)],
-        g: &[f64],
-        c: &[f64],
-        jac: &[f64],
-        hess: &[f64],
+        at: &PointValues,
+        reg: Regularization,
     ) -> Result<EqpStep, String> {
-        let reg = self.settings.dual_regularization;
-        self.solve_with(nlp, rows, (g, c, jac, hess), reg)
-    }
-
-    /// [`Self::solve`] with [`InertiaSettings::dependent_regularization`]:
-    /// for a working set whose first step did not meet its rows.
-    pub fn solve_dependent(
-        &mut self,
-        nlp: &dyn Nlp,
-        rows: &[(usize, Bound)],
-        g: &[f64],
-        c: &[f64],
-        jac: &[f64],
-        hess: &[f64],
-    ) -> Result<EqpStep, String> {
-        let reg = self.settings.dependent_regularization;
-        self.solve_with(nlp, rows, (g, c, jac, hess), reg)
-    }
-
-    /// The working-set step with static regularisation `dual_reg` (relative
-    /// to the largest Hessian entry); `point` is `(g, c, jac, hess)`.
-    fn solve_with(
-        &mut self,
-        nlp: &dyn Nlp,
-        rows: &[(usize, Bound)],
-        point: (&[f64], &[f64], &[f64], &[f64]),
-        dual_reg: f64,
-    ) -> Result<EqpStep, String> {
-        let (g, c, jac, hess) = point;
+        let dual_reg = match reg {
+            Regularization::Usual => self.settings.dual_regularization,
+            Regularization::Dependent => self.settings.dependent_regularization,
+        };
+        let (g, c, jac, hess) = (at.g, at.c, at.jac, at.hess);
         if self.pattern.is_none() {
             self.pattern = Some(self.build_pattern(nlp)?);
         }
@@ -419,8 +417,9 @@ pub enum QpCheck {
     /// they break).
     Update(Vec<(usize, Bound)>),
     /// The step does not meet its own working rows: they are linearly
-    /// dependent and inconsistent (too many bounds held at once), so no
-    /// step solves the QP on this working set.
+    /// dependent and inconsistent (too many bounds held at once), or nearly
+    /// dependent and the solve was not accurate enough on them; this step
+    /// does not solve the QP on this working set.
     Inconsistent,
 }
 

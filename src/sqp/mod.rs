@@ -34,7 +34,7 @@ pub mod restoration;
 pub mod termination;
 
 use augmented::AugmentedHessian;
-use eqp::{linearised, Bound, EqpSolver, InertiaSettings, QpCheck};
+use eqp::{linearised, Bound, EqpSolver, InertiaSettings, PointValues, QpCheck, Regularization};
 use linesearch::{LineSearchSettings, Merit, MeritModel};
 use nlp::{HessianModel, Nlp};
 use qp::{QpOutcome, QpSubproblem};
@@ -491,13 +491,18 @@ impl<'a> Solver<'a> {
         // solved again with the smaller regularisation of dependent rows
         let mut dependent = false;
         let mut st = loop {
-            let (g, c, jac, hess) = (&self.e.g, &self.e.c, &self.e.jac, &self.hess_exact);
-            let st = if dependent {
-                self.eqp.solve_dependent(nlp, &rows, g, c, jac, hess)
+            let at = PointValues {
+                g: &self.e.g,
+                c: &self.e.c,
+                jac: &self.e.jac,
+                hess: &self.hess_exact,
+            };
+            let reg = if dependent {
+                Regularization::Dependent
             } else {
-                self.eqp.solve(nlp, &rows, g, c, jac, hess)
-            }
-            .ok()?;
+                Regularization::Usual
+            };
+            let st = self.eqp.solve(nlp, &rows, &at, reg).ok()?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
                 QpCheck::Solution => {
                     solution = true;
@@ -704,8 +709,14 @@ impl<'a> Solver<'a> {
         let dsoc = match step.kind {
             StepKind::Newton => {
                 let rows = self.working.clone()?;
+                let at = PointValues {
+                    g: &e.g,
+                    c: &c_corr,
+                    jac: &e.jac,
+                    hess: &self.hess_exact,
+                };
                 self.eqp
-                    .solve(nlp, &rows, &e.g, &c_corr, &e.jac, &self.hess_exact)
+                    .solve(nlp, &rows, &at, Regularization::Usual)
                     .ok()?
                     .d
             }
