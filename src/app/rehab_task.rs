@@ -338,7 +338,7 @@ fn finish_schedule(
         status: r.status,
         message: r.message.clone(),
         iterations: effort.solves.iter().sum(),
-        solve_iterations: effort.solves.clone(),
+        solve_iterations: effort.solves,
         solve_seconds: effort.seconds,
         objective: r.objective,
         robust_rounds: effort.rounds,

@@ -489,7 +489,7 @@ impl<'a> Solver<'a> {
         let mut solution = false;
         // once per Newton step: a working set whose step misses its rows is
         // solved again with the smaller regularisation of dependent rows
-        let mut dependent = false;
+        let mut reg = Regularization::Usual;
         let mut st = loop {
             let at = PointValues {
                 g: &self.e.g,
@@ -497,19 +497,14 @@ impl<'a> Solver<'a> {
                 jac: &self.e.jac,
                 hess: &self.hess_exact,
             };
-            let reg = if dependent {
-                Regularization::Dependent
-            } else {
-                Regularization::Usual
-            };
             let st = self.eqp.solve(nlp, &rows, &at, reg).ok()?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
                 QpCheck::Solution => {
                     solution = true;
                     break st;
                 }
-                QpCheck::Inconsistent if !dependent => {
-                    dependent = true;
+                QpCheck::Inconsistent if reg == Regularization::Usual => {
+                    reg = Regularization::Dependent;
                     continue;
                 }
                 QpCheck::Inconsistent => return None,
