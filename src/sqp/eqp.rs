@@ -375,15 +375,22 @@ impl EqpSolver {
         // the residual is at round-off or stops shrinking
         let scale = 1.0 + inf_norm(rhs);
         let mut last = f64::INFINITY;
+        // the unregularised matrix's nonzero entries (upper triangle):
+        // structural zeros (rows outside the working set) and the static
+        // regularisation of the working rows drop out
+        let entries: Vec<(usize, usize, f64)> = p
+            .idx
+            .iter()
+            .zip(&vals)
+            .filter(|&(pair, &v)| {
+                v != 0.0 && !(pair.row == pair.col && pair.row >= n && active[pair.row - n])
+            })
+            .map(|(pair, &v)| (pair.row, pair.col, v))
+            .collect();
+        let mut r = vec![0.0; rhs.len()];
         for _ in 0..self.settings.refinement_steps {
-            let mut r = rhs.to_vec();
-            for (pair, &v) in p.idx.iter().zip(&vals) {
-                let (i, j) = (pair.row, pair.col);
-                let v = if i == j && i >= n && active[i - n] {
-                    0.0
-                } else {
-                    v
-                };
+            r.copy_from_slice(rhs);
+            for &(i, j, v) in &entries {
                 r[i] -= v * x[j];
                 if i != j {
                     r[j] -= v * x[i];
