@@ -7,7 +7,8 @@
 //! `NEWTON=0` turns the working-set Newton steps off, `INEXACT=v` takes
 //! them short of the QP's solution below violation `v` (0: never), `PASSES=n`, `NEWTON_MIN_STEP=a` and
 //! `NEWTON_GROWTH=k` set their working-set updates, shortest step and
-//! length growth. The first argument
+//! length growth, `OBJECTIVE_VIOLATION=v` the objective acceptance's
+//! violation bound (0: off). The first argument
 //! may also be a problem file (a kick design: `FREQ=1.2 THRUST=4` retune it
 //! as the kick grid does).
 
@@ -78,6 +79,10 @@ fn main() {
     override_from_env("NEWTON_MIN_STEP", &mut st.newton_min_step);
     override_from_env("NEWTON_GROWTH", &mut st.newton_max_growth);
     override_from_env("INEXACT", &mut st.newton_inexact_violation);
+    override_from_env(
+        "OBJECTIVE_VIOLATION",
+        &mut st.line_search.objective_violation,
+    );
     if std::env::var("NEWTON").is_ok_and(|v| v == "0") {
         t.settings.newton = false;
     }

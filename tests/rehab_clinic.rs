@@ -65,3 +65,28 @@ fn every_leg_solve_of_rehab_knee_and_rehab_hip_takes_at_most_80_iterations() {
         }
     }
 }
+
+/// The clinician's 1 Hz / 10 N kick (problems/rehab_knee_1hz_10n.json):
+/// the healthy leg's free optimum stopped at the iteration limit (800),
+/// the Gauss-Newton QP steps crawling along a valley where the l1 merit's
+/// penalty refused the Newton steps; with the objective acceptance it ends
+/// at a KKT point (the operated leg's did before).
+#[test]
+fn free_optimum_of_the_healthy_leg_of_the_1hz_10n_kick_converges() {
+    let file = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/rehab_knee_1hz_10n.json"
+    ));
+    let p = load(file).unwrap();
+    let s = setup(&p, file).unwrap();
+    let leg = solve_leg(&s, Role::Healthy).unwrap().report;
+    let sched = &leg.reference;
+    assert_eq!(
+        sched.status,
+        SqpStatus::Converged,
+        "{}: {} after {} iterations",
+        sched.label,
+        sched.message,
+        sched.iterations
+    );
+}

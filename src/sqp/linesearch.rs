@@ -1,6 +1,11 @@
 //! Globalisation: the l1 merit function `phi(x) = f(x) + mu ||viol(x)||_1`
 //! with a non-monotone Armijo test (Grippo, Lampariello and Lucidi 1986)
-//! and the penalty update of Nocedal and Wright (2006, Sec. 18.3).
+//! and the penalty update of Nocedal and Wright (2006, Sec. 18.3), and,
+//! near feasibility, IPOPT's objective ("f-type") acceptance (Wächter and
+//! Biegler 2006, Sec. 2.3): a step that decreases the objective by the
+//! Armijo fraction of its slope passes while the violation stays below
+//! [`LineSearchSettings::objective_violation`], whatever the penalty makes
+//! of the violation's change. That bound stands in for IPOPT's filter.
 
 /// Line-search constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,6 +25,19 @@ pub struct LineSearchSettings {
     pub penalty_margin: f64,
     /// ... to `penalty_raise * ||lambda||_inf`.
     pub penalty_raise: f64,
+    /// Largest constraint violation (max norm), before and after a step, at
+    /// which the objective acceptance applies (0: never). IPOPT's
+    /// `theta_min` is `1e-4 max(1, theta_0)` on the l1 norm, with the
+    /// switching condition and a filter; here the same bound caps the
+    /// trial's violation instead of the filter, and there is no switching
+    /// condition. Measured (the 72-problem kick grid, 71 converging either
+    /// way): 1660 SQP iterations at 1e-3 against 1762 without, 3 problems
+    /// fewer (1.0 Hz / 1.5 N trap100 159 to 89), one 2 more; 1e-5 and 1e-4
+    /// gave 1687 and 1682; the switching condition at 1e-4 gave 1762 (one
+    /// problem 54 to 83). The 1 Hz / 10 N healthy rehab reference (a GN
+    /// crawl with mu ~ 6 ||lambda||) converges in 316 iterations, not
+    /// at the limit of 800; rehab_knee's solves are unchanged.
+    pub objective_violation: f64,
 }
 
 impl Default for LineSearchSettings {
@@ -32,6 +50,7 @@ impl Default for LineSearchSettings {
             noise: 1e-12,
             penalty_margin: 1.1,
             penalty_raise: 1.5,
+            objective_violation: 1e-3,
         }
     }
 }
@@ -57,6 +76,23 @@ pub struct MeritModel {
     pub slope: f64,
     /// Round-off allowance.
     pub noise: f64,
+    /// Objective at the current point.
+    pub f: f64,
+    /// Objective slope `g'd` of the step.
+    pub gd: f64,
+    /// Largest constraint violation at the current point.
+    pub violation: f64,
+}
+
+/// What the acceptance tests need of a trial point.
+#[derive(Debug, Clone, Copy)]
+pub struct Trial {
+    /// Merit `f + mu ||viol||_1`.
+    pub phi: f64,
+    /// Objective.
+    pub f: f64,
+    /// Largest constraint violation.
+    pub violation: f64,
 }
 
 impl Merit {
@@ -81,10 +117,17 @@ impl Merit {
         f + self.mu * v1
     }
 
-    /// Record the current point `(f, v1)` and return the Armijo model of a
-    /// step with objective slope `gd` that is predicted to remove
-    /// `lin_decrease` of the l1 violation.
-    pub fn model(&mut self, f: f64, v1: f64, gd: f64, lin_decrease: f64) -> MeritModel {
+    /// Record the current point (objective `f`, violation `v1` in the l1
+    /// and `vmax` in the max norm) and return the Armijo model of a step
+    /// with objective slope `gd` that is predicted to remove `lin_decrease`
+    /// of the l1 violation.
+    pub fn model(
+        &mut self,
+        f: f64,
+        (v1, vmax): (f64, f64),
+        gd: f64,
+        lin_decrease: f64,
+    ) -> MeritModel {
         self.recent.push((f, v1));
         if self.recent.len() > self.s.memory.max(1) {
             self.recent.remove(0);
@@ -100,16 +143,32 @@ impl Merit {
             phi_ref,
             slope: gd - self.mu * lin_decrease,
             noise: self.s.noise * (1.0 + phi0.abs()),
+            f,
+            gd,
+            violation: vmax,
         }
     }
 
-    /// Whether the merit `phi` at step length `alpha` passes the Armijo test.
-    pub fn accepts(&self, m: &MeritModel, alpha: f64, phi: f64) -> bool {
-        phi <= m.phi_ref + self.s.armijo * alpha * m.slope.min(0.0) + m.noise
+    /// Whether the trial point at step length `alpha` passes: the Armijo
+    /// test on the merit, or the objective acceptance.
+    pub fn accepts(&self, m: &MeritModel, alpha: f64, t: &Trial) -> bool {
+        t.phi <= m.phi_ref + self.s.armijo * alpha * m.slope.min(0.0) + m.noise
+            || self.objective_step(m, alpha, t)
+    }
+
+    /// IPOPT's objective acceptance: both points within
+    /// [`LineSearchSettings::objective_violation`] of feasibility, a descent
+    /// direction of the objective, and the Armijo decrease of `f` itself.
+    pub fn objective_step(&self, m: &MeritModel, alpha: f64, t: &Trial) -> bool {
+        let cap = self.s.objective_violation;
+        m.violation <= cap
+            && t.violation <= cap
+            && m.gd < 0.0
+            && t.f <= m.f + self.s.armijo * alpha * m.gd
     }
 
     /// Backtracking from `first` (halving): the first step length whose
-    /// merit (`trial(alpha)`) passes, with what `trial` returned, or `None`
+    /// trial point (`trial(alpha)`) passes, with what `trial` returned, or `None`
     /// once it would fall below `min_step` (for a QP step
     /// [`LineSearchSettings::min_step`], for a Newton step the SQP's own
     /// floor).
@@ -118,12 +177,12 @@ impl Merit {
         m: &MeritModel,
         first: f64,
         min_step: f64,
-        mut trial: impl FnMut(f64) -> (T, f64),
+        mut trial: impl FnMut(f64) -> (T, Trial),
     ) -> Option<(f64, T)> {
         let mut a = first;
         while a >= min_step {
-            let (t, phi) = trial(a);
-            if self.accepts(m, a, phi) {
+            let (t, point) = trial(a);
+            if self.accepts(m, a, &point) {
                 return Some((a, t));
             }
             a *= self.s.backtrack;
@@ -136,19 +195,32 @@ impl Merit {
 mod tests {
     use super::*;
 
+    /// A feasible trial point of merit (and objective) `phi`.
+    fn feasible(phi: f64) -> Trial {
+        Trial {
+            phi,
+            f: phi,
+            violation: 0.0,
+        }
+    }
+
     #[test]
     fn armijo_on_a_parabola_takes_the_first_step_with_enough_decrease() {
         // phi(a) = (1 - a)^2 * 4 from x = 0 along d = 1 towards the minimum at
         // a = 1, slope -8: a = 1 passes, as any a in (0, 2)
         let mut m = Merit::new(LineSearchSettings::default());
-        let model = m.model(4.0, 0.0, -8.0, 0.0);
-        let r = m.backtrack(&model, 1.0, 1e-10, |a| ((), 4.0 * (1.0 - a) * (1.0 - a)));
+        let model = m.model(4.0, (0.0, 0.0), -8.0, 0.0);
+        let r = m.backtrack(&model, 1.0, 1e-10, |a| {
+            ((), feasible(4.0 * (1.0 - a) * (1.0 - a)))
+        });
         assert_eq!(r.map(|r| r.0), Some(1.0));
         // an overshooting step (minimum at a = 1/8): halved until the
         // Armijo test holds: a = 1/4 gives phi = 4 (1 - 2)^2... use the exact values
         let phi = |a: f64| 4.0 * (1.0 - 8.0 * a).powi(2);
-        let model = m.model(4.0, 0.0, -64.0, 0.0);
-        let (a, _) = m.backtrack(&model, 1.0, 1e-10, |a| ((), phi(a))).unwrap();
+        let model = m.model(4.0, (0.0, 0.0), -64.0, 0.0);
+        let (a, _) = m
+            .backtrack(&model, 1.0, 1e-10, |a| ((), feasible(phi(a))))
+            .unwrap();
         // first halving with phi(a) <= phi_ref - 1e-4 * a * 64
         let mut expect = 1.0;
         while phi(expect) > 4.0 - 1e-4 * expect * 64.0 + 1e-12 * 5.0 {
@@ -174,15 +246,15 @@ mod tests {
             ..Default::default()
         };
         let mut m = Merit::new(s);
-        m.model(10.0, 0.0, -1.0, 0.0);
-        m.model(5.0, 0.0, -1.0, 0.0);
-        let model = m.model(4.0, 0.0, -1.0, 0.0);
+        m.model(10.0, (0.0, 0.0), -1.0, 0.0);
+        m.model(5.0, (0.0, 0.0), -1.0, 0.0);
+        let model = m.model(4.0, (0.0, 0.0), -1.0, 0.0);
         assert_eq!(model.phi_ref, 10.0);
         // a step that raises the merit above the current one but not above
         // the reference is accepted
-        assert!(m.accepts(&model, 1.0, 6.0));
-        assert!(!m.accepts(&model, 1.0, 10.5));
-        let model = m.model(4.0, 0.0, -1.0, 0.0);
+        assert!(m.accepts(&model, 1.0, &feasible(6.0)));
+        assert!(!m.accepts(&model, 1.0, &feasible(10.5)));
+        let model = m.model(4.0, (0.0, 0.0), -1.0, 0.0);
         // the 10 dropped out of the memory of 3
         assert_eq!(model.phi_ref, 5.0);
     }
@@ -190,8 +262,10 @@ mod tests {
     #[test]
     fn line_search_gives_up_on_an_ascent_direction() {
         let mut m = Merit::new(LineSearchSettings::default());
-        let model = m.model(1.0, 0.0, -1.0, 0.0);
-        assert!(m.backtrack(&model, 1.0, 1e-10, |a| ((), 1.0 + a)).is_none());
+        let model = m.model(1.0, (0.0, 0.0), -1.0, 0.0);
+        assert!(m
+            .backtrack(&model, 1.0, 1e-10, |a| ((), feasible(1.0 + a)))
+            .is_none());
     }
 
     #[test]
@@ -200,16 +274,51 @@ mod tests {
         // fails at 1/2 and 1/4 and passes at 1/8 (phi = 0), which a floor
         // of 0.1 (a Newton step's) still reaches and a floor of 0.2 does not
         let mut m = Merit::new(LineSearchSettings::default());
-        let model = m.model(4.0, 0.0, -64.0, 0.0);
+        let model = m.model(4.0, (0.0, 0.0), -64.0, 0.0);
         let phi = |a: f64| 4.0 * (1.0 - 8.0 * a).powi(2);
         let mut tried = Vec::new();
         let r = m.backtrack(&model, 0.5, 0.1, |a| {
             tried.push(a);
-            ((), phi(a))
+            ((), feasible(phi(a)))
         });
         assert_eq!(r.map(|r| r.0), Some(0.125));
         assert_eq!(tried, vec![0.5, 0.25, 0.125]);
-        let r = m.backtrack(&model, 0.5, 0.2, |a| ((), phi(a)));
+        let r = m.backtrack(&model, 0.5, 0.2, |a| ((), feasible(phi(a))));
         assert!(r.is_none());
+    }
+
+    #[test]
+    fn objective_acceptance_ignores_the_penalty_only_near_feasibility() {
+        // mu = 1e4: a step from violation 1e-9 (l1 1e-8) that lowers f from
+        // 10 by 1 (slope -2) and raises the violation to 1e-4 (l1 1e-3)
+        // raises the merit by ~9 and fails Armijo, but passes as an
+        // objective step; at a violation above the cap, or without the
+        // decrease of f, it does not
+        let mut m = Merit::new(LineSearchSettings::default());
+        m.update_penalty(1e4 / 1.5);
+        let model = m.model(10.0, (1e-8, 1e-9), -2.0, 1e-8);
+        let mu = m.mu;
+        let trial = |f: f64, v1: f64, vmax: f64| Trial {
+            phi: f + mu * v1,
+            f,
+            violation: vmax,
+        };
+        let t = trial(9.0, 1e-3, 1e-4);
+        assert!(t.phi > model.phi_ref);
+        assert!(m.objective_step(&model, 1.0, &t));
+        assert!(m.accepts(&model, 1.0, &t));
+        // violation above the cap after the step
+        assert!(!m.accepts(&model, 1.0, &trial(9.0, 1e-2, 2e-3)));
+        // f not decreased by the Armijo fraction of the slope
+        assert!(!m.accepts(&model, 1.0, &trial(10.0 - 1e-5, 1e-3, 1e-4)));
+        // far from feasibility the merit alone decides
+        let far = m.model(10.0, (1.0, 2e-3), -2.0, 1.0);
+        assert!(!m.objective_step(&far, 1.0, &trial(9.0, 1e-3, 1e-4)));
+        // switched off
+        let off = Merit::new(LineSearchSettings {
+            objective_violation: 0.0,
+            ..Default::default()
+        });
+        assert!(!off.objective_step(&model, 1.0, &t));
     }
 }

@@ -35,7 +35,7 @@ pub mod termination;
 
 use augmented::AugmentedHessian;
 use eqp::{linearised, Bound, EqpSolver, InertiaSettings, PointValues, QpCheck, Regularization};
-use linesearch::{LineSearchSettings, Merit, MeritModel};
+use linesearch::{LineSearchSettings, Merit, MeritModel, Trial};
 use nlp::{HessianModel, Nlp};
 use qp::{QpOutcome, QpSubproblem};
 use restoration::{InfeasibilityMonitor, RestorationSettings};
@@ -620,11 +620,15 @@ impl<'a> Solver<'a> {
         }
     }
 
-    fn trial(&self, x: &[f64]) -> (Eval, f64) {
+    fn trial(&self, x: &[f64]) -> (Eval, Trial) {
         let et = evaluate_values(self.nlp, x, self.l.len());
-        let (vt, _) = violation(&et.c, &self.l, &self.u);
-        let ph = self.merit.value(et.f, vt);
-        (et, ph)
+        let (v1, vmax) = violation(&et.c, &self.l, &self.u);
+        let t = Trial {
+            phi: self.merit.value(et.f, v1),
+            f: et.f,
+            violation: vmax,
+        };
+        (et, t)
     }
 
     fn step_to(&self, d: &[f64], a: f64) -> Vec<f64> {
@@ -642,18 +646,17 @@ impl<'a> Solver<'a> {
         } else {
             v1
         };
-        let model = self.merit.model(self.e.f, v1, gd, lin_decrease);
+        let model = self.merit.model(self.e.f, (v1, vmax), gd, lin_decrease);
         let xt = self.step_to(&step.d, 1.0);
-        let (et, ph) = self.trial(&xt);
+        let (et, t) = self.trial(&xt);
         // near-feasible objective test (as a filter would): both iterates
         // feasible to tolerance and the objective not worse; this keeps the
         // QP's own feasibility error (~1e-10 per row, summed and multiplied
         // by mu) from blocking the last steps
-        let (_, vt_max) = violation(&et.c, &self.l, &self.u);
         let feasible_ok = vmax <= self.s.tol_primal
-            && vt_max <= self.s.tol_primal
+            && t.violation <= self.s.tol_primal
             && et.f <= self.e.f + model.noise;
-        if self.merit.accepts(&model, 1.0, ph) || feasible_ok {
+        if self.merit.accepts(&model, 1.0, &t) || feasible_ok {
             let step_norm = inf_norm(&step.d);
             return Some(Accepted {
                 x: xt,
@@ -671,8 +674,8 @@ impl<'a> Solver<'a> {
         self.merit
             .backtrack(&model, self.s.line_search.backtrack, min_step, |a| {
                 let xt = self.step_to(&step.d, a);
-                let (et, ph) = self.trial(&xt);
-                ((xt, et), ph)
+                let (et, t) = self.trial(&xt);
+                ((xt, et), t)
             })
             .map(|(alpha, (x, e))| Accepted {
                 x,
@@ -724,8 +727,10 @@ impl<'a> Solver<'a> {
             },
         };
         let xs = self.step_to(&dsoc, 1.0);
-        let (es, phs) = self.trial(&xs);
-        if phs <= model.phi_ref + self.s.line_search.armijo * model.slope.min(0.0) {
+        let (es, ts) = self.trial(&xs);
+        if ts.phi <= model.phi_ref + self.s.line_search.armijo * model.slope.min(0.0)
+            || self.merit.objective_step(model, 1.0, &ts)
+        {
             let step_norm = inf_norm(&dsoc);
             return Some(Accepted {
                 x: xs,
