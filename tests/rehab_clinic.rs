@@ -1,22 +1,27 @@
-//! A clinician's case the SQP did not finish before (issue 12): an adult
-//! leg from mass and height, two weeks after an ACL reconstruction. Every
-//! schedule of both legs must end at a KKT point, and the prescribed one
-//! must be SAFE.
+//! Issue 12's rehab cases: the clinician's problems the SQP did not finish
+//! before (an adult leg from mass and height two weeks after an ACL
+//! reconstruction, SAFE with every schedule at a KKT point; the free
+//! optimum of the 1 Hz / 10 N kick), and its bound on the SQP's effort in
+//! rehab_knee and rehab_hip.
 
 use std::path::Path;
-use swimleg::app::rehab_task::{setup, solve_leg};
+use swimleg::app::rehab_task::{setup, solve_leg, RehabSetup};
 use swimleg::spec::problem::load;
 use swimleg::spec::rehab::Role;
 use swimleg::sqp::SqpStatus;
 
+/// The rehab setup of the shipped problem `problems/<name>.json`.
+fn shipped(name: &str) -> RehabSetup {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("problems")
+        .join(format!("{name}.json"));
+    let p = load(&file).unwrap();
+    setup(&p, &file).unwrap()
+}
+
 #[test]
 fn adult_acl_kick_converges_on_both_legs_and_is_safe() {
-    let file = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/problems/rehab_acl_adult.json"
-    ));
-    let p = load(file).unwrap();
-    let s = setup(&p, file).unwrap();
+    let s = shipped("rehab_acl_adult");
     for role in [Role::Operated, Role::Healthy] {
         let leg = solve_leg(&s, role).unwrap().report;
         for sched in [&leg.prescribed, &leg.reference] {
@@ -46,11 +51,7 @@ fn adult_acl_kick_converges_on_both_legs_and_is_safe() {
 #[test]
 fn every_leg_solve_of_rehab_knee_and_rehab_hip_takes_at_most_80_iterations() {
     for name in ["rehab_knee", "rehab_hip"] {
-        let file = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("problems")
-            .join(format!("{name}.json"));
-        let p = load(&file).unwrap();
-        let s = setup(&p, &file).unwrap();
+        let s = shipped(name);
         for role in [Role::Operated, Role::Healthy] {
             let leg = solve_leg(&s, role).unwrap().report;
             for sched in [&leg.prescribed, &leg.reference] {
@@ -73,12 +74,7 @@ fn every_leg_solve_of_rehab_knee_and_rehab_hip_takes_at_most_80_iterations() {
 /// at a KKT point (the operated leg's did before).
 #[test]
 fn free_optimum_of_the_healthy_leg_of_the_1hz_10n_kick_converges() {
-    let file = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/problems/rehab_knee_1hz_10n.json"
-    ));
-    let p = load(file).unwrap();
-    let s = setup(&p, file).unwrap();
+    let s = shipped("rehab_knee_1hz_10n");
     let leg = solve_leg(&s, Role::Healthy).unwrap().report;
     let sched = &leg.reference;
     assert_eq!(

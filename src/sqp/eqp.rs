@@ -371,45 +371,66 @@ impl EqpSolver {
         };
         let mut x = rhs.to_vec();
         solve(&mut x);
-        // iterative refinement against the system without -delta_c, until
-        // the residual is at round-off or stops shrinking
-        let scale = 1.0 + inf_norm(rhs);
-        let mut last = f64::INFINITY;
-        // the unregularised matrix's nonzero entries (upper triangle):
-        // structural zeros (rows outside the working set) and the static
-        // regularisation of the working rows drop out
-        let entries: Vec<(usize, usize, f64)> = p
-            .idx
-            .iter()
-            .zip(&vals)
-            .filter(|&(pair, &v)| {
-                v != 0.0 && !(pair.row == pair.col && pair.row >= n && active[pair.row - n])
-            })
-            .map(|(pair, &v)| (pair.row, pair.col, v))
-            .collect();
-        let mut r = vec![0.0; rhs.len()];
-        for _ in 0..self.settings.refinement_steps {
-            r.copy_from_slice(rhs);
-            for &(i, j, v) in &entries {
-                r[i] -= v * x[j];
-                if i != j {
-                    r[j] -= v * x[i];
-                }
-            }
-            let res = inf_norm(&r);
-            if res <= REFINED * scale || res > 0.5 * last {
-                break;
-            }
-            last = res;
-            solve(&mut r);
-            for (xi, ri) in x.iter_mut().zip(&r) {
-                *xi += ri;
-            }
-        }
+        // refined against the system without -delta_c
+        let entries = unregularised_entries(p, &vals, active, n);
+        refine(&mut x, rhs, &entries, self.settings.refinement_steps, solve);
         if x.iter().all(|v| v.is_finite()) {
             Ok(Some(x))
         } else {
             Ok(None)
+        }
+    }
+}
+
+/// The nonzero upper-triangle entries `(row, col, value)` of the KKT matrix
+/// without its static regularisation: the structural zeros of the rows
+/// outside the working set and the `-delta_c` of the working rows drop out.
+fn unregularised_entries(
+    p: &Pattern,
+    vals: &[f64],
+    active: &[bool],
+    n: usize,
+) -> Vec<(usize, usize, f64)> {
+    p.idx
+        .iter()
+        .zip(vals)
+        .filter(|&(pair, &v)| {
+            v != 0.0 && !(pair.row == pair.col && pair.row >= n && active[pair.row - n])
+        })
+        .map(|(pair, &v)| (pair.row, pair.col, v))
+        .collect()
+}
+
+/// Iterative refinement of `x` for `A x = rhs`, `A` the symmetric matrix of
+/// `entries` (upper triangle) and `solve` the regularised factor's solve:
+/// at most `steps` corrections, until the residual is at round-off or
+/// stops halving.
+fn refine(
+    x: &mut [f64],
+    rhs: &[f64],
+    entries: &[(usize, usize, f64)],
+    steps: usize,
+    mut solve: impl FnMut(&mut Vec<f64>),
+) {
+    let scale = 1.0 + inf_norm(rhs);
+    let mut last = f64::INFINITY;
+    let mut r = vec![0.0; rhs.len()];
+    for _ in 0..steps {
+        r.copy_from_slice(rhs);
+        for &(i, j, v) in entries {
+            r[i] -= v * x[j];
+            if i != j {
+                r[j] -= v * x[i];
+            }
+        }
+        let res = inf_norm(&r);
+        if res <= REFINED * scale || res > 0.5 * last {
+            break;
+        }
+        last = res;
+        solve(&mut r);
+        for (xi, ri) in x.iter_mut().zip(&r) {
+            *xi += ri;
         }
     }
 }
