@@ -635,8 +635,9 @@ impl<'a> Solver<'a> {
         self.x.iter().zip(d).map(|(xi, di)| xi + a * di).collect()
     }
 
-    /// Line search on the l1 merit: the full step, a second-order
-    /// correction, then halving down to `min_step`.
+    /// Line search on the l1 merit, or near feasibility on the objective
+    /// ([`Merit::accepts`]): the full step, a second-order correction, then
+    /// halving down to `min_step`.
     fn line_search(&mut self, step: &Step, v1: f64, vmax: f64, min_step: f64) -> Option<Accepted> {
         self.merit.update_penalty(inf_norm(&step.lambda));
         let gd: f64 = self.e.g.iter().zip(&step.d).map(|(a, b)| a * b).sum();
