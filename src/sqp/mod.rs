@@ -490,13 +490,13 @@ impl<'a> Solver<'a> {
         // once per Newton step: a working set whose step misses its rows is
         // solved again with the smaller regularisation of dependent rows
         let mut reg = Regularization::Usual;
+        let at = PointValues {
+            g: &self.e.g,
+            c: &self.e.c,
+            jac: &self.e.jac,
+            hess: &self.hess_exact,
+        };
         let mut st = loop {
-            let at = PointValues {
-                g: &self.e.g,
-                c: &self.e.c,
-                jac: &self.e.jac,
-                hess: &self.hess_exact,
-            };
             let st = self.eqp.solve(nlp, &rows, &at, reg).ok()?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
                 QpCheck::Solution => {
@@ -729,9 +729,12 @@ impl<'a> Solver<'a> {
         };
         let xs = self.step_to(&dsoc, 1.0);
         let (es, ts) = self.trial(&xs);
-        if ts.phi <= model.phi_ref + self.s.line_search.armijo * model.slope.min(0.0)
-            || self.merit.objective_step(model, 1.0, &ts)
-        {
+        // the full step's test, without its round-off allowance
+        let exact = MeritModel {
+            noise: 0.0,
+            ..*model
+        };
+        if self.merit.accepts(&exact, 1.0, &ts) {
             let step_norm = inf_norm(&dsoc);
             return Some(Accepted {
                 x: xs,
