@@ -513,12 +513,9 @@ fn gauss_newton_hessian_is_the_objective_hessian() {
 #[test]
 fn exact_hessian_is_the_convexified_lagrangian_hessian() {
     // finite differences of grad f + J^T lambda, per point block, convexified;
-    // the power's tau-w curvature is outside the block pattern and is left
-    // out of the model by design (transcription/nlp.rs), so cases with
-    // power terms are not compared here
-    let no_power =
-        |c: &Case| c.t.nlp.cycle.power_weight == 0.0 && c.t.nlp.cycle.max_mean_power.is_none();
-    for case in cases().into_iter().filter(no_power) {
+    // the mean power's (w, tau) curvature lies outside the blocks and the
+    // convexified model leaves it out (exact_hessian_holds_the_mean_powers_curvature)
+    for case in cases() {
         let nlp = &case.t.nlp;
         let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 5);
         let x = random_x(nlp, &mut rng);
@@ -582,6 +579,62 @@ fn exact_hessian_is_the_convexified_lagrangian_hessian() {
             }
         }
         report("exact (convexified) Hessian", &case.name, &bad);
+    }
+}
+
+/// The exact model holds the whole Lagrangian Hessian off the point blocks:
+/// the mean power's (w, tau) cross terms (its objective term and its row)
+/// against finite differences of grad f + J^T lambda; without them the
+/// Newton steps of a problem with an active power cap converge only
+/// linearly (issue 12's meniscus case: 800 iterations, 142 with them).
+#[test]
+fn exact_hessian_holds_the_mean_powers_curvature() {
+    let with_power = |c: &Case| c.t.nlp.cycle.has_power();
+    let cases: Vec<Case> = cases().into_iter().filter(with_power).collect();
+    assert!(!cases.is_empty(), "no case with a power term or row");
+    for case in cases {
+        let nlp = &case.t.nlp;
+        let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 9);
+        let x = random_x(nlp, &mut rng);
+        let m = num_constraints(nlp);
+        let lambda: Vec<f64> = (0..m).map(|_| uniform(&mut rng, -50.0, 50.0)).collect();
+        let grad_l = |x: &[f64]| -> Vec<f64> {
+            let mut g = gradient(nlp, x);
+            for (r, row) in dense_jacobian(nlp, x).iter().enumerate() {
+                for (c, v) in row.iter().enumerate() {
+                    g[c] += lambda[r] * v;
+                }
+            }
+            g
+        };
+        let fd = fd_columns(&x, grad_l);
+        let (h, mask) = dense_hessian(nlp, &x, &lambda, HessianModel::Exact);
+        let mut bad = Vec::new();
+        let mut nonzero = 0;
+        for p in 0..nlp.num_points() {
+            for j in 0..NSEG {
+                for i in 0..NSEG {
+                    let (r, c) = (p * NV + W + j, p * NV + TAU + i);
+                    let num = 0.5 * (fd[c][r] + fd[r][c]);
+                    if num.abs() > 1e-9 {
+                        nonzero += 1;
+                        if !mask[r][c] {
+                            bad.push(format!(
+                                "point {p} H[w{j}, tau{i}] = {num:.3e} outside the pattern"
+                            ));
+                        }
+                    }
+                    if !close(h[r][c], num, RTOL, ATOL) {
+                        bad.push(format!(
+                            "point {p} H[w{j}, tau{i}]: analytic {:.10e}, fd {num:.10e}",
+                            h[r][c]
+                        ));
+                    }
+                }
+            }
+        }
+        assert!(nonzero > 0, "[{}] no power curvature to compare", case.name);
+        report("exact Hessian's power terms", &case.name, &bad);
     }
 }
 

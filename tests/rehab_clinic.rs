@@ -1,8 +1,8 @@
 //! Issue 12's rehab cases: the clinician's problems the SQP did not finish
 //! before (an adult leg from mass and height two weeks after an ACL
 //! reconstruction, SAFE with every schedule at a KKT point; the free
-//! optimum of the 1 Hz / 10 N kick), and its bound on the SQP's effort in
-//! rehab_knee and rehab_hip.
+//! optima of the 1 Hz / 10 N kick and of the meniscus repair under a power
+//! cap), and its bound on the SQP's effort in rehab_knee and rehab_hip.
 
 use std::path::Path;
 use swimleg::app::rehab_task::{setup, solve_leg, RehabSetup};
@@ -85,4 +85,32 @@ fn free_optimum_of_the_healthy_leg_of_the_1hz_10n_kick_converges() {
         sched.message,
         sched.iterations
     );
+}
+
+/// The clinician's meniscus repair (problems/rehab_meniscus.json: the
+/// surgeon's knee 0-45 and hip -10..25 deg, 3 deg margin, 15 W per leg):
+/// the healthy leg's free optimum stopped at the iteration limit (800),
+/// its Newton steps converging only linearly on the active power cap
+/// while the exact Hessian lacked the power's (w, tau) curvature. It ends
+/// at a KKT point, on the cap, with the thrust it was asked for.
+#[test]
+fn free_optimum_of_the_healthy_leg_of_the_meniscus_kick_converges_on_its_power_cap() {
+    let s = shipped("rehab_meniscus");
+    let leg = solve_leg(&s, Role::Healthy).unwrap().report;
+    let sched = &leg.reference;
+    assert_eq!(
+        sched.status,
+        SqpStatus::Converged,
+        "{}: {} after {} iterations",
+        sched.label,
+        sched.message,
+        sched.iterations
+    );
+    let cap = s.spec.intensity.max_mean_power.unwrap();
+    assert!(
+        sched.mean_power <= cap + 1e-6 && sched.mean_power > cap - 1e-3,
+        "mean power {} W, cap {cap} W",
+        sched.mean_power
+    );
+    assert!(sched.mean_thrust >= 0.5 * s.spec.target_thrust - 1e-6);
 }

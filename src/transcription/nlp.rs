@@ -132,6 +132,11 @@ pub enum CycleRow {
 }
 
 impl CycleTerms {
+    /// Whether the mean power enters, as a term or a row.
+    pub fn has_power(&self) -> bool {
+        self.power_weight != 0.0 || self.max_mean_power.is_some()
+    }
+
     /// The rows, in order.
     pub fn rows(&self) -> Vec<CycleRow> {
         let mut v = Vec::new();
@@ -332,7 +337,7 @@ impl<const N: usize> CollocationNlp<N> {
             linear,
         } = rows;
         let (jac_pattern, linear_offset) = Self::jacobian_pattern(convention, np, n_dyn, &linear);
-        let hess_pattern = Self::hessian_pattern(np);
+        let hess_pattern = Self::hessian_pattern(np, convention, false);
         Self {
             chain,
             convention,
@@ -395,9 +400,15 @@ impl<const N: usize> CollocationNlp<N> {
     }
 
     /// Hessian pattern: per point the upper triangle of the `(phi, w, a)`
-    /// block, plus the torque diagonal.
-    fn hessian_pattern(np: usize) -> Vec<(usize, usize)> {
-        let (var, TAU) = (Layout::<N>::var, Self::TAU);
+    /// block, the torque diagonal and, when the NLP has a mean-power term
+    /// or row (`power`), the `(w, tau)` entries of its curvature
+    /// ([`Self::power_cross_terms`]).
+    fn hessian_pattern(
+        np: usize,
+        convention: TorqueConvention,
+        power: bool,
+    ) -> Vec<(usize, usize)> {
+        let (var, W, TAU) = (Layout::<N>::var, Self::W, Self::TAU);
         let mut hess_pattern = Vec::with_capacity(np * (9 * N * N + 5 * N) / 2);
         for p in 0..np {
             for c in 0..3 * N {
@@ -409,8 +420,25 @@ impl<const N: usize> CollocationNlp<N> {
                 let v = var(p, TAU, i);
                 hess_pattern.push((v, v));
             }
+            if power {
+                for (j, i, _) in Self::power_cross_terms(convention) {
+                    hess_pattern.push((var(p, W, j), var(p, TAU, i)));
+                }
+            }
         }
         hess_pattern
+    }
+
+    /// The nonzero second derivatives `d^2 (Q(tau) . w) / (d w_j d tau_i) =
+    /// B_ji` as `(j, i, B_ji)`, `Q = B tau` (the identity for absolute
+    /// torques; `Q_j = tau_j - tau_{j+1}` for joint torques). The mean power
+    /// is bilinear in `(tau, w)`: this is all its curvature.
+    fn power_cross_terms(convention: TorqueConvention) -> Vec<(usize, usize, f64)> {
+        let mut terms: Vec<_> = (0..N).map(|i| (i, i, 1.0)).collect();
+        if convention == TorqueConvention::Joint {
+            terms.extend((1..N).map(|i| (i - 1, i, -1.0)));
+        }
+        terms
     }
 
     /// The same NLP with the torques of `joints` restricted to
@@ -496,6 +524,8 @@ impl<const N: usize> CollocationNlp<N> {
                 }
             }
         }
+        self.hess_pattern =
+            Self::hessian_pattern(self.num_points(), self.convention, cycle.has_power());
         self.cycle = cycle;
         self
     }
@@ -880,6 +910,23 @@ impl<const N: usize> Nlp for CollocationNlp<N> {
     fn hessian_values(&self, x: &[f64], lambda: &[f64], model: HessianModel, vals: &mut [f64]) {
         let o = &self.objective;
         let mut k = 0;
+        // the mean power's weight in the Lagrangian (its term and its row);
+        // its curvature is a (w, tau) cross term, indefinite, so only the
+        // exact model has it (the convexified one clips per (phi, w, a) block)
+        let power_terms = match self.cycle.has_power() {
+            true => Self::power_cross_terms(self.convention),
+            false => Vec::new(),
+        };
+        let mut power_weight = 0.0;
+        if model == HessianModel::Exact {
+            power_weight = self.cycle.power_weight;
+            for (r, row) in self.cycle.rows().into_iter().enumerate() {
+                if row == CycleRow::Power {
+                    power_weight += lambda[self.cycle_start + r];
+                }
+            }
+        }
+        let horizon = self.horizon();
         for p in 0..self.num_points() {
             let v = self.point(x, p);
             let mut blk = SMatrix::<f64, 12, 12>::zeros();
@@ -890,8 +937,7 @@ impl<const N: usize> Nlp for CollocationNlp<N> {
             if matches!(model, HessianModel::ExactConvexified | HessianModel::Exact) {
                 let lam = SVector::<f64, N>::from_fn(|i, _| lambda[p * N + i]);
                 blk += self.residual_hessian(&v, &lam);
-                // the thrust's curvature (objective term and row); the power's
-                // is a tau-w cross term outside the block pattern, left out
+                // the thrust's curvature (objective term and row)
                 let mut wt = -self.cycle.thrust_weight;
                 for (r, row) in self.cycle.rows().into_iter().enumerate() {
                     if row == CycleRow::Thrust {
@@ -919,6 +965,11 @@ impl<const N: usize> Nlp for CollocationNlp<N> {
             }
             for _ in 0..N {
                 vals[k] = effort;
+                k += 1;
+            }
+            let scale = power_weight * self.weights[p] / horizon;
+            for &(_, _, b) in &power_terms {
+                vals[k] = scale * b;
                 k += 1;
             }
         }
