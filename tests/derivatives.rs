@@ -21,7 +21,7 @@ mod common;
 
 use common::nlp_check::{
     check_gradient, check_hessian_pattern, check_jacobian, check_linear_rows, close, constraints,
-    dense_jacobian, fd_columns, gradient, num_constraints, report, ATOL, RTOL, STEP,
+    fd_columns, gradient, lagrangian_gradient, num_constraints, report, ATOL, RTOL, STEP,
 };
 use common::uniform;
 
@@ -521,17 +521,7 @@ fn exact_hessian_is_the_convexified_lagrangian_hessian() {
         let x = random_x(nlp, &mut rng);
         let m = num_constraints(nlp);
         let lambda: Vec<f64> = (0..m).map(|_| uniform(&mut rng, -50.0, 50.0)).collect();
-        let grad_l = |x: &[f64]| -> Vec<f64> {
-            let mut g = gradient(nlp, x);
-            let j = dense_jacobian(nlp, x);
-            for (r, row) in j.iter().enumerate() {
-                for (c, v) in row.iter().enumerate() {
-                    g[c] += lambda[r] * v;
-                }
-            }
-            g
-        };
-        let fd = fd_columns(&x, grad_l);
+        let fd = fd_columns(&x, |x| lagrangian_gradient(nlp, x, &lambda));
         let (h, mask) = dense_hessian(nlp, &x, &lambda, HessianModel::ExactConvexified);
         let mut bad = Vec::new();
         // nothing couples different points
@@ -598,16 +588,7 @@ fn exact_hessian_holds_the_mean_powers_curvature() {
         let x = random_x(nlp, &mut rng);
         let m = num_constraints(nlp);
         let lambda: Vec<f64> = (0..m).map(|_| uniform(&mut rng, -50.0, 50.0)).collect();
-        let grad_l = |x: &[f64]| -> Vec<f64> {
-            let mut g = gradient(nlp, x);
-            for (r, row) in dense_jacobian(nlp, x).iter().enumerate() {
-                for (c, v) in row.iter().enumerate() {
-                    g[c] += lambda[r] * v;
-                }
-            }
-            g
-        };
-        let fd = fd_columns(&x, grad_l);
+        let fd = fd_columns(&x, |x| lagrangian_gradient(nlp, x, &lambda));
         let (h, mask) = dense_hessian(nlp, &x, &lambda, HessianModel::Exact);
         let mut bad = Vec::new();
         let mut nonzero = 0;

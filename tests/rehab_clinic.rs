@@ -6,6 +6,7 @@
 
 use std::path::Path;
 use swimleg::app::rehab_task::{setup, solve_leg, RehabSetup};
+use swimleg::rehab::verdict::ScheduleReport;
 use swimleg::spec::problem::load;
 use swimleg::spec::rehab::Role;
 use swimleg::sqp::SqpStatus;
@@ -67,16 +68,10 @@ fn every_leg_solve_of_rehab_knee_and_rehab_hip_takes_at_most_80_iterations() {
     }
 }
 
-/// The clinician's 1 Hz / 10 N kick (problems/rehab_knee_1hz_10n.json):
-/// the healthy leg's free optimum stopped at the iteration limit (800),
-/// the Gauss-Newton QP steps crawling along a valley where the l1 merit's
-/// penalty refused the Newton steps; with the objective acceptance it ends
-/// at a KKT point (the operated leg's did before).
-#[test]
-fn free_optimum_of_the_healthy_leg_of_the_1hz_10n_kick_converges() {
-    let s = shipped("rehab_knee_1hz_10n");
-    let leg = solve_leg(&s, Role::Healthy).unwrap().report;
-    let sched = &leg.reference;
+/// The healthy leg's free optimum (the reference schedule), asserted to
+/// end at a KKT point.
+fn healthy_free_optimum_at_a_kkt_point(s: &RehabSetup) -> ScheduleReport {
+    let sched = solve_leg(s, Role::Healthy).unwrap().report.reference;
     assert_eq!(
         sched.status,
         SqpStatus::Converged,
@@ -85,6 +80,17 @@ fn free_optimum_of_the_healthy_leg_of_the_1hz_10n_kick_converges() {
         sched.message,
         sched.iterations
     );
+    sched
+}
+
+/// The clinician's 1 Hz / 10 N kick (problems/rehab_knee_1hz_10n.json):
+/// the healthy leg's free optimum stopped at the iteration limit (800),
+/// the Gauss-Newton QP steps crawling along a valley where the l1 merit's
+/// penalty refused the Newton steps; with the objective acceptance it ends
+/// at a KKT point (the operated leg's did before).
+#[test]
+fn free_optimum_of_the_healthy_leg_of_the_1hz_10n_kick_converges() {
+    healthy_free_optimum_at_a_kkt_point(&shipped("rehab_knee_1hz_10n"));
 }
 
 /// The clinician's meniscus repair (problems/rehab_meniscus.json: the
@@ -96,16 +102,7 @@ fn free_optimum_of_the_healthy_leg_of_the_1hz_10n_kick_converges() {
 #[test]
 fn free_optimum_of_the_healthy_leg_of_the_meniscus_kick_converges_on_its_power_cap() {
     let s = shipped("rehab_meniscus");
-    let leg = solve_leg(&s, Role::Healthy).unwrap().report;
-    let sched = &leg.reference;
-    assert_eq!(
-        sched.status,
-        SqpStatus::Converged,
-        "{}: {} after {} iterations",
-        sched.label,
-        sched.message,
-        sched.iterations
-    );
+    let sched = healthy_free_optimum_at_a_kkt_point(&s);
     let cap = s.spec.intensity.max_mean_power.unwrap();
     assert!(
         sched.mean_power <= cap + 1e-6 && sched.mean_power > cap - 1e-3,

@@ -550,6 +550,19 @@ impl<const N: usize> CollocationNlp<N> {
         f / self.horizon()
     }
 
+    /// The Lagrangian's weight on a horizon mean (`L = f + lambda^T c`): its
+    /// objective weight (the thrust's enters subtracted) plus the
+    /// multiplier of its row, if it has one.
+    fn lagrangian_weight(&self, mean: CycleRow, lambda: &[f64]) -> f64 {
+        let objective = match mean {
+            CycleRow::Thrust => -self.cycle.thrust_weight,
+            CycleRow::Power => self.cycle.power_weight,
+        };
+        let rows = self.cycle.rows().into_iter().enumerate();
+        rows.filter(|&(_, row)| row == mean)
+            .fold(objective, |w, (r, _)| w + lambda[self.cycle_start + r])
+    }
+
     /// Mean mechanical power of the torques over the horizon (W).
     pub fn mean_power(&self, x: &[f64]) -> f64 {
         let mut f = 0.0;
@@ -910,22 +923,19 @@ impl<const N: usize> Nlp for CollocationNlp<N> {
     fn hessian_values(&self, x: &[f64], lambda: &[f64], model: HessianModel, vals: &mut [f64]) {
         let o = &self.objective;
         let mut k = 0;
-        // the mean power's weight in the Lagrangian (its term and its row);
-        // its curvature is a (w, tau) cross term, indefinite, so only the
-        // exact model has it (the convexified one clips per (phi, w, a) block)
-        let power_terms = match self.cycle.has_power() {
-            true => Self::power_cross_terms(self.convention),
-            false => Vec::new(),
+        let thrust_weight = self.lagrangian_weight(CycleRow::Thrust, lambda);
+        // the mean power's curvature is a (w, tau) cross term, indefinite,
+        // so only the exact model has it (the convexified one clips per
+        // (phi, w, a) block)
+        let power_terms = if self.cycle.has_power() {
+            Self::power_cross_terms(self.convention)
+        } else {
+            Vec::new()
         };
-        let mut power_weight = 0.0;
-        if model == HessianModel::Exact {
-            power_weight = self.cycle.power_weight;
-            for (r, row) in self.cycle.rows().into_iter().enumerate() {
-                if row == CycleRow::Power {
-                    power_weight += lambda[self.cycle_start + r];
-                }
-            }
-        }
+        let power_weight = match model {
+            HessianModel::Exact => self.lagrangian_weight(CycleRow::Power, lambda),
+            _ => 0.0,
+        };
         let horizon = self.horizon();
         for p in 0..self.num_points() {
             let v = self.point(x, p);
@@ -938,17 +948,11 @@ impl<const N: usize> Nlp for CollocationNlp<N> {
                 let lam = SVector::<f64, N>::from_fn(|i, _| lambda[p * N + i]);
                 blk += self.residual_hessian(&v, &lam);
                 // the thrust's curvature (objective term and row)
-                let mut wt = -self.cycle.thrust_weight;
-                for (r, row) in self.cycle.rows().into_iter().enumerate() {
-                    if row == CycleRow::Thrust {
-                        wt += lambda[self.cycle_start + r];
-                    }
-                }
-                if wt != 0.0 && self.chain.water.is_some() {
+                if thrust_weight != 0.0 && self.chain.water.is_some() {
                     let h = self.thrust_hessian_at(x, p);
                     for a in 0..2 * N {
                         for b in 0..2 * N {
-                            blk[(a, b)] += wt * h[(a, b)];
+                            blk[(a, b)] += thrust_weight * h[(a, b)];
                         }
                     }
                 }

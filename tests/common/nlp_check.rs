@@ -87,6 +87,17 @@ pub fn dense_jacobian(nlp: &dyn Nlp, x: &[f64]) -> Vec<Vec<f64>> {
     j
 }
 
+/// `grad f + J^T lambda` from the gradient and the dense Jacobian.
+pub fn lagrangian_gradient(nlp: &dyn Nlp, x: &[f64], lambda: &[f64]) -> Vec<f64> {
+    let mut g = gradient(nlp, x);
+    for (r, row) in dense_jacobian(nlp, x).iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            g[c] += lambda[r] * v;
+        }
+    }
+    g
+}
+
 /// The objective gradient against central differences.
 pub fn check_gradient(nlp: &dyn Nlp, x: &[f64], case: &str) {
     let g = gradient(nlp, x);
