@@ -138,6 +138,17 @@ fn random_x(nlp: &CollocationNlp, rng: &mut ChaCha8Rng) -> Vec<f64> {
     x
 }
 
+/// A random point ([`random_x`]) and random multipliers in [-50, 50], one
+/// per constraint row, drawn in that order from `seed`.
+fn random_point_and_multipliers(nlp: &CollocationNlp, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let x = random_x(nlp, &mut rng);
+    let lambda = (0..num_constraints(nlp))
+        .map(|_| uniform(&mut rng, -50.0, 50.0))
+        .collect();
+    (x, lambda)
+}
+
 // ---------------------------------------------------------------------------
 // Numerical derivatives of the NLP functions
 // ---------------------------------------------------------------------------
@@ -440,11 +451,7 @@ fn hessian_support_holds_every_nonzero_of_its_model() {
     for case in cases() {
         let nlp = &case.t.nlp;
         let pat = nlp.hessian_pattern();
-        let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 7);
-        let x = random_x(nlp, &mut rng);
-        let lambda: Vec<f64> = (0..num_constraints(nlp))
-            .map(|_| uniform(&mut rng, -50.0, 50.0))
-            .collect();
+        let (x, lambda) = random_point_and_multipliers(nlp, case.seed + 7);
         for model in [
             HessianModel::GaussNewton,
             HessianModel::Exact,
@@ -485,11 +492,7 @@ fn gauss_newton_hessian_is_the_objective_hessian() {
     for case in cases().into_iter().filter(quadratic) {
         let nlp = &case.t.nlp;
         check_hessian_pattern(nlp, &case.name);
-        let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 4);
-        let x = random_x(nlp, &mut rng);
-        let lambda: Vec<f64> = (0..num_constraints(nlp))
-            .map(|_| uniform(&mut rng, -50.0, 50.0))
-            .collect();
+        let (x, lambda) = random_point_and_multipliers(nlp, case.seed + 4);
         let (h, mask) = dense_hessian(nlp, &x, &lambda, HessianModel::GaussNewton);
         let fd = fd_columns(&x, |x| gradient(nlp, x));
         let mut bad = Vec::new();
@@ -517,10 +520,7 @@ fn exact_hessian_is_the_convexified_lagrangian_hessian() {
     // convexified model leaves it out (exact_hessian_holds_the_mean_powers_curvature)
     for case in cases() {
         let nlp = &case.t.nlp;
-        let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 5);
-        let x = random_x(nlp, &mut rng);
-        let m = num_constraints(nlp);
-        let lambda: Vec<f64> = (0..m).map(|_| uniform(&mut rng, -50.0, 50.0)).collect();
+        let (x, lambda) = random_point_and_multipliers(nlp, case.seed + 5);
         let fd = fd_columns(&x, |x| lagrangian_gradient(nlp, x, &lambda));
         let (h, mask) = dense_hessian(nlp, &x, &lambda, HessianModel::ExactConvexified);
         let mut bad = Vec::new();
@@ -584,10 +584,7 @@ fn exact_hessian_holds_the_mean_powers_curvature() {
     assert!(!cases.is_empty(), "no case with a power term or row");
     for case in cases {
         let nlp = &case.t.nlp;
-        let mut rng = ChaCha8Rng::seed_from_u64(case.seed + 9);
-        let x = random_x(nlp, &mut rng);
-        let m = num_constraints(nlp);
-        let lambda: Vec<f64> = (0..m).map(|_| uniform(&mut rng, -50.0, 50.0)).collect();
+        let (x, lambda) = random_point_and_multipliers(nlp, case.seed + 9);
         let fd = fd_columns(&x, |x| lagrangian_gradient(nlp, x, &lambda));
         let (h, mask) = dense_hessian(nlp, &x, &lambda, HessianModel::Exact);
         let mut bad = Vec::new();

@@ -430,15 +430,17 @@ impl<const N: usize> CollocationNlp<N> {
     }
 
     /// The nonzero second derivatives `d^2 (Q(tau) . w) / (d w_j d tau_i) =
-    /// B_ji` as `(j, i, B_ji)`, `Q = B tau` (the identity for absolute
-    /// torques; `Q_j = tau_j - tau_{j+1}` for joint torques). The mean power
-    /// is bilinear in `(tau, w)`: this is all its curvature.
+    /// B_ji` as `(j, i, B_ji)`, `Q = B tau`: the negated torque entries of
+    /// residual row `j` ([`torque_cols`]). The mean power is bilinear in
+    /// `(tau, w)`: this is all its curvature.
     fn power_cross_terms(convention: TorqueConvention) -> Vec<(usize, usize, f64)> {
-        let mut terms: Vec<_> = (0..N).map(|i| (i, i, 1.0)).collect();
-        if convention == TorqueConvention::Joint {
-            terms.extend((1..N).map(|i| (i - 1, i, -1.0)));
-        }
-        terms
+        (0..N)
+            .flat_map(|j| {
+                torque_cols::<N>(convention, j)
+                    .into_iter()
+                    .map(move |(i, s)| (j, i, -s))
+            })
+            .collect()
     }
 
     /// The same NLP with the torques of `joints` restricted to
