@@ -104,6 +104,20 @@ fn b1_hermite_simpson_n50_matches_ipopt() {
     );
 }
 
+/// At N = 200 the working-set Newton steps, taken short of their QP's
+/// solution, once cycled through seven iterates until max_iterations; the
+/// filter on such steps (sqp/linesearch.rs) ends the cycle.
+#[test]
+fn b1_hermite_simpson_n200_matches_ipopt() {
+    check(
+        B1,
+        "problems/bench_b1.json",
+        "B1",
+        Scheme::HermiteSimpson,
+        200,
+    );
+}
+
 #[test]
 fn b2_trapezoidal_n50_matches_ipopt() {
     check(B2, "problems/bench_b2.json", "B2", Scheme::Trapezoidal, 50);

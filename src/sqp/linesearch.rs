@@ -5,7 +5,11 @@
 //! Biegler 2006, Sec. 2.3): a step that decreases the objective by the
 //! Armijo fraction of its slope passes while the violation stays below
 //! [`LineSearchSettings::objective_violation`], whatever the penalty makes
-//! of the violation's change. That bound stands in for IPOPT's filter.
+//! of the violation's change. Both tests answer to IPOPT's filter (Sec.
+//! 2.3 there): a trial point that is no better in objective nor in
+//! violation than an iterate the merit test moved away from is refused, so
+//! that the non-monotone merit and the objective acceptance cannot hand
+//! the iterates back and forth in a cycle.
 
 /// Line-search constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +42,13 @@ pub struct LineSearchSettings {
     /// crawl with mu ~ 6 ||lambda||) converges in 316 iterations, not
     /// at the limit of 800; rehab_knee's solves are unchanged.
     pub objective_violation: f64,
+    /// The filter's margin on the violation (IPOPT's gamma_theta = 1e-5):
+    /// a point is admitted if its violation is below `1 - margin` times an
+    /// entry's...
+    pub filter_violation_margin: f64,
+    /// ... or its objective below the entry's by `margin` times the
+    /// entry's violation (IPOPT's gamma_phi = 1e-8).
+    pub filter_objective_margin: f64,
 }
 
 impl Default for LineSearchSettings {
@@ -51,17 +62,23 @@ impl Default for LineSearchSettings {
             penalty_margin: 1.1,
             penalty_raise: 1.5,
             objective_violation: 1e-3,
+            filter_violation_margin: 1e-5,
+            filter_objective_margin: 1e-8,
         }
     }
 }
 
-/// The merit function's state across iterations: penalty and the recent
-/// iterates' `(f, ||viol||_1)` for the non-monotone reference.
+/// The merit function's state across iterations: penalty, the recent
+/// iterates' `(f, ||viol||_1)` for the non-monotone reference, and the
+/// filter.
 #[derive(Debug, Clone)]
 pub struct Merit {
     /// Penalty `mu` on the l1 violation.
     pub mu: f64,
     recent: Vec<(f64, f64)>,
+    /// Filter entries `(f, max violation)`, margins applied: the iterates a
+    /// merit-accepted step left.
+    filter: Vec<(f64, f64)>,
     s: LineSearchSettings,
 }
 
@@ -82,6 +99,8 @@ pub struct MeritModel {
     pub gd: f64,
     /// Largest constraint violation at the current point.
     pub violation: f64,
+    /// Whether the filter judges the step too (see [`Merit::accepts`]).
+    pub filtered: bool,
 }
 
 /// What the acceptance tests need of a trial point.
@@ -101,6 +120,7 @@ impl Merit {
         Self {
             mu: 1.0,
             recent: Vec::new(),
+            filter: Vec::new(),
             s,
         }
     }
@@ -146,14 +166,41 @@ impl Merit {
             f,
             gd,
             violation: vmax,
+            filtered: false,
         }
     }
 
     /// Whether the trial point at step length `alpha` passes: the Armijo
-    /// test on the merit, or the objective acceptance.
+    /// test on the merit or the objective acceptance, and, for a
+    /// [`MeritModel::filtered`] step, the filter.
     pub fn accepts(&self, m: &MeritModel, alpha: f64, t: &Trial) -> bool {
-        t.phi <= m.phi_ref + self.s.armijo * alpha * m.slope.min(0.0) + m.noise
-            || self.objective_step(m, alpha, t)
+        (!m.filtered || self.filter_admits(t))
+            && (t.phi <= m.phi_ref + self.s.armijo * alpha * m.slope.min(0.0) + m.noise
+                || self.objective_step(m, alpha, t))
+    }
+
+    /// Whether the trial point improves on every filter entry in its
+    /// objective or its violation.
+    pub fn filter_admits(&self, t: &Trial) -> bool {
+        self.filter.iter().all(|&(f, v)| t.violation < v || t.f < f)
+    }
+
+    /// Record the step to `t` that [`Self::accepts`] passed at `alpha`
+    /// from the point of `m`: unless it was an objective step, that point
+    /// (with IPOPT's margins) joins the filter if it lies where objective
+    /// steps are taken (violation within
+    /// [`LineSearchSettings::objective_violation`]); farther out the
+    /// merit alone decides, as it converges there without the filter.
+    pub fn record_accepted(&mut self, m: &MeritModel, alpha: f64, t: &Trial) {
+        if m.filtered
+            && m.violation <= self.s.objective_violation
+            && !self.objective_step(m, alpha, t)
+        {
+            self.filter.push((
+                m.f - self.s.filter_objective_margin * m.violation,
+                (1.0 - self.s.filter_violation_margin) * m.violation,
+            ));
+        }
     }
 
     /// IPOPT's objective acceptance: both points within
@@ -168,7 +215,8 @@ impl Merit {
     }
 
     /// Backtracking from `first` (halving): the first step length whose
-    /// trial point (`trial(alpha)`) passes, with what `trial` returned, or `None`
+    /// trial point (`trial(alpha)`) passes, with what `trial` returned and
+    /// the trial point's values, or `None`
     /// once it would fall below `min_step` (for a QP step
     /// [`LineSearchSettings::min_step`], for a Newton step the SQP's own
     /// floor).
@@ -178,12 +226,12 @@ impl Merit {
         first: f64,
         min_step: f64,
         mut trial: impl FnMut(f64) -> (T, Trial),
-    ) -> Option<(f64, T)> {
+    ) -> Option<(f64, T, Trial)> {
         let mut a = first;
         while a >= min_step {
             let (t, point) = trial(a);
             if self.accepts(m, a, &point) {
-                return Some((a, t));
+                return Some((a, t, point));
             }
             a *= self.s.backtrack;
         }
@@ -218,7 +266,7 @@ mod tests {
         // Armijo test holds: a = 1/4 gives phi = 4 (1 - 2)^2... use the exact values
         let phi = |a: f64| 4.0 * (1.0 - 8.0 * a).powi(2);
         let model = m.model(4.0, (0.0, 0.0), -64.0, 0.0);
-        let (a, _) = m
+        let (a, _, _) = m
             .backtrack(&model, 1.0, 1e-10, |a| ((), feasible(phi(a))))
             .unwrap();
         // first halving with phi(a) <= phi_ref - 1e-4 * a * 64
@@ -320,5 +368,62 @@ mod tests {
             ..Default::default()
         });
         assert!(!off.objective_step(&model, 1.0, &t));
+    }
+
+    #[test]
+    fn filter_refuses_a_step_back_to_a_point_a_merit_step_left() {
+        // mu = 1e3. From A (f 10, violation 1e-4) a step short of its QP's
+        // solution, uphill in f (slope >= 0), reaches B (f 10.05,
+        // violation 2e-5): the merit falls from 10.1 to 10.07, so it
+        // passes, and A joins the filter. Back from B to A's values: the
+        // non-monotone merit (reference 10.1) would pass it, the filter
+        // does not; a step that solves its QP is not filtered.
+        let mut m = Merit::new(LineSearchSettings::default());
+        m.update_penalty(1e3 / 1.5);
+        let mu = m.mu;
+        let point = |f: f64, v: f64| Trial {
+            phi: f + mu * v,
+            f,
+            violation: v,
+        };
+        let mut from_a = m.model(10.0, (1e-4, 1e-4), 0.5, 1e-4);
+        from_a.filtered = true;
+        let b = point(10.05, 2e-5);
+        assert!(m.accepts(&from_a, 1.0, &b));
+        m.record_accepted(&from_a, 1.0, &b);
+        let mut from_b = m.model(10.05, (2e-5, 2e-5), 0.1, 2e-5);
+        from_b.filtered = true;
+        let a = point(10.0, 1e-4);
+        assert!(!m.filter_admits(&a));
+        assert!(!m.accepts(&from_b, 1.0, &a));
+        from_b.filtered = false;
+        assert!(m.accepts(&from_b, 1.0, &a));
+        // better than A in either measure is admitted
+        assert!(m.filter_admits(&point(10.0, 0.9e-4)));
+        assert!(m.filter_admits(&point(9.9, 1.1e-4)));
+    }
+
+    #[test]
+    fn filter_keeps_no_objective_step_and_no_far_point() {
+        let mut m = Merit::new(LineSearchSettings::default());
+        let point = |f: f64, v: f64| Trial {
+            phi: f + v,
+            f,
+            violation: v,
+        };
+        // an objective step (near feasibility, f down by the Armijo fraction)
+        let mut near = m.model(10.0, (1e-5, 1e-5), -1.0, 1e-5);
+        near.filtered = true;
+        let t = point(9.0, 1e-5);
+        assert!(m.objective_step(&near, 1.0, &t));
+        m.record_accepted(&near, 1.0, &t);
+        assert!(m.filter_admits(&point(10.0, 1e-5)));
+        // a merit step from beyond the objective acceptance's cap
+        let mut far = m.model(10.0, (1.0, 1.0), 0.5, 1.0);
+        far.filtered = true;
+        let t = point(10.2, 0.5);
+        assert!(m.accepts(&far, 1.0, &t));
+        m.record_accepted(&far, 1.0, &t);
+        assert!(m.filter_admits(&point(10.0, 1.0)));
     }
 }

@@ -288,6 +288,9 @@ struct Step {
     qp_iterations: u32,
     /// Elastic slack left in the linearisation (0 unless elastic).
     slack: f64,
+    /// Whether the step solves its QP (false for a Newton step taken
+    /// before the working-set updates found the QP's solution).
+    solves_qp: bool,
 }
 
 /// A point the line search accepted.
@@ -532,6 +535,7 @@ impl<'a> Solver<'a> {
             kind: StepKind::Newton,
             qp_iterations: 0,
             slack: 0.0,
+            solves_qp: solution,
         })
     }
 
@@ -613,6 +617,7 @@ impl<'a> Solver<'a> {
                     kind,
                     qp_iterations: iterations,
                     slack: elastic_slack,
+                    solves_qp: true,
                 })
             }
             QpOutcome::Infeasible => Err(Flow::Stop(SqpStatus::Infeasible, "the linearised constraints are infeasible, even with elastic slacks (check limits, torque bounds and boundary states)".into(), 0)),
@@ -647,7 +652,10 @@ impl<'a> Solver<'a> {
         } else {
             v1
         };
-        let model = self.merit.model(self.e.f, (v1, vmax), gd, lin_decrease);
+        let mut model = self.merit.model(self.e.f, (v1, vmax), gd, lin_decrease);
+        // a step short of its QP's solution need not descend on the merit:
+        // the filter keeps such steps from cycling
+        model.filtered = !step.solves_qp;
         let xt = self.step_to(&step.d, 1.0);
         let (et, t) = self.trial(&xt);
         // near-feasible objective test (as a filter would): both iterates
@@ -658,6 +666,9 @@ impl<'a> Solver<'a> {
             && t.violation <= self.s.tol_primal
             && et.f <= self.e.f + model.noise;
         if self.merit.accepts(&model, 1.0, &t) || feasible_ok {
+            if !feasible_ok {
+                self.merit.record_accepted(&model, 1.0, &t);
+            }
             let step_norm = inf_norm(&step.d);
             return Some(Accepted {
                 x: xt,
@@ -672,18 +683,20 @@ impl<'a> Solver<'a> {
             }
         }
         let dn = inf_norm(&step.d);
-        self.merit
-            .backtrack(&model, self.s.line_search.backtrack, min_step, |a| {
-                let xt = self.step_to(&step.d, a);
-                let (et, t) = self.trial(&xt);
-                ((xt, et), t)
-            })
-            .map(|(alpha, (x, e))| Accepted {
-                x,
-                e,
-                alpha,
-                step_norm: alpha * dn,
-            })
+        let (alpha, (x, e), t) =
+            self.merit
+                .backtrack(&model, self.s.line_search.backtrack, min_step, |a| {
+                    let xt = self.step_to(&step.d, a);
+                    let (et, t) = self.trial(&xt);
+                    ((xt, et), t)
+                })?;
+        self.merit.record_accepted(&model, alpha, &t);
+        Some(Accepted {
+            x,
+            e,
+            alpha,
+            step_norm: alpha * dn,
+        })
     }
 
     /// Second-order correction: the same subproblem with the constraints
@@ -735,6 +748,7 @@ impl<'a> Solver<'a> {
             ..*model
         };
         if self.merit.accepts(&exact, 1.0, &ts) {
+            self.merit.record_accepted(&exact, 1.0, &ts);
             let step_norm = inf_norm(&dsoc);
             return Some(Accepted {
                 x: xs,
