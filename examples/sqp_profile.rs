@@ -78,6 +78,7 @@ fn main() {
     override_from_env("PASSES", &mut st.newton_passes);
     override_from_env("NEWTON_MIN_STEP", &mut st.newton_min_step);
     override_from_env("NEWTON_GROWTH", &mut st.newton_max_growth);
+    override_from_env("NEWTON_STALL", &mut st.newton_stall);
     override_from_env("INEXACT", &mut st.newton_inexact_violation);
     override_from_env(
         "OBJECTIVE_VIOLATION",

@@ -15,15 +15,20 @@ const REFERENCE: &str = include_str!("data/collocation_reference.json");
 const B1: &str = include_str!("../problems/bench_b1.json");
 const B2: &str = include_str!("../problems/bench_b2.json");
 
-fn reference_j(problem: &str, scheme: &str, n: usize) -> f64 {
+/// IPOPT's `(J, iterations)` on the same problem, scheme and mesh.
+fn reference(problem: &str, scheme: &str, n: usize) -> (f64, f64) {
     let v: Value = serde_json::from_str(REFERENCE).unwrap();
-    v["solves"]
+    let row = v["solves"]
         .as_array()
         .unwrap()
         .iter()
         .find(|s| s["problem"] == problem && s["transcription"] == scheme && s["intervals"] == n)
-        .and_then(|s| s["objective"].as_f64())
         .expect("reference row")
+        .clone();
+    (
+        row["objective"].as_f64().expect("objective"),
+        row["iterations"].as_f64().expect("iterations"),
+    )
 }
 
 /// Solve at (scheme, n); check status, J and the joint limits on the mesh.
@@ -57,7 +62,7 @@ fn check_with(
         scheme.name(),
         r.message
     );
-    let j_ref = reference_j(bench, scheme.name(), n);
+    let (j_ref, ipopt_iterations) = reference(bench, scheme.name(), n);
     let rel = (r.objective - j_ref).abs() / j_ref;
     eprintln!(
         "{bench} {:<16} N={n}: J = {:.10} (IPOPT {j_ref:.10}), rel {rel:.2e}, {} it, {:.3} s",
@@ -73,6 +78,13 @@ fn check_with(
         r.objective
     );
     assert!(r.violation <= 1e-8, "constraint violation {}", r.violation);
+    // issue 12's bound: at most 1.5 times IPOPT's iterations
+    assert!(
+        r.iterations as f64 <= 1.5 * ipopt_iterations,
+        "{bench} {} N={n}: {} iterations, IPOPT {ipopt_iterations}",
+        scheme.name(),
+        r.iterations
+    );
     // joint limits at every collocation point
     let rel_lim = t.limits.relative;
     for p in 0..t.nlp.num_points() {
@@ -106,7 +118,8 @@ fn b1_hermite_simpson_n50_matches_ipopt() {
 
 /// At N = 200 the working-set Newton steps, taken short of their QP's
 /// solution, once cycled through seven iterates until max_iterations; the
-/// filter on such steps (sqp/linesearch.rs) ends the cycle.
+/// filter on such steps (sqp/linesearch.rs) ends that cycle, and the Newton
+/// watchdog (`SqpSettings::newton_stall`) the two-set flip that follows.
 #[test]
 fn b1_hermite_simpson_n200_matches_ipopt() {
     check(

@@ -94,6 +94,18 @@ pub struct SqpSettings {
     /// shortened, it takes 23. The 72-problem kick grid converges on the
     /// same 67 problems either way (2717 iterations against 2719).
     pub newton_max_growth: f64,
+    /// Consecutive Newton iterations that may leave the KKT error (the
+    /// larger of the primal and dual residuals) above its best before the
+    /// next iteration takes the QP's step instead (a watchdog: on B1
+    /// Hermite-Simpson N = 200 the working set flips between two sets on a
+    /// joint-limit arc and the Newton steps circle at violation 1e-5 for
+    /// 25 iterations, while one QP step names the right set). Measured:
+    /// at 8, B1 HS N=200 converges in 24 iterations (45 without), the kick
+    /// grid in 1627 (1663), five rehab references in 517 (665; the 1 Hz /
+    /// 10 N one 316 to 170); at 3 the hip's healthy reference took 112
+    /// (59: Newton steps raise the dual residual for a few iterations on
+    /// the way), at 5, 6, 10, 12 the references 645, 593, 654, 666.
+    pub newton_stall: usize,
     /// An inequality row is in the working set when its multiplier exceeds
     /// this times `max(1, ||lambda||_inf)`.
     pub active_threshold: f64,
@@ -133,6 +145,7 @@ impl Default for SqpSettings {
             newton_inexact_violation: 1.0,
             newton_min_step: 0.1,
             newton_max_growth: 10.0,
+            newton_stall: 8,
             active_threshold: 1e-6,
             inertia: InertiaSettings::default(),
             regularization: 1e-8,
@@ -333,6 +346,10 @@ struct Solver<'a> {
     /// Adaptive proximal term (Levenberg-Marquardt-like).
     reg: f64,
     tight_qps: bool,
+    /// The smallest KKT error of the iterates so far, and the Newton
+    /// iterations since it last fell ([`SqpSettings::newton_stall`]).
+    best_kkt: f64,
+    newton_stalled: usize,
     history: Vec<IterationRecord>,
     start: Instant,
 }
@@ -413,6 +430,8 @@ impl<'a> Solver<'a> {
             monitor: InfeasibilityMonitor::new(s.restoration),
             reg: s.regularization,
             tight_qps: false,
+            best_kkt: f64::INFINITY,
+            newton_stalled: 0,
             history: Vec::new(),
             start,
         })
@@ -449,7 +468,13 @@ impl<'a> Solver<'a> {
     /// (possibly elastic) QP step with backtracking.
     fn iterate(&mut self, it: usize) -> Flow {
         let (v1, vmax) = violation(&self.e.c, &self.l, &self.u);
-        if let Some(step) = self.newton_step(vmax) {
+        let newton = if self.newton_stalled >= self.s.newton_stall {
+            self.newton_stalled = 0;
+            None
+        } else {
+            self.newton_step(vmax)
+        };
+        if let Some(step) = newton {
             if let Some(acc) = self.line_search(&step, v1, vmax, self.s.newton_min_step) {
                 return self.accept(it, step, acc);
             }
@@ -812,6 +837,13 @@ impl<'a> Solver<'a> {
         self.e = acc.e;
         complete(self.nlp, &self.x, &mut self.e);
         let k = self.kkt();
+        let error = k.primal.max(k.dual);
+        if error < self.best_kkt {
+            self.best_kkt = error;
+            self.newton_stalled = 0;
+        } else if step.kind == StepKind::Newton {
+            self.newton_stalled += 1;
+        }
         self.history.push(IterationRecord {
             iteration: it,
             objective: self.e.f,
