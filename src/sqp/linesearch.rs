@@ -5,11 +5,13 @@
 //! Biegler 2006, Sec. 2.3): a step that decreases the objective by the
 //! Armijo fraction of its slope passes while the violation stays below
 //! [`LineSearchSettings::objective_violation`], whatever the penalty makes
-//! of the violation's change. Both tests answer to IPOPT's filter (Sec.
-//! 2.3 there): a trial point that is no better in objective nor in
-//! violation than an iterate the merit test moved away from is refused, so
-//! that the non-monotone merit and the objective acceptance cannot hand
-//! the iterates back and forth in a cycle.
+//! of the violation's change. A step taken short of its QP's solution (a
+//! Newton step whose working-set updates ran out), which need not descend
+//! on the merit, answers in both tests to IPOPT's filter (Sec. 2.3 there)
+//! as well: a trial point no better in objective nor in violation than an
+//! iterate such a step left by the merit test is refused, so that the
+//! non-monotone merit and the objective acceptance cannot hand the iterates
+//! back and forth in a cycle.
 
 /// Line-search constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,8 +78,8 @@ pub struct Merit {
     /// Penalty `mu` on the l1 violation.
     pub mu: f64,
     recent: Vec<(f64, f64)>,
-    /// Filter entries `(f, max violation)`, margins applied: the iterates a
-    /// merit-accepted step left.
+    /// Filter entries `(f, max violation)`, margins applied: the iterates
+    /// that merit-accepted [`MeritModel::filtered`] steps left.
     filter: Vec<(f64, f64)>,
     s: LineSearchSettings,
 }
@@ -186,9 +188,9 @@ impl Merit {
     }
 
     /// Record the step to `t` that [`Self::accepts`] passed at `alpha`
-    /// from the point of `m`: unless it was an objective step, that point
-    /// (with IPOPT's margins) joins the filter if it lies where objective
-    /// steps are taken (violation within
+    /// from the point of `m`: for a [`MeritModel::filtered`] step that was
+    /// not an objective step, that point (with IPOPT's margins) joins the
+    /// filter if it lies where objective steps are taken (violation within
     /// [`LineSearchSettings::objective_violation`]); farther out the
     /// merit alone decides, as it converges there without the filter.
     pub fn record_accepted(&mut self, m: &MeritModel, alpha: f64, t: &Trial) {
