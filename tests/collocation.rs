@@ -23,8 +23,7 @@ fn reference(problem: &str, scheme: &str, n: usize) -> (f64, f64) {
         .unwrap()
         .iter()
         .find(|s| s["problem"] == problem && s["transcription"] == scheme && s["intervals"] == n)
-        .expect("reference row")
-        .clone();
+        .expect("reference row");
     (
         row["objective"].as_f64().expect("objective"),
         row["iterations"].as_f64().expect("iterations"),
