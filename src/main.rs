@@ -2,6 +2,10 @@
 //! Exit codes: 0 success; 1 the task ran but did not succeed (not
 //! converged, unsafe); 2 bad input or a failure to run.
 
+// The argument docs are clap's help text, which prints `<problem name>` as
+// written; rustdoc would read it as an HTML tag.
+#![allow(rustdoc::invalid_html_tags)]
+
 use clap::builder::PossibleValuesParser;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};

@@ -126,7 +126,7 @@ impl<'a> FitProblem<'a> {
     /// Longer than the project's 100 lines on purpose: one pass over the
     /// shooting intervals fills the data, periodicity and continuity rows of
     /// `r` and `J` from the same integration and its sensitivities; the
-    /// angle read-outs are [`column_angle`] and [`column_angle_sensitivity`].
+    /// angle read-outs are `column_angle` and `column_angle_sensitivity`.
     pub fn evaluate(&self, p: &[f64], jac: bool) -> Result<Evaluation, IntegrationError> {
         let s = self.setup;
         let th = self.theta(p);
