@@ -13,7 +13,7 @@
 
 use super::bounded_lm::{stationarity, BoundedLm};
 use super::periodic_orbit;
-use super::sensitivity::{integrate, ParamModel, NX};
+use super::sensitivity::{integrate, ParamModel, SensTrajectory, NX};
 use super::setup::{theta, AngleKind, ColumnMap, FitMethod, FitSetup};
 use crate::integrate::{Dopri5Settings, IntegrationError};
 use crate::model::NSEG;
@@ -39,6 +39,33 @@ pub struct Evaluation {
     pub j: Option<DMatrix<f64>>,
     /// Simulated states at the sample times.
     pub x: Vec<[f64; NX]>,
+}
+
+/// The residuals and Jacobian being filled by one evaluation.
+struct Rows {
+    r: DVector<f64>,
+    j: Option<DMatrix<f64>>,
+}
+
+/// Where the sensitivity columns of shooting interval `k` go in the
+/// Jacobian: the `ng` free parameters first, then (for `k >= 1`) the
+/// interval's own 8 start-state columns.
+struct IntervalColumns {
+    ng: usize,
+    k: usize,
+    /// Sensitivity columns of the interval (`ng`, or `ng + 8`).
+    count: usize,
+}
+
+impl IntervalColumns {
+    /// Jacobian column of the interval's sensitivity column `c`.
+    fn of(&self, c: usize) -> usize {
+        if c < self.ng {
+            c
+        } else {
+            self.ng + NX * (self.k - 1) + (c - self.ng)
+        }
+    }
 }
 
 /// Counters of model evaluations.
@@ -121,17 +148,13 @@ impl<'a> FitProblem<'a> {
 
     /// Simulate at `p` and form the residuals (and the Jacobian with `jac`):
     /// data residuals in sample order, then the periodicity residuals, then
-    /// the continuity residuals of multiple shooting.
-    ///
-    /// Longer than the project's 100 lines on purpose: one pass over the
-    /// shooting intervals fills the data, periodicity and continuity rows of
-    /// `r` and `J` from the same integration and its sensitivities; the
-    /// angle read-outs are `column_angle` and `column_angle_sensitivity`.
+    /// the continuity residuals of multiple shooting. One integration per
+    /// shooting interval (with its sensitivities) fills that interval's data
+    /// rows and its continuity (or, for the last, periodicity) rows.
     pub fn evaluate(&self, p: &[f64], jac: bool) -> Result<Evaluation, IntegrationError> {
         let s = self.setup;
         let th = self.theta(p);
         let ng = s.free.len();
-        let np = self.num_params();
         let model = ParamModel::new(&s.chain, s.convention, th, s.harmonics, &self.free_idx);
         // later intervals also carry their own 8 start-state columns
         let mut idx_ms = self.free_idx.clone();
@@ -146,30 +169,14 @@ impl<'a> FitProblem<'a> {
             s0_ms[NX * (ng + c) + c] = 1.0;
         }
         let m = s.num_residuals();
-        let ns = s.times.len();
-        let ncol = s.columns.len();
-        let nint = s.shooting.len();
-        let mut r = DVector::zeros(m);
-        let mut jm = if jac {
-            Some(DMatrix::zeros(m, np))
-        } else {
-            None
+        let mut rows = Rows {
+            r: DVector::zeros(m),
+            j: jac.then(|| DMatrix::zeros(m, self.num_params())),
         };
-        let pelvis = s.chain.pelvis_angle;
-        let mut states = Vec::with_capacity(ns);
-        let per_row = ns * ncol;
-        let cont_row = per_row + if s.periodic.is_some() { NX } else { 0 };
-        let wc = s.solver.continuity_weight;
+        let mut states = Vec::with_capacity(s.times.len());
+        let nint = s.shooting.len();
         for (k, &(a, b)) in s.shooting.iter().enumerate() {
             let last = k + 1 == nint;
-            // column of the interval's sensitivity matrix -> column of J
-            let col_of = |c: usize| -> usize {
-                if c < ng {
-                    c
-                } else {
-                    ng + NX * (k - 1) + (c - ng)
-                }
-            };
             let (xs, mdl, sk0): ([f64; NX], &ParamModel, &[f64]) = if k == 0 {
                 (x0, &model, &s0)
             } else {
@@ -177,80 +184,155 @@ impl<'a> FitProblem<'a> {
                 x.copy_from_slice(&p[ng + NX * (k - 1)..ng + NX * k]);
                 (x, &model_ms, &s0_ms)
             };
-            let pk = sk0.len() / NX;
-            let t0 = s.times[a];
-            let mut t_out = s.times[a..b].to_vec();
+            let cols = IntervalColumns {
+                ng,
+                k,
+                count: sk0.len() / NX,
+            };
+            let t_out = self.output_times(a, b, last);
+            let traj = integrate(
+                mdl,
+                s.times[a],
+                xs,
+                jac.then_some(sk0),
+                &t_out,
+                &self.settings(),
+            )?;
+            self.data_rows(&traj, a..b, &cols, &mut rows);
+            states.extend_from_slice(&traj.x[..b - a]);
             if !last {
-                t_out.push(s.times[b]);
-            } else if let Some((period, _)) = s.periodic {
-                let te = s.times[0] + period;
-                if te > t_out[t_out.len() - 1] {
-                    t_out.push(te);
-                }
-            }
-            let traj = integrate(mdl, t0, xs, jac.then_some(sk0), &t_out, &self.settings())?;
-            for (ln, n) in (a..b).enumerate() {
-                let x = &traj.x[ln];
-                states.push(*x);
-                for (ci, c) in s.columns.iter().enumerate() {
-                    let row = n * ncol + ci;
-                    r[row] =
-                        c.weight * (c.sign * column_angle(c, x, pelvis) + c.offset - c.target[n]);
-                    if let Some(jm) = jm.as_mut() {
-                        let sn = &traj.s[ln];
-                        for q in 0..pk {
-                            let d = column_angle_sensitivity(c, &sn[NX * q..NX * (q + 1)]);
-                            jm[(row, col_of(q))] = c.weight * c.sign * d;
-                        }
-                    }
-                }
-            }
-            let ke = traj.x.len() - 1;
-            let xe = traj.x[ke];
-            if !last {
-                // continuity: end of this interval = start of the next
-                let row = cont_row + NX * k;
-                let next = ng + NX * k;
-                for i in 0..NX {
-                    r[row + i] = wc * (xe[i] - p[next + i]);
-                    if let Some(jm) = jm.as_mut() {
-                        let se = &traj.s[ke];
-                        for q in 0..pk {
-                            jm[(row + i, col_of(q))] = wc * se[NX * q + i];
-                        }
-                        jm[(row + i, next + i)] -= wc;
-                    }
-                }
+                self.continuity_rows(p, &traj, &cols, &mut rows);
             } else if let Some((period, w)) = s.periodic {
-                for i in 0..NX {
-                    let wi = if i < NSEG {
-                        w
-                    } else {
-                        w * period / (2.0 * std::f64::consts::PI)
-                    };
-                    r[per_row + i] = wi * (xe[i] - x0[i]);
-                    if let Some(jm) = jm.as_mut() {
-                        let se = &traj.s[ke];
-                        for q in 0..pk {
-                            jm[(per_row + i, col_of(q))] += wi * se[NX * q + i];
-                        }
-                        for q in 0..ng {
-                            jm[(per_row + i, q)] -= wi * s0[NX * q + i];
-                        }
-                    }
-                }
+                self.periodicity_rows((period, w), (&x0, &s0), &traj, &cols, &mut rows);
             }
-            if jac {
-                self.counters.jacobians.fetch_add(1, Ordering::Relaxed);
+            let counter = if jac {
+                &self.counters.jacobians
             } else {
-                self.counters.residuals.fetch_add(1, Ordering::Relaxed);
-            }
+                &self.counters.residuals
+            };
+            counter.fetch_add(1, Ordering::Relaxed);
         }
         Ok(Evaluation {
-            r,
-            j: jm,
+            r: rows.r,
+            j: rows.j,
             x: states,
         })
+    }
+
+    /// The output times of the shooting interval of samples `a..b`: its
+    /// samples, then the next interval's first (continuity) or, for the
+    /// last interval, the end of the period (periodicity) when later.
+    fn output_times(&self, a: usize, b: usize, last: bool) -> Vec<f64> {
+        let s = self.setup;
+        let mut t_out = s.times[a..b].to_vec();
+        if !last {
+            t_out.push(s.times[b]);
+        } else if let Some((period, _)) = s.periodic {
+            let te = s.times[0] + period;
+            if te > t_out[t_out.len() - 1] {
+                t_out.push(te);
+            }
+        }
+        t_out
+    }
+
+    /// The data residuals of the samples `samples` (the interval's first
+    /// outputs): weighted angle errors, and their sensitivities.
+    fn data_rows(
+        &self,
+        traj: &SensTrajectory,
+        samples: std::ops::Range<usize>,
+        cols: &IntervalColumns,
+        rows: &mut Rows,
+    ) {
+        let s = self.setup;
+        let ncol = s.columns.len();
+        let pelvis = s.chain.pelvis_angle;
+        for (ln, n) in samples.enumerate() {
+            let x = &traj.x[ln];
+            for (ci, c) in s.columns.iter().enumerate() {
+                let row = n * ncol + ci;
+                rows.r[row] =
+                    c.weight * (c.sign * column_angle(c, x, pelvis) + c.offset - c.target[n]);
+                if let Some(jm) = rows.j.as_mut() {
+                    let sn = &traj.s[ln];
+                    for q in 0..cols.count {
+                        let d = column_angle_sensitivity(c, &sn[NX * q..NX * (q + 1)]);
+                        jm[(row, cols.of(q))] = c.weight * c.sign * d;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Continuity of multiple shooting: the end of interval `k` equals the
+    /// start state of interval `k + 1` (parameters of `p`).
+    fn continuity_rows(
+        &self,
+        p: &[f64],
+        traj: &SensTrajectory,
+        cols: &IntervalColumns,
+        rows: &mut Rows,
+    ) {
+        let s = self.setup;
+        let wc = s.solver.continuity_weight;
+        let row = self.continuity_row() + NX * cols.k;
+        let next = cols.ng + NX * cols.k;
+        let ke = traj.x.len() - 1;
+        let xe = traj.x[ke];
+        for i in 0..NX {
+            rows.r[row + i] = wc * (xe[i] - p[next + i]);
+            if let Some(jm) = rows.j.as_mut() {
+                let se = &traj.s[ke];
+                for q in 0..cols.count {
+                    jm[(row + i, cols.of(q))] = wc * se[NX * q + i];
+                }
+                jm[(row + i, next + i)] -= wc;
+            }
+        }
+    }
+
+    /// Periodicity: the state one period after the first sample equals the
+    /// first sample's `x0` (sensitivity `s0`); rates weighted by
+    /// `period / 2 pi`, so that both halves are in radians.
+    fn periodicity_rows(
+        &self,
+        (period, w): (f64, f64),
+        (x0, s0): (&[f64; NX], &[f64]),
+        traj: &SensTrajectory,
+        cols: &IntervalColumns,
+        rows: &mut Rows,
+    ) {
+        let row = self.periodicity_row();
+        let ke = traj.x.len() - 1;
+        let xe = traj.x[ke];
+        for i in 0..NX {
+            let wi = if i < NSEG {
+                w
+            } else {
+                w * period / (2.0 * std::f64::consts::PI)
+            };
+            rows.r[row + i] = wi * (xe[i] - x0[i]);
+            if let Some(jm) = rows.j.as_mut() {
+                let se = &traj.s[ke];
+                for q in 0..cols.count {
+                    jm[(row + i, cols.of(q))] += wi * se[NX * q + i];
+                }
+                for q in 0..cols.ng {
+                    jm[(row + i, q)] -= wi * s0[NX * q + i];
+                }
+            }
+        }
+    }
+
+    /// First periodicity residual: after the data residuals.
+    fn periodicity_row(&self) -> usize {
+        self.setup.times.len() * self.setup.columns.len()
+    }
+
+    /// First continuity residual: after the data and periodicity residuals.
+    fn continuity_row(&self) -> usize {
+        self.periodicity_row() + if self.setup.periodic.is_some() { NX } else { 0 }
     }
 
     fn residuals_or_inf(&self, p: &[f64]) -> DVector<f64> {
