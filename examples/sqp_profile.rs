@@ -103,7 +103,7 @@ fn main() {
             println!("final KKT residuals {k:?}");
             for h in &r.history {
                 println!(
-                    "{:>3} J {:>16.10} viol {:>9.2e} dual {:>9.2e} alpha {:>6.3} |d| {:>9.2e} qp_it {:>3} {:?}{}",
+                    "{:>3} J {:>16.10} viol {:>9.2e} dual {:>9.2e} alpha {:>6.3} |d| {:>9.2e} qp_it {:>3} {:?}{} (newton {:?}, {} factorisations)",
                     h.iteration,
                     h.objective,
                     h.violation,
@@ -112,18 +112,21 @@ fn main() {
                     h.step_norm,
                     h.qp_iterations,
                     h.kind,
-                    if h.elastic { " elastic" } else { "" }
+                    if h.elastic { " elastic" } else { "" },
+                    h.newton,
+                    h.newton_factorizations
                 );
             }
             let qp_total: u32 = r.history.iter().map(|h| h.qp_iterations).sum();
             println!(
-                "{bench} {} N={n}: {:?} J={:.10} it={} qp_it={} viol={:.2e}",
+                "{bench} {} N={n}: {:?} J={:.10} it={} qp_it={} viol={:.2e} factorisations={}",
                 scheme.name(),
                 r.status,
                 r.objective,
                 r.iterations,
                 qp_total,
-                r.violation
+                r.violation,
+                swimleg::sqp::factorizations(&r.history)
             );
         }
         println!("  solve {:.4} s", r.seconds);

@@ -8,7 +8,7 @@ use swimleg::ocp::Scheme;
 use swimleg::sqp::eqp::{Bound, EqpSolver, InertiaSettings, PointValues, QpCheck, Regularization};
 use swimleg::sqp::nlp::{HessianModel, Nlp};
 use swimleg::sqp::termination::{kkt_residuals, TerminationSettings};
-use swimleg::sqp::{self, SqpSettings, SqpStatus, StepKind};
+use swimleg::sqp::{self, IterationRecord, NewtonOutcome, SqpSettings, SqpStatus, StepKind};
 
 /// A small dense NLP in two variables from closures.
 struct Small {
@@ -326,6 +326,29 @@ fn newton_steps_converge_quadratically_on_a_curved_constraint() {
     assert!((r.lambda[0] - 0.5).abs() < 1e-6, "{:?}", r.lambda);
     assert!(r.history.iter().any(|h| h.kind == StepKind::Newton));
     assert!(r.iterations <= 12, "{} iterations", r.iterations);
+    // no working set before the first QP: no Newton attempt
+    assert_eq!(r.history[0].newton, NewtonOutcome::NotTried);
+    assert_newton_records_agree(&r.history);
+}
+
+/// Each iteration's record of its Newton step agrees with the step taken:
+/// a Newton step was taken exactly when the outcome says so, an attempt
+/// spends at least one working-set factorisation and no attempt none, and
+/// the history's factorisation count is the QPs' iterations plus those.
+fn assert_newton_records_agree(history: &[IterationRecord]) {
+    for h in history {
+        let taken = matches!(h.newton, NewtonOutcome::Solution | NewtonOutcome::Inexact);
+        assert_eq!(taken, h.kind == StepKind::Newton, "{h:?}");
+        assert_eq!(
+            h.newton == NewtonOutcome::NotTried,
+            h.newton_factorizations == 0,
+            "{h:?}"
+        );
+        assert_eq!(taken, h.qp_iterations == 0, "{h:?}");
+    }
+    let qp: u64 = history.iter().map(|h| u64::from(h.qp_iterations)).sum();
+    let eqp: u64 = history.iter().map(|h| h.newton_factorizations).sum();
+    assert_eq!(sqp::factorizations(history), qp + eqp);
 }
 
 #[test]
@@ -358,6 +381,7 @@ fn kick_design_grid_converges_on_a_coarse_mesh() {
                 r.iterations
             );
             assert!(r.violation <= 1e-8 && r.dual_residual <= 1e-6);
+            assert_newton_records_agree(&r.history);
         }
     }
 }

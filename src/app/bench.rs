@@ -64,6 +64,9 @@ pub struct SolveRow {
     pub intervals: usize,
     /// SQP iterations.
     pub iterations: usize,
+    /// KKT factorisations: the QPs' interior-point iterations and the
+    /// working-set factorisations ([`crate::sqp::factorizations`]).
+    pub factorizations: u64,
     /// Solve wall time (s).
     pub solve_seconds: f64,
     /// Final objective.
@@ -260,6 +263,7 @@ pub fn solves_on(meshes: &[usize]) -> Vec<SolveRow> {
                     transcription: scheme.name().to_string(),
                     intervals: n,
                     iterations: r.iterations,
+                    factorizations: crate::sqp::factorizations(&r.history),
                     solve_seconds: r.seconds,
                     objective: r.objective,
                     status: r.status,
@@ -278,6 +282,7 @@ pub fn solves_on(meshes: &[usize]) -> Vec<SolveRow> {
                     transcription: spec.transcription.name().to_string(),
                     intervals: spec.intervals,
                     iterations: r.iterations,
+                    factorizations: crate::sqp::factorizations(&r.history),
                     solve_seconds: r.seconds,
                     objective: r.objective,
                     status: r.status,
@@ -317,6 +322,10 @@ fn kick_grid_rows(meshes: &[usize]) -> Vec<SolveRow> {
                 transcription: scheme.name().to_string(),
                 intervals: n,
                 iterations: rows.iter().map(|r| r.result.iterations).sum(),
+                factorizations: rows
+                    .iter()
+                    .map(|r| crate::sqp::factorizations(&r.result.history))
+                    .sum(),
                 solve_seconds: rows.iter().map(|r| r.result.seconds).sum(),
                 objective: rows.iter().map(|r| r.result.objective).sum::<f64>() / k as f64,
                 status,
@@ -375,14 +384,15 @@ pub fn table(r: &BenchReport) -> String {
     }
     if !r.solves.is_empty() {
         s.push_str("\ncollocation solves\n");
-        s.push_str("  problem  scheme           N     iter   solve s    s/iter      J              status\n");
+        s.push_str("  problem  scheme           N     iter  factor.   solve s    s/iter      J              status\n");
         for row in &r.solves {
             s.push_str(&format!(
-                "  {:<8} {:<16} {:>5} {:>6} {:>9.4} {:>9.5}   {:<14.8} {}\n",
+                "  {:<8} {:<16} {:>5} {:>6} {:>8} {:>9.4} {:>9.5}   {:<14.8} {}\n",
                 row.problem,
                 row.transcription,
                 row.intervals,
                 row.iterations,
+                row.factorizations,
                 row.solve_seconds,
                 row.solve_seconds / row.iterations.max(1) as f64,
                 row.objective,

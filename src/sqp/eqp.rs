@@ -167,6 +167,8 @@ pub struct EqpSolver {
     pattern: Option<Pattern>,
     /// Last shift used (0: none was needed).
     pub last_delta: f64,
+    /// Factorisations of the working-set KKT matrix so far.
+    pub factorizations: u64,
     /// Inertia-correction constants.
     pub settings: InertiaSettings,
 }
@@ -184,6 +186,7 @@ impl EqpSolver {
             row_entries,
             pattern: None,
             last_delta: 0.0,
+            factorizations: 0,
             settings,
         }
     }
@@ -265,6 +268,7 @@ impl EqpSolver {
         let mut factorizations = 0;
         loop {
             factorizations += 1;
+            self.factorizations += 1;
             if let Some(sol) = self.factor_and_solve(hess, jac, (delta, dual_reg), &active, &rhs)? {
                 if delta > 0.0 {
                     self.last_delta = delta;

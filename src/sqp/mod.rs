@@ -216,6 +216,31 @@ pub enum StepKind {
     Elastic,
 }
 
+/// What became of an iteration's working-set Newton step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewtonOutcome {
+    /// Not tried: Newton steps off, no working set yet, the violation above
+    /// [`SqpSettings::newton_max_violation`], or the watchdog's QP step.
+    NotTried,
+    /// Taken: it solves the QP on the exact Hessian.
+    Solution,
+    /// Taken short of the QP's solution (the working-set updates ran out).
+    Inexact,
+    /// No Hessian shift gave the working-set KKT matrix the right inertia.
+    Inertia,
+    /// The step misses its own working rows (dependent, inconsistent rows).
+    Inconsistent,
+    /// The working set did not settle where only the QP's solution may be
+    /// taken (violation above [`SqpSettings::newton_inexact_violation`]).
+    Unsettled,
+    /// A step short of the QP's solution, longer than
+    /// [`SqpSettings::newton_max_growth`] allows.
+    TooLong,
+    /// The line search refused it.
+    LineSearch,
+}
+
 /// One iteration of the history.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct IterationRecord {
@@ -231,12 +256,31 @@ pub struct IterationRecord {
     pub step: f64,
     /// Infinity norm of the step.
     pub step_norm: f64,
-    /// Clarabel iterations of the QP (0 for a Newton step).
+    /// Clarabel iterations of the iteration's QP and of its second-order
+    /// correction (0 for a Newton step).
     pub qp_iterations: u32,
     /// Whether the elastic QP was used.
     pub elastic: bool,
     /// Which subproblem gave the step.
     pub kind: StepKind,
+    /// What became of the Newton step (taken, or why not).
+    pub newton: NewtonOutcome,
+    /// Working-set KKT factorisations of the iteration (Newton attempts and
+    /// their second-order corrections, taken or not); with `qp_iterations`
+    /// (one factorisation each) the iteration's linear-algebra work.
+    pub newton_factorizations: u64,
+}
+
+/// KKT factorisations of a history: the QPs' interior-point iterations
+/// and the working-set factorisations (the unit of work an interior-point
+/// NLP solver spends one of per iteration). Not counted: the iterations of
+/// a plain QP that failed before its elastic one, and of iterations whose
+/// line search failed (they leave no record).
+pub fn factorizations(history: &[IterationRecord]) -> u64 {
+    history
+        .iter()
+        .map(|h| u64::from(h.qp_iterations) + h.newton_factorizations)
+        .sum()
 }
 
 /// What the SQP returns.
@@ -350,6 +394,12 @@ struct Solver<'a> {
     /// iterations since it last fell ([`SqpSettings::newton_stall`]).
     best_kkt: f64,
     newton_stalled: usize,
+    /// The current iteration's Newton outcome, and the working-set
+    /// factorisation count at its start.
+    newton_outcome: NewtonOutcome,
+    factorizations_at_start: u64,
+    /// Clarabel iterations of the current iteration's second-order correction.
+    correction_qp_iterations: u32,
     history: Vec<IterationRecord>,
     start: Instant,
 }
@@ -432,6 +482,9 @@ impl<'a> Solver<'a> {
             tight_qps: false,
             best_kkt: f64::INFINITY,
             newton_stalled: 0,
+            newton_outcome: NewtonOutcome::NotTried,
+            factorizations_at_start: 0,
+            correction_qp_iterations: 0,
             history: Vec::new(),
             start,
         })
@@ -468,17 +521,28 @@ impl<'a> Solver<'a> {
     /// (possibly elastic) QP step with backtracking.
     fn iterate(&mut self, it: usize) -> Flow {
         let (v1, vmax) = violation(&self.e.c, &self.l, &self.u);
+        self.factorizations_at_start = self.eqp.factorizations;
+        self.correction_qp_iterations = 0;
         let newton = if self.newton_stalled >= self.s.newton_stall {
             self.newton_stalled = 0;
-            None
+            Err(NewtonOutcome::NotTried)
         } else {
             self.newton_step(vmax)
         };
-        if let Some(step) = newton {
-            if let Some(acc) = self.line_search(&step, v1, vmax, self.s.newton_min_step) {
-                return self.accept(it, step, acc);
+        self.newton_outcome = match newton {
+            Ok(step) => {
+                if let Some(acc) = self.line_search(&step, v1, vmax, self.s.newton_min_step) {
+                    self.newton_outcome = if step.solves_qp {
+                        NewtonOutcome::Solution
+                    } else {
+                        NewtonOutcome::Inexact
+                    };
+                    return self.accept(it, step, acc);
+                }
+                NewtonOutcome::LineSearch
             }
-        }
+            Err(why) => why,
+        };
         let step = match self.qp_step(vmax) {
             Ok(step) => step,
             Err(stop) => return stop.with_iterations(it - 1),
@@ -492,19 +556,19 @@ impl<'a> Solver<'a> {
     /// The working-set Newton step, when a working set is known, the point
     /// is near feasibility and the step solves the full QP (or, below
     /// [`SqpSettings::newton_inexact_violation`], is the last of the
-    /// working-set updates); `None` on a working set the step cannot meet.
-    /// A QP solution longer than [`SqpSettings::newton_max_growth`] allows
-    /// is shortened to that length; any other step that long is `None`.
-    fn newton_step(&mut self, vmax: f64) -> Option<Step> {
+    /// working-set updates); otherwise why it is not taken. A QP solution
+    /// longer than [`SqpSettings::newton_max_growth`] allows
+    /// is shortened to that length; any other step that long is refused.
+    fn newton_step(&mut self, vmax: f64) -> Result<Step, NewtonOutcome> {
         if !self.s.newton || vmax > self.s.newton_max_violation {
-            return None;
+            return Err(NewtonOutcome::NotTried);
         }
         // the last step counts as at least 1e-3, so that a stalled iterate
         // (steps at round-off) may still take a Newton step
         let max_norm = self.history.last().map_or(f64::INFINITY, |h| {
             self.s.newton_max_growth * h.step_norm.max(1e-3)
         });
-        let mut rows = self.working.clone()?;
+        let mut rows = self.working.clone().ok_or(NewtonOutcome::NotTried)?;
         let nlp = self.nlp;
         nlp.hessian_values(
             &self.x,
@@ -525,7 +589,10 @@ impl<'a> Solver<'a> {
             hess: &self.hess_exact,
         };
         let mut st = loop {
-            let st = self.eqp.solve(nlp, &rows, &at, reg).ok()?;
+            let st = self
+                .eqp
+                .solve(nlp, &rows, &at, reg)
+                .map_err(|_| NewtonOutcome::Inertia)?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
                 QpCheck::Solution => {
                     solution = true;
@@ -535,13 +602,13 @@ impl<'a> Solver<'a> {
                     reg = Regularization::Dependent;
                     continue;
                 }
-                QpCheck::Inconsistent => return None,
+                QpCheck::Inconsistent => return Err(NewtonOutcome::Inconsistent),
                 QpCheck::Update(next) => rows = next,
             }
             pass += 1;
             if pass >= self.s.newton_passes {
                 if vmax >= self.s.newton_inexact_violation {
-                    return None;
+                    return Err(NewtonOutcome::Unsettled);
                 }
                 break st;
             }
@@ -550,11 +617,11 @@ impl<'a> Solver<'a> {
         let norm = inf_norm(&st.d);
         if norm > max_norm {
             if !solution {
-                return None;
+                return Err(NewtonOutcome::TooLong);
             }
             self.shorten(&mut st, max_norm / norm);
         }
-        Some(Step {
+        Ok(Step {
             d: st.d,
             lambda: st.lambda,
             kind: StepKind::Newton,
@@ -761,7 +828,10 @@ impl<'a> Solver<'a> {
                 .qp
                 .solve(nlp, &e.g, &c_corr, &e.jac, &self.qp_hess, self.reg)
             {
-                QpOutcome::Solved { d, .. } => d,
+                QpOutcome::Solved { d, iterations, .. } => {
+                    self.correction_qp_iterations += iterations;
+                    d
+                }
                 _ => return None,
             },
         };
@@ -851,9 +921,11 @@ impl<'a> Solver<'a> {
             dual_residual: k.dual,
             step: alpha,
             step_norm: acc.step_norm,
-            qp_iterations: step.qp_iterations,
+            qp_iterations: step.qp_iterations + self.correction_qp_iterations,
             elastic: step.kind == StepKind::Elastic,
             kind: step.kind,
+            newton: self.newton_outcome,
+            newton_factorizations: self.eqp.factorizations - self.factorizations_at_start,
         });
         let elastic = step.kind == StepKind::Elastic;
         if !elastic && self.s.termination().is_kkt_point(&k) {
