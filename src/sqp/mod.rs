@@ -227,7 +227,9 @@ pub enum NewtonOutcome {
     Solution,
     /// Taken short of the QP's solution (the working-set updates ran out).
     Inexact,
-    /// No Hessian shift gave the working-set KKT matrix the right inertia.
+    /// The working-set solve failed: no Hessian shift up to its limit gave
+    /// the KKT matrix the right inertia (or the matrix's pattern could not
+    /// be factorised).
     Inertia,
     /// The step misses its own working rows (dependent, inconsistent rows).
     Inconsistent,
@@ -529,7 +531,7 @@ impl<'a> Solver<'a> {
         } else {
             self.newton_step(vmax)
         };
-        self.newton_outcome = match newton {
+        match newton {
             Ok(step) => {
                 if let Some(acc) = self.line_search(&step, v1, vmax, self.s.newton_min_step) {
                     self.newton_outcome = if step.solves_qp {
@@ -539,10 +541,10 @@ impl<'a> Solver<'a> {
                     };
                     return self.accept(it, step, acc);
                 }
-                NewtonOutcome::LineSearch
+                self.newton_outcome = NewtonOutcome::LineSearch;
             }
-            Err(why) => why,
-        };
+            Err(why) => self.newton_outcome = why,
+        }
         let step = match self.qp_step(vmax) {
             Ok(step) => step,
             Err(stop) => return stop.with_iterations(it - 1),
@@ -557,8 +559,8 @@ impl<'a> Solver<'a> {
     /// is near feasibility and the step solves the full QP (or, below
     /// [`SqpSettings::newton_inexact_violation`], is the last of the
     /// working-set updates); otherwise why it is not taken. A QP solution
-    /// longer than [`SqpSettings::newton_max_growth`] allows
-    /// is shortened to that length; any other step that long is refused.
+    /// longer than [`SqpSettings::newton_max_growth`] allows is shortened
+    /// to that length; any other step that long is refused.
     fn newton_step(&mut self, vmax: f64) -> Result<Step, NewtonOutcome> {
         if !self.s.newton || vmax > self.s.newton_max_violation {
             return Err(NewtonOutcome::NotTried);
