@@ -140,8 +140,6 @@ pub struct EqpStep {
     pub lambda: Vec<f64>,
     /// Shift `delta` that gave the right inertia.
     pub delta: f64,
-    /// Factorisations spent (1 unless the inertia was corrected).
-    pub factorizations: u32,
 }
 
 /// The symbolic factorisation of the KKT pattern with every NLP row; a row
@@ -167,7 +165,8 @@ pub struct EqpSolver {
     pattern: Option<Pattern>,
     /// Last shift used (0: none was needed).
     pub last_delta: f64,
-    /// Factorisations of the working-set KKT matrix so far.
+    /// Factorisations of the working-set KKT matrix so far (more than one
+    /// per solve where the inertia was corrected).
     pub factorizations: u64,
     /// Inertia-correction constants.
     pub settings: InertiaSettings,
@@ -265,9 +264,7 @@ impl EqpSolver {
         }
         let s = self.settings;
         let mut delta = 0.0;
-        let mut factorizations = 0;
         loop {
-            factorizations += 1;
             self.factorizations += 1;
             if let Some(sol) = self.factor_and_solve(hess, jac, (delta, dual_reg), &active, &rhs)? {
                 if delta > 0.0 {
@@ -281,7 +278,6 @@ impl EqpSolver {
                     d: sol[..n].to_vec(),
                     lambda,
                     delta,
-                    factorizations,
                 });
             }
             // wrong inertia: IPOPT's update of the shift
