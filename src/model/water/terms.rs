@@ -44,13 +44,25 @@ pub struct Trig<T, const N: usize> {
 }
 
 impl<T: DualNum<f64> + Copy, const N: usize> Trig<T, N> {
-    /// The table at `phi`.
+    /// The table at `phi`. Only the strict lower triangle is computed from
+    /// the angle sums; the rest follows from `cos` even and `sin` odd
+    /// (`c[j][i] = c[i][j]`, `s[j][i] = -s[i][j]`, `c[i][i] = 1`,
+    /// `s[i][i] = 0`). Half the products: this table is rebuilt for every
+    /// dual-number pass of the exact Hessian.
     pub fn new(phi: &[T; N]) -> Self {
         let sc: [(T, T); N] = std::array::from_fn(|i| phi[i].sin_cos());
-        let sin = std::array::from_fn(|i| sc[i].0);
-        let cos = std::array::from_fn(|i| sc[i].1);
-        let c = std::array::from_fn(|i| std::array::from_fn(|j| cos[i] * cos[j] + sin[i] * sin[j]));
-        let s = std::array::from_fn(|i| std::array::from_fn(|j| sin[i] * cos[j] - cos[i] * sin[j]));
+        let sin: [T; N] = std::array::from_fn(|i| sc[i].0);
+        let cos: [T; N] = std::array::from_fn(|i| sc[i].1);
+        let mut c = [[T::one(); N]; N];
+        let mut s = [[T::zero(); N]; N];
+        for i in 0..N {
+            for j in 0..i {
+                c[i][j] = cos[i] * cos[j] + sin[i] * sin[j];
+                s[i][j] = sin[i] * cos[j] - cos[i] * sin[j];
+                c[j][i] = c[i][j];
+                s[j][i] = -s[i][j];
+            }
+        }
         Self { c, s, sin, cos }
     }
 }
