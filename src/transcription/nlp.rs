@@ -605,10 +605,15 @@ impl<const N: usize> CollocationNlp<N> {
         let v = self.point(x, p);
         let scale = self.weights[p] / self.horizon();
         let z: [f64; 8] = padded(&v.0[..2 * N]);
-        hyper_hessian(&z, 2 * N, 2 * N, |d: &[HyperDual64; 8]| {
-            let (phi, w) = (block_of::<_, N>(d, Self::PHI), block_of::<_, N>(d, Self::W));
-            scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps1eps2
-        })
+        hyper_hessian(
+            &z,
+            2 * N,
+            |c1| c1..2 * N,
+            |d: &[HyperDual64; 8]| {
+                let (phi, w) = (block_of::<_, N>(d, Self::PHI), block_of::<_, N>(d, Self::W));
+                scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps1eps2
+            },
+        )
     }
 
     /// `d(w_p Q . w_p / T)` w.r.t. `(w_p, tau_p)` at point `p` (the first
@@ -737,8 +742,11 @@ fn water_jacobian<const N: usize>(
     jm
 }
 
-/// `sum_j lambda_j d^2 r_water_j / d(phi, w, a)^2` by hyper-dual numbers
-/// (the residual is linear in `a`, so the `(a, a)` block is zero).
+/// `sum_j lambda_j d^2 r_water_j / d(phi, w, a)^2` by hyper-dual numbers.
+/// The residual `M_a(phi) a + bias(phi, w) - Q(phi, w)` is linear in `a`
+/// with the angles' added-mass matrix as coefficients: the `(a, a)` and
+/// `(w, a)` blocks are zero, and the `(phi, a)` block comes from `M_a a`
+/// alone (the other terms add exact zeros there).
 fn water_hessian<const N: usize>(
     water: &Water<N>,
     lengths: &[f64; N],
@@ -747,12 +755,32 @@ fn water_hessian<const N: usize>(
 ) -> SMatrix<f64, 12, 12> {
     let (PHI, W, ACC) = (Layout::<N>::PHI, Layout::<N>::W, Layout::<N>::ACC);
     let z: [f64; K] = padded(&v.0[..3 * N]);
-    // the residual is linear in `a`: rows from the angles and rates only
-    hyper_hessian(&z, ACC, 3 * N, |d: &[HyperDual64; K]| {
-        let (phi, w, a) = (block_of(d, PHI), block_of(d, W), block_of(d, ACC));
-        let r = water_residual(water, lengths, &phi, &w, &a);
-        (0..N).map(|j| lambda[j] * r[j].eps1eps2).sum()
-    })
+    let weighted = |r: [HyperDual64; N]| -> f64 { (0..N).map(|j| lambda[j] * r[j].eps1eps2).sum() };
+    let mut h = hyper_hessian(
+        &z,
+        ACC,
+        |c1| c1..ACC,
+        |d: &[HyperDual64; K]| {
+            let (phi, w, a) = (block_of(d, PHI), block_of(d, W), block_of(d, ACC));
+            weighted(water_residual(water, lengths, &phi, &w, &a))
+        },
+    );
+    if water.has_added_mass() {
+        h += hyper_hessian(
+            &z,
+            N,
+            |_| ACC..3 * N,
+            |d: &[HyperDual64; K]| {
+                let (phi, a) = (block_of::<_, N>(d, PHI), block_of::<_, N>(d, ACC));
+                let m = added_mass_matrix(water, lengths, &Trig::new(&phi));
+                let zero = HyperDual64::from(0.0);
+                weighted(std::array::from_fn(|i| {
+                    (0..N).fold(zero, |acc, j| acc + m[i][j] * a[j])
+                }))
+            },
+        );
+    }
+    h
 }
 
 /// `x` as `L` dual numbers seeded in direction `c` (zero past `x`'s end).
@@ -770,16 +798,17 @@ fn padded<const L: usize>(x: &[f64]) -> [f64; L] {
 
 /// `f`'s symmetric Hessian in the entries of `x` by hyper-dual numbers
 /// (`f` returns the `eps1 eps2` part), for the entries `(c1, c2)` with
-/// `c1 < rows`, `c1 <= c2 < cols` and their mirror images; the rest is zero.
+/// `c1 < rows`, `c2` in `cols(c1)` (`c2 >= c1`) and their mirror images;
+/// the rest is zero (the caller knows it is: one dual pass per entry).
 fn hyper_hessian<const L: usize>(
     x: &[f64; L],
     rows: usize,
-    cols: usize,
+    cols: impl Fn(usize) -> std::ops::Range<usize>,
     f: impl Fn(&[HyperDual64; L]) -> f64,
 ) -> SMatrix<f64, L, L> {
     let mut h = SMatrix::<f64, L, L>::zeros();
     for c1 in 0..rows {
-        for c2 in c1..cols {
+        for c2 in cols(c1) {
             let d: [HyperDual64; L] = std::array::from_fn(|i| {
                 let e1 = if i == c1 { 1.0 } else { 0.0 };
                 let e2 = if i == c2 { 1.0 } else { 0.0 };
