@@ -253,6 +253,62 @@ fn newton_step_on_inconsistent_working_rows_is_never_taken() {
     );
 }
 
+/// `min 1/2 (-x0^2 + 2 x0 x1 + x1^2) + x0 / 2 + x1` on `0 <= x0 <= 2`: an
+/// indefinite Hessian, positive definite on `x0 = const`. At `(0, 0)`,
+/// holding `x0 >= 0` the step has a wrong-signed multiplier (the objective
+/// falls as `x0` grows); without it the inertia-corrected (shifted) step
+/// moves `x0` below 0: the working-set updates alternate between the two
+/// sets. (The solution is `(2, -3)`.)
+fn alternating() -> Small {
+    Small::new(
+        vec![0.0],
+        vec![2.0],
+        |x| 0.5 * (-x[0] * x[0] + 2.0 * x[0] * x[1] + x[1] * x[1]) + 0.5 * x[0] + x[1],
+        |x| [-x[0] + x[1] + 0.5, x[0] + x[1] + 1.0],
+        |_| [-1.0, 1.0, 1.0],
+        |x, c| c[0] = x[0],
+        |_| vec![[1.0, 0.0]],
+        |_| vec![[0.0; 3]],
+        vec![true],
+    )
+}
+
+#[test]
+fn working_set_updates_can_alternate_on_an_indefinite_hessian() {
+    // the mechanism the Newton step's cycle test guards against (the kick
+    // below): each set's check names the other
+    let nlp = alternating();
+    let held = [(0, Bound::Lower)];
+    let (d, check) = newton_check(&nlp, [0.0, 0.0], &held);
+    assert_eq!(check, QpCheck::Update(vec![]), "{d:?}");
+    let (d, check) = newton_check(&nlp, [0.0, 0.0], &[]);
+    assert!(d[0] < 0.0, "{d:?}");
+    assert_eq!(check, QpCheck::Update(held.to_vec()));
+}
+
+/// The 1.0 Hz, 3 N kick (trapezoidal, N = 50): near its optimum the
+/// working-set updates of every Newton step alternated between two sets
+/// (a row whose multiplier has the wrong sign while it is held, and which
+/// the inertia-shifted step without it breaks), each step taken from the
+/// shifted set, and the SQP stopped at max_iterations (200) at J 339.38.
+/// Holding the set whose reduced Hessian is positive definite when an
+/// update returns to a set already solved, it converges at the optimum
+/// CasADi + IPOPT reach from the same guess (J = 338.064975658 in 42
+/// iterations: ../shared/peers/ipopt/kick_ocp.py solve --N 50 --scheme
+/// trap --freq 1.0 --min-thrust 3, run beside ours on 2026-12-20).
+#[test]
+fn a_kick_whose_working_set_updates_alternate_converges_at_ipopts_optimum() {
+    let r = kick_grid::solve_one(1.0, 3.0, 50, Scheme::Trapezoidal);
+    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+    let ipopt = 338.064975658;
+    assert!(
+        ((r.objective - ipopt) / ipopt).abs() <= 1e-6,
+        "J {} against IPOPT's {ipopt}",
+        r.objective
+    );
+    assert_newton_records_agree(&r.history);
+}
+
 /// `min x0^2 + x1^2` on the circle `x0^2 + x1^2 = 4`... with `x0 <= 3` and
 /// `x1 = 0.5` (linear): feasible at `x0 = sqrt(3.75)`, but linearised at
 /// `x0 = 0.1` the circle asks for `x0 ~ 20`, beyond `x0 <= 3`: the first

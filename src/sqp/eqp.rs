@@ -22,7 +22,9 @@
 //! outside `W` satisfied by the linearisation, and every active inequality
 //! multiplier of the right sign ([`EqpStep::check_qp_solution`]). When it
 //! is not, the working set is updated as a primal-dual active-set method
-//! does and solved again; after a few updates the caller either takes the
+//! does and solved again (on an indefinite Hessian such updates can
+//! alternate between two sets: the caller then holds the set whose reduced
+//! Hessian needed no shift); after a few updates the caller either takes the
 //! last step on the merit function's word (the update carries over to the
 //! next iteration) or lets the interior-point QP (Clarabel) decide. A
 //! working set whose step misses its own rows (nearly dependent rows, where
