@@ -596,7 +596,7 @@ impl<'a> Solver<'a> {
             jac: &self.e.jac,
             hess: &self.hess_exact,
         };
-        // the working sets this step has solved on
+        // the working sets of this step's passes so far
         let mut visited = vec![rows.clone()];
         let mut st = loop {
             let st = self

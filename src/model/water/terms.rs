@@ -44,8 +44,10 @@ pub struct Trig<T, const N: usize> {
 }
 
 impl<T: DualNum<f64> + Copy, const N: usize> Trig<T, N> {
-    /// The table at `phi`. Only the strict lower triangle is computed from
-    /// the angle sums; the rest follows from `cos` even and `sin` odd
+    /// The table at `phi`. Only the strict lower triangle is computed (the
+    /// difference formulas from the angles' sines and cosines; the water
+    /// terms read no other entry); the rest follows from `cos` even and
+    /// `sin` odd
     /// (`c[j][i] = c[i][j]`, `s[j][i] = -s[i][j]`, `c[i][i] = 1`,
     /// `s[i][i] = 0`). Half the products: this table is rebuilt for every
     /// dual-number pass of the exact Hessian.
