@@ -299,14 +299,19 @@ fn working_set_updates_can_alternate_on_an_indefinite_hessian() {
 #[test]
 fn a_kick_whose_working_set_updates_alternate_converges_at_ipopts_optimum() {
     let r = kick_grid::solve_one(1.0, 3.0, 50, Scheme::Trapezoidal);
+    assert_converged_at(&r, 338.064975658);
+    assert_newton_records_agree(&r.history);
+}
+
+/// `r` converged, at the objective `ipopt` to 1e-6 (the grid's test of the
+/// same local optimum).
+fn assert_converged_at(r: &sqp::SqpResult, ipopt: f64) {
     assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
-    let ipopt = 338.064975658;
     assert!(
         ((r.objective - ipopt) / ipopt).abs() <= 1e-6,
         "J {} against IPOPT's {ipopt}",
         r.objective
     );
-    assert_newton_records_agree(&r.history);
 }
 
 /// `min x0^2 + x1^2` on the circle `x0^2 + x1^2 = 4`... with `x0 <= 3` and
@@ -452,13 +457,7 @@ fn kick_design_grid_converges_on_a_coarse_mesh() {
 #[test]
 fn a_kick_with_dependent_working_rows_converges_at_ipopts_optimum() {
     let r = kick_grid::solve_one(1.4, 5.0, 50, Scheme::HermiteSimpson);
-    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
-    let ipopt = 657.205950324;
-    assert!(
-        ((r.objective - ipopt) / ipopt).abs() <= 1e-6,
-        "J {} against IPOPT's {ipopt}",
-        r.objective
-    );
+    assert_converged_at(&r, 657.205950324);
     // issue 12: at most 1.5 times IPOPT's 42 iterations
     assert!(r.iterations <= 63, "{} iterations", r.iterations);
 }
