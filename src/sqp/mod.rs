@@ -249,6 +249,14 @@ pub enum NewtonOutcome {
     LineSearch,
 }
 
+/// What an iteration's record needs from before its step: what became of
+/// the Newton step, and the working-set factorisation count at its start.
+#[derive(Debug, Clone, Copy)]
+struct IterationWork {
+    newton: NewtonOutcome,
+    factorizations_at_start: u64,
+}
+
 /// One iteration of the history.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct IterationRecord {
@@ -402,10 +410,6 @@ struct Solver<'a> {
     /// iterations since it last fell ([`SqpSettings::newton_stall`]).
     best_kkt: f64,
     newton_stalled: usize,
-    /// The current iteration's Newton outcome, and the working-set
-    /// factorisation count at its start.
-    newton_outcome: NewtonOutcome,
-    factorizations_at_start: u64,
     /// Clarabel iterations of the current iteration's second-order correction.
     correction_qp_iterations: u32,
     history: Vec<IterationRecord>,
@@ -490,8 +494,6 @@ impl<'a> Solver<'a> {
             tight_qps: false,
             best_kkt: f64::INFINITY,
             newton_stalled: 0,
-            newton_outcome: NewtonOutcome::NotTried,
-            factorizations_at_start: 0,
             correction_qp_iterations: 0,
             history: Vec::new(),
             start,
@@ -529,7 +531,10 @@ impl<'a> Solver<'a> {
     /// (possibly elastic) QP step with backtracking.
     fn iterate(&mut self, it: usize) -> Flow {
         let (v1, vmax) = violation(&self.e.c, &self.l, &self.u);
-        self.factorizations_at_start = self.eqp.factorizations;
+        let work = IterationWork {
+            newton: NewtonOutcome::NotTried,
+            factorizations_at_start: self.eqp.factorizations,
+        };
         self.correction_qp_iterations = 0;
         let newton = if self.newton_stalled >= self.s.newton_stall {
             self.newton_stalled = 0;
@@ -537,26 +542,27 @@ impl<'a> Solver<'a> {
         } else {
             self.newton_step(vmax)
         };
-        match newton {
+        let newton = match newton {
             Ok(step) => {
                 if let Some(acc) = self.line_search(&step, v1, vmax, self.s.newton_min_step) {
-                    self.newton_outcome = if step.solves_qp {
+                    let newton = if step.solves_qp {
                         NewtonOutcome::Solution
                     } else {
                         NewtonOutcome::Inexact
                     };
-                    return self.accept(it, step, acc);
+                    return self.accept(it, step, acc, IterationWork { newton, ..work });
                 }
-                self.newton_outcome = NewtonOutcome::LineSearch;
+                NewtonOutcome::LineSearch
             }
-            Err(why) => self.newton_outcome = why,
-        }
+            Err(why) => why,
+        };
+        let work = IterationWork { newton, ..work };
         let step = match self.qp_step(vmax) {
             Ok(step) => step,
             Err(stop) => return stop.with_iterations(it - 1),
         };
         match self.line_search(&step, v1, vmax, self.s.line_search.min_step) {
-            Some(acc) => self.accept(it, step, acc),
+            Some(acc) => self.accept(it, step, acc, work),
             None => self.line_search_failed(it, &step, vmax),
         }
     }
@@ -905,7 +911,7 @@ impl<'a> Solver<'a> {
 
     /// Move to the accepted point, update multipliers, proximal term and
     /// working set, record the iteration and test for termination.
-    fn accept(&mut self, it: usize, step: Step, acc: Accepted) -> Flow {
+    fn accept(&mut self, it: usize, step: Step, acc: Accepted, work: IterationWork) -> Flow {
         let alpha = acc.alpha;
         for (li, &lq) in self.lambda.iter_mut().zip(&step.lambda) {
             *li += alpha * (lq - *li);
@@ -946,8 +952,8 @@ impl<'a> Solver<'a> {
             qp_iterations: step.qp_iterations + self.correction_qp_iterations,
             elastic: step.kind == StepKind::Elastic,
             kind: step.kind,
-            newton: self.newton_outcome,
-            newton_factorizations: self.eqp.factorizations - self.factorizations_at_start,
+            newton: work.newton,
+            newton_factorizations: self.eqp.factorizations - work.factorizations_at_start,
         });
         let elastic = step.kind == StepKind::Elastic;
         if !elastic && self.s.termination().is_kkt_point(&k) {
