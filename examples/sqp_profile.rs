@@ -8,7 +8,10 @@
 //! them short of the QP's solution below violation `v` (0: never), `PASSES=n`, `NEWTON_MIN_STEP=a` and
 //! `NEWTON_GROWTH=k` set their working-set updates, shortest step and
 //! length growth, `OBJECTIVE_VIOLATION=v` the objective acceptance's
-//! violation bound (0: off). The first argument
+//! violation bound (0: off), `DUAL_REG=r` the working-set KKT's static
+//! regularisation, `ACTIVE_THRESHOLD=t` the QP working set's multiplier
+//! threshold, `FAR_GAP=g`, `NEAR_GAP=g` and `FAR_VIOLATION=v` the QPs'
+//! duality-gap tolerances and the violation that separates them. The first argument
 //! may also be a problem file (a kick design: `FREQ=1.2 THRUST=4` retune it
 //! as the kick grid does).
 
@@ -80,6 +83,11 @@ fn main() {
     override_from_env("NEWTON_GROWTH", &mut st.newton_max_growth);
     override_from_env("NEWTON_STALL", &mut st.newton_stall);
     override_from_env("INEXACT", &mut st.newton_inexact_violation);
+    override_from_env("DUAL_REG", &mut st.inertia.dual_regularization);
+    override_from_env("ACTIVE_THRESHOLD", &mut st.active_threshold);
+    override_from_env("FAR_GAP", &mut st.gap_tol[0]);
+    override_from_env("NEAR_GAP", &mut st.gap_tol[1]);
+    override_from_env("FAR_VIOLATION", &mut st.far_violation);
     override_from_env(
         "OBJECTIVE_VIOLATION",
         &mut st.line_search.objective_violation,
