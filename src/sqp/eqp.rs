@@ -219,6 +219,9 @@ impl EqpSolver {
         let (sym, argsort) = SymbolicSparseColMat::try_new_from_indices(dim, dim, &idx)
             .map_err(|e| format!("KKT pattern: {e:?}"))?;
         let params = CholeskySymbolicParams {
+            // simplicial (faer's own choice here too): a forced supernodal
+            // factorisation gave the same iterates 3 to 7 times slower (B1,
+            // HS, N = 100: 3.14 s against 0.47), the supernodes being small
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
             ..Default::default()
         };

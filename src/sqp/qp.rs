@@ -114,9 +114,18 @@ pub fn qp_settings() -> DefaultSettings<f64> {
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
+        // faer rather than Clarabel's default qdldl: both give the same
+        // iterates on B1, B2 (HS, N = 100) and the kick design (HS, N = 50);
+        // qdldl runs 3-6 % fewer instructions but took longer in an
+        // interleaved run of 8 x 3 solves each (fastest: B1 0.321 s vs
+        // 0.366, B2 0.116 vs 0.135, kick 0.354 vs 0.356)
         .direct_solve_method("faer".to_string())
         .tol_gap_abs(GAP_TOL_TIGHT)
         .tol_gap_rel(GAP_TOL_TIGHT)
+        // also far from feasibility: 1e-4 there (violation above 1, gap
+        // 1e-2) cut B1's interior-point iterations from 94 to 45, but the
+        // kick grid lost a problem (71 of 72 converged, 1971 SQP iterations
+        // against 1537) and the kick design moved to another optimum
         .tol_feas(1e-10)
         .max_iter(100)
         .max_threads(1)
