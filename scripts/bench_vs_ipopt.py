@@ -9,7 +9,10 @@ Run from the repository root after `cargo build --release`. Prints one row per
 problem: iterations and seconds of both solvers (ours: the solution.json's
 solve_seconds; IPOPT: its solver call, median of 3 for B1/B2), our time over
 IPOPT's, and J's relative difference. Timings depend on the machine's load:
-only rows of one run compare. The grid is the kick design retuned as
+only rows of one run compare. For the three problems the two solvers take
+turns (`--rounds`, ours then the peer's, each round), so that a drift of the
+machine's speed within the run reaches both; the row gives the medians of
+both times and of the rounds' time ratios, with the ratios' range. The grid is the kick design retuned as
 src/app/kick_grid.rs does (duration 1/f, the seeding sinusoid's omega 2 pi f,
 min_mean_thrust)."""
 import argparse
@@ -35,17 +38,12 @@ def set_tool(path):
     TOOL = os.path.abspath(path)
 
 
-def ours(problem, n, scheme, repeats=1):
-    runs = []
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory(prefix='vs_ipopt_') as d:
-            subprocess.run([TOOL, '--problem', problem, '--out', d, '--intervals', str(n),
-                            '--transcription', SCHEME[scheme]], capture_output=True, text=True, cwd=ROOT)
-            s = json.load(open(os.path.join(d, 'solution.json')))
-            runs.append(s)
-    s = runs[-1]
-    return dict(J=s['objective'], it=s['iterations'], status=s['status'],
-                t=statistics.median(r['solve_seconds'] for r in runs))
+def ours(problem, n, scheme):
+    with tempfile.TemporaryDirectory(prefix='vs_ipopt_') as d:
+        subprocess.run([TOOL, '--problem', problem, '--out', d, '--intervals', str(n),
+                        '--transcription', SCHEME[scheme]], capture_output=True, text=True, cwd=ROOT)
+        s = json.load(open(os.path.join(d, 'solution.json')))
+    return dict(J=s['objective'], it=s['iterations'], status=s['status'], t=s['solve_seconds'])
 
 
 def ipopt_bench(name, scheme, n):
@@ -81,13 +79,27 @@ def retuned(freq, thrust, folder):
     return path
 
 
-def row(label, scheme, n, a, b):
-    ratio = a['t'] / b['t'] if b['t'] and b['t'] == b['t'] else math.nan
+def time_ratio(a, b):
+    return a['t'] / b['t'] if b['t'] and b['t'] == b['t'] else math.nan
+
+
+def row(label, scheme, n, a, b, ratios=None):
+    ratio = statistics.median(ratios) if ratios else time_ratio(a, b)
+    spread = f" ({min(ratios):.2f}-{max(ratios):.2f})" if ratios else ''
     dj = (a['J'] - b['J']) / abs(b['J']) if b['J'] == b['J'] else math.nan
     print(f"{label:26s} {scheme:4s} {n:4d} | ours {a['it']:4d} it {a['t']:7.3f} s {a['status']:14s} | "
-          f"IPOPT {b['it']:4d} it {b['t']:7.3f} s {b['status']:18s} | t ratio {ratio:5.2f} | "
+          f"IPOPT {b['it']:4d} it {b['t']:7.3f} s {b['status']:18s} | t ratio {ratio:5.2f}{spread} | "
           f"it ratio {a['it'] / max(b['it'], 1):4.2f} | dJ/J {dj:+.1e}", flush=True)
-    return dict(problem=label, scheme=scheme, N=n, ours=a, ipopt=b, time_ratio=ratio, dJ=dj)
+    return dict(problem=label, scheme=scheme, N=n, ours=a, ipopt=b, time_ratio=ratio,
+                round_ratios=ratios, dJ=dj)
+
+
+def in_turns(label, scheme, n, run_ours, run_peer, rounds):
+    """`rounds` rounds of our solve then the peer's; the row of their medians."""
+    pairs = [(run_ours(), run_peer()) for _ in range(rounds)]
+    a = dict(pairs[-1][0], t=statistics.median(p[0]['t'] for p in pairs))
+    b = dict(pairs[-1][1], t=statistics.median(p[1]['t'] for p in pairs))
+    return row(label, scheme, n, a, b, [time_ratio(x, y) for x, y in pairs])
 
 
 def main():
@@ -95,7 +107,8 @@ def main():
     ap.add_argument('--grid', action='store_true', help='the kick design grid instead of the three problems')
     ap.add_argument('--Ns', default='25,50,100')
     ap.add_argument('--schemes', default='hs,trap')
-    ap.add_argument('--repeats', type=int, default=3, help='our repeats (median) for the three problems')
+    ap.add_argument('--rounds', type=int, default=3,
+                    help='turns of ours then the peer for the three problems (medians)')
     ap.add_argument('--json', help='write the rows here')
     ap.add_argument('--tool', default=TOOL, help='our binary (default target/release/optimize)')
     a = ap.parse_args()
@@ -105,9 +118,10 @@ def main():
     if not a.grid:
         for name, f in (('B1', 'bench_b1.json'), ('B2', 'bench_b2.json')):
             p = os.path.join(ROOT, 'problems', f)
-            rows.append(row(name, 'hs', 100, ours(p, 100, 'hs', a.repeats), ipopt_bench(name, 'hs', 100)))
-        rows.append(row('kick_freestyle_design', 'hs', 50, ours(KICK, 50, 'hs', a.repeats),
-                        ipopt_kick(KICK, 50, 'hs')))
+            rows.append(in_turns(name, 'hs', 100, lambda: ours(p, 100, 'hs'),
+                                 lambda: ipopt_bench(name, 'hs', 100), a.rounds))
+        rows.append(in_turns('kick_freestyle_design', 'hs', 50, lambda: ours(KICK, 50, 'hs'),
+                             lambda: ipopt_kick(KICK, 50, 'hs'), a.rounds))
     else:
         with tempfile.TemporaryDirectory(prefix='kick_grid_') as d:
             for scheme in a.schemes.split(','):
