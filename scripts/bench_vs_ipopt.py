@@ -4,6 +4,7 @@ CasADi + IPOPT peers of ../shared/peers/ipopt/ on the same problems.
 
   python3 scripts/bench_vs_ipopt.py                 # B1, B2 (HS, N=100), kick design (HS, N=50)
   python3 scripts/bench_vs_ipopt.py --grid --Ns 25,50,100 --schemes hs,trap
+  python3 scripts/bench_vs_ipopt.py --grid --freqs 1.2,1.6,2.0 --thrusts 2,4   # another grid
 
 Run from the repository root after `cargo build --release`. Prints one row per
 problem: iterations and seconds of both solvers (ours: the solution.json's
@@ -107,6 +108,8 @@ def main():
     ap.add_argument('--grid', action='store_true', help='the kick design grid instead of the three problems')
     ap.add_argument('--Ns', default='25,50,100')
     ap.add_argument('--schemes', default='hs,trap')
+    ap.add_argument('--freqs', default='1.0,1.4,1.8,2.2', help="the grid's kick rates (Hz)")
+    ap.add_argument('--thrusts', default='1.5,3.0,5.0', help="the grid's minimum mean thrusts (N)")
     ap.add_argument('--rounds', type=int, default=3,
                     help='turns of ours then the peer for the three problems (medians)')
     ap.add_argument('--json', help='write the rows here')
@@ -126,8 +129,8 @@ def main():
         with tempfile.TemporaryDirectory(prefix='kick_grid_') as d:
             for scheme in a.schemes.split(','):
                 for n in [int(v) for v in a.Ns.split(',')]:
-                    for freq in (1.0, 1.4, 1.8, 2.2):
-                        for thrust in (1.5, 3.0, 5.0):
+                    for freq in [float(v) for v in a.freqs.split(',')]:
+                        for thrust in [float(v) for v in a.thrusts.split(',')]:
                             p = retuned(freq, thrust, d)
                             rows.append(row(f'kick {freq} Hz >= {thrust} N', scheme, n, ours(p, n, scheme),
                                             ipopt_kick(KICK, n, scheme, freq, thrust)))
