@@ -7,7 +7,7 @@
 //! `NEWTON=0` turns the working-set Newton steps off, `INEXACT=v` takes
 //! them short of the QP's solution below violation `v` (0: never), `PASSES=n`, `NEWTON_MIN_STEP=a` and
 //! `NEWTON_GROWTH=k` set their working-set updates, shortest step and
-//! length growth, `OBJECTIVE_VIOLATION=v` the objective acceptance's
+//! length growth, `NEWTON_WIDENING=w` its widening after refusals, `OBJECTIVE_VIOLATION=v` the objective acceptance's
 //! violation bound (0: off), `DUAL_REG=r` the working-set KKT's static
 //! regularisation, `ACTIVE_THRESHOLD=t` the QP working set's multiplier
 //! threshold, `FAR_GAP=g`, `NEAR_GAP=g` and `FAR_VIOLATION=v` the QPs'
@@ -81,6 +81,7 @@ fn main() {
     override_from_env("PASSES", &mut st.newton_passes);
     override_from_env("NEWTON_MIN_STEP", &mut st.newton_min_step);
     override_from_env("NEWTON_GROWTH", &mut st.newton_max_growth);
+    override_from_env("NEWTON_WIDENING", &mut st.newton_growth_widening);
     override_from_env("NEWTON_STALL", &mut st.newton_stall);
     override_from_env("INEXACT", &mut st.newton_inexact_violation);
     override_from_env("DUAL_REG", &mut st.inertia.dual_regularization);

@@ -303,6 +303,27 @@ fn a_kick_whose_working_set_updates_alternate_converges_at_ipopts_optimum() {
     assert_newton_records_agree(&r.history);
 }
 
+/// The 1.2 Hz, 2 N kick (Hermite-Simpson, N = 100): near its optimum the
+/// Gauss-Newton QP steps crawled (0.07 long, the dual residual falling 2 %
+/// an iteration) while every Newton step, 2.3-3.3 long, was refused as
+/// longer than ten times the last step, and the SQP stopped at
+/// max_iterations (200) with J 4e-7 above IPOPT's. Widening the allowed
+/// length after each refusal, it converges at the optimum CasADi + IPOPT
+/// reach from the same guess (J = 165.439642648 in 50 iterations:
+/// ../shared/peers/ipopt/kick_ocp.py solve --N 100 --scheme hs --freq 1.2
+/// --min-thrust 2, run beside ours on 2026-12-21).
+#[test]
+fn a_kick_whose_newton_steps_outgrow_the_crawling_qp_steps_converges_at_ipopts_optimum() {
+    let r = kick_grid::solve_one(1.2, 2.0, 100, Scheme::HermiteSimpson);
+    assert_converged_at(&r, 165.439642648);
+    assert!(
+        r.iterations <= 75,
+        "{} iterations, over 1.5x IPOPT's 50",
+        r.iterations
+    );
+    assert_newton_records_agree(&r.history);
+}
+
 /// `r` converged, at the objective `ipopt` to 1e-6 (the grid's test of the
 /// same local optimum).
 fn assert_converged_at(r: &sqp::SqpResult, ipopt: f64) {

@@ -100,6 +100,20 @@ pub struct SqpSettings {
     /// shortened, it takes 23. The 72-problem kick grid converges on the
     /// same 67 problems either way (2717 iterations against 2719).
     pub newton_max_growth: f64,
+    /// Each consecutive iteration whose Newton step was refused as too
+    /// long multiplies the length the next one may have by this factor
+    /// (reset by any other outcome). Where the constraints' curvature
+    /// matters the Gauss-Newton QP steps crawl (dual residual falling a
+    /// few percent an iteration), so their length says little about how
+    /// far the Newton step may go: the 1.2 Hz / 2 N kick design (HS,
+    /// N = 100) stopped at 200 iterations, J 4e-7 above IPOPT's optimum,
+    /// its Newton steps (2.3-3.3 long, positive-definite reduced Hessian)
+    /// refused against QP steps of 0.07. Measured at 1 (off), 2 and 4: the
+    /// 72-problem kick grid 72 / 72 converged in 1537, 1486 and 1523
+    /// iterations (rows over 1.5x IPOPT's iterations 2, 2, 3); a second
+    /// grid (1.2, 1.6, 2.0 Hz x 2, 4 N, 36 problems) 35, 36 and 36
+    /// converged in 964, 768 and 727; the five references 488, 605, 516.
+    pub newton_growth_widening: f64,
     /// Consecutive Newton iterations that may leave the KKT error (the
     /// larger of the primal and dual residuals) above its best before the
     /// next iteration takes the QP's step instead (a watchdog: on B1
@@ -154,6 +168,7 @@ impl Default for SqpSettings {
             newton_inexact_violation: 1.0,
             newton_min_step: 0.1,
             newton_max_growth: 10.0,
+            newton_growth_widening: 2.0,
             newton_stall: 8,
             active_threshold: 1e-6,
             inertia: InertiaSettings::default(),
@@ -246,7 +261,8 @@ pub enum NewtonOutcome {
     /// taken (violation above [`SqpSettings::newton_inexact_violation`]).
     Unsettled,
     /// A step short of the QP's solution, longer than
-    /// [`SqpSettings::newton_max_growth`] allows.
+    /// [`SqpSettings::newton_max_growth`] (widened by
+    /// [`SqpSettings::newton_growth_widening`]) allows.
     TooLong,
     /// The line search refused it.
     LineSearch,
@@ -413,6 +429,9 @@ struct Solver<'a> {
     /// iterations since it last fell ([`SqpSettings::newton_stall`]).
     best_kkt: f64,
     newton_stalled: usize,
+    /// Consecutive iterations whose Newton step was refused as too long
+    /// ([`SqpSettings::newton_growth_widening`]).
+    too_long: i32,
     /// Clarabel iterations of the current iteration's second-order correction.
     correction_qp_iterations: u32,
     history: Vec<IterationRecord>,
@@ -497,6 +516,7 @@ impl<'a> Solver<'a> {
             tight_qps: false,
             best_kkt: f64::INFINITY,
             newton_stalled: 0,
+            too_long: 0,
             correction_qp_iterations: 0,
             history: Vec::new(),
             start,
@@ -553,11 +573,17 @@ impl<'a> Solver<'a> {
                     } else {
                         NewtonOutcome::Inexact
                     };
+                    self.too_long = 0;
                     return self.accept(it, step, acc, IterationWork { newton, ..work });
                 }
                 NewtonOutcome::LineSearch
             }
             Err(why) => why,
+        };
+        self.too_long = if newton == NewtonOutcome::TooLong {
+            self.too_long + 1
+        } else {
+            0
         };
         let work = IterationWork { newton, ..work };
         let step = match self.qp_step(vmax) {
@@ -582,9 +608,11 @@ impl<'a> Solver<'a> {
         }
         // the last step counts as at least 1e-3, so that a stalled iterate
         // (steps at round-off) may still take a Newton step
-        let max_norm = self.history.last().map_or(f64::INFINITY, |h| {
-            self.s.newton_max_growth * h.step_norm.max(1e-3)
-        });
+        let growth = self.s.newton_max_growth * self.s.newton_growth_widening.powi(self.too_long);
+        let max_norm = self
+            .history
+            .last()
+            .map_or(f64::INFINITY, |h| growth * h.step_norm.max(1e-3));
         let mut rows = self.working.clone().ok_or(NewtonOutcome::NotTried)?;
         let nlp = self.nlp;
         nlp.hessian_values(
