@@ -128,7 +128,8 @@ pub struct SqpSettings {
     pub newton_stall: usize,
     /// An inequality row is in the working set when its multiplier exceeds
     /// this times `max(1, ||lambda||_inf)`. At 1e-4, 1e-3, 3e-3 and 1e-2
-    /// (against 1e-6) the 72-problem kick grid converged on 71, 71, 70 and
+    /// (against 1e-6; measured before [`Self::newton_growth_widening`]) the
+    /// 72-problem kick grid converged on 71, 71, 70 and
     /// 69 problems in 1903, 2226, 2447 and 2678 SQP iterations (72 in 1537)
     /// and the five references took 747, 546, 876 and 1089 (488).
     pub active_threshold: f64,

@@ -125,7 +125,8 @@ pub fn qp_settings() -> DefaultSettings<f64> {
         // also far from feasibility: 1e-4 there (violation above 1, gap
         // 1e-2) cut B1's interior-point iterations from 94 to 45, but the
         // kick grid lost a problem (71 of 72 converged, 1971 SQP iterations
-        // against 1537) and the kick design moved to another optimum
+        // against 1537, before the Newton length widening) and the kick
+        // design moved to another optimum
         .tol_feas(1e-10)
         .max_iter(100)
         .max_threads(1)
