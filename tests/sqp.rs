@@ -304,7 +304,7 @@ fn a_kick_whose_working_set_updates_alternate_converges_at_ipopts_optimum() {
 }
 
 /// The 1.2 Hz, 2 N kick (Hermite-Simpson, N = 100): near its optimum the
-/// Gauss-Newton QP steps crawled (0.07 long, the dual residual falling 2 %
+/// Gauss-Newton QP steps crawled (0.07 long, the dual residual falling 1 %
 /// an iteration) while every Newton step, 2.3-3.3 long, was refused as
 /// longer than ten times the last step, and the SQP stopped at
 /// max_iterations (200) with J 4e-7 above IPOPT's. Widening the allowed

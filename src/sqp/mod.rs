@@ -103,8 +103,8 @@ pub struct SqpSettings {
     /// Each consecutive iteration whose Newton step was refused as too
     /// long multiplies the length the next one may have by this factor
     /// (reset by any other outcome). Where the constraints' curvature
-    /// matters the Gauss-Newton QP steps crawl (dual residual falling a
-    /// few percent an iteration), so their length says little about how
+    /// matters the Gauss-Newton QP steps crawl (dual residual falling 1-6 %
+    /// an iteration on the kicks), so their length says little about how
     /// far the Newton step may go: the 1.2 Hz / 2 N kick design (HS,
     /// N = 100) stopped at 200 iterations, J 4e-7 above IPOPT's optimum,
     /// its Newton steps (2.3-3.3 long, positive-definite reduced Hessian)
