@@ -430,9 +430,6 @@ struct Solver<'a> {
     /// iterations since it last fell ([`SqpSettings::newton_stall`]).
     best_kkt: f64,
     newton_stalled: usize,
-    /// Consecutive iterations whose Newton step was refused as too long
-    /// ([`SqpSettings::newton_growth_widening`]).
-    too_long: i32,
     /// Clarabel iterations of the current iteration's second-order correction.
     correction_qp_iterations: u32,
     history: Vec<IterationRecord>,
@@ -517,7 +514,6 @@ impl<'a> Solver<'a> {
             tight_qps: false,
             best_kkt: f64::INFINITY,
             newton_stalled: 0,
-            too_long: 0,
             correction_qp_iterations: 0,
             history: Vec::new(),
             start,
@@ -574,17 +570,11 @@ impl<'a> Solver<'a> {
                     } else {
                         NewtonOutcome::Inexact
                     };
-                    self.too_long = 0;
                     return self.accept(it, step, acc, IterationWork { newton, ..work });
                 }
                 NewtonOutcome::LineSearch
             }
             Err(why) => why,
-        };
-        self.too_long = if newton == NewtonOutcome::TooLong {
-            self.too_long + 1
-        } else {
-            0
         };
         let work = IterationWork { newton, ..work };
         let step = match self.qp_step(vmax) {
@@ -609,7 +599,15 @@ impl<'a> Solver<'a> {
         }
         // the last step counts as at least 1e-3, so that a stalled iterate
         // (steps at round-off) may still take a Newton step
-        let growth = self.s.newton_max_growth * self.s.newton_growth_widening.powi(self.too_long);
+        // widened once for each of the last iterations whose Newton step was
+        // refused as too long
+        let refused = self
+            .history
+            .iter()
+            .rev()
+            .take_while(|h| h.newton == NewtonOutcome::TooLong)
+            .count();
+        let growth = self.s.newton_max_growth * self.s.newton_growth_widening.powi(refused as i32);
         let max_norm = self
             .history
             .last()
