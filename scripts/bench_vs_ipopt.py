@@ -13,9 +13,9 @@ IPOPT's, and J's relative difference. Timings depend on the machine's load:
 only rows of one run compare. For the three problems the two solvers take
 turns (`--rounds`, ours then the peer's, each round), so that a drift of the
 machine's speed within the run reaches both; the row gives the medians of
-both times and of the rounds' time ratios, with the ratios' range. The grid is the kick design retuned as
-src/app/kick_grid.rs does (duration 1/f, the seeding sinusoid's omega 2 pi f,
-min_mean_thrust)."""
+both times and of the rounds' time ratios, with the ratios' range. The grid
+is the kick design retuned as src/app/kick_grid.rs does (duration 1/f, the
+seeding sinusoid's omega 2 pi f, min_mean_thrust)."""
 import argparse
 import json
 import math

@@ -316,12 +316,17 @@ fn a_kick_whose_working_set_updates_alternate_converges_at_ipopts_optimum() {
 fn a_kick_whose_newton_steps_outgrow_the_crawling_qp_steps_converges_at_ipopts_optimum() {
     let r = kick_grid::solve_one(1.2, 2.0, 100, Scheme::HermiteSimpson);
     assert_converged_at(&r, 165.439642648);
+    assert_within_issue_iterations(&r, 50);
+    assert_newton_records_agree(&r.history);
+}
+
+/// `r` took at most 1.5 times IPOPT's `ipopt` iterations (issue 12).
+fn assert_within_issue_iterations(r: &sqp::SqpResult, ipopt: usize) {
     assert!(
-        r.iterations <= 75,
-        "{} iterations, over 1.5x IPOPT's 50",
+        r.iterations as f64 <= 1.5 * ipopt as f64,
+        "{} iterations, over 1.5x IPOPT's {ipopt}",
         r.iterations
     );
-    assert_newton_records_agree(&r.history);
 }
 
 /// `r` converged, at the objective `ipopt` to 1e-6 (the grid's test of the
@@ -479,6 +484,5 @@ fn kick_design_grid_converges_on_a_coarse_mesh() {
 fn a_kick_with_dependent_working_rows_converges_at_ipopts_optimum() {
     let r = kick_grid::solve_one(1.4, 5.0, 50, Scheme::HermiteSimpson);
     assert_converged_at(&r, 657.205950324);
-    // issue 12: at most 1.5 times IPOPT's 42 iterations
-    assert!(r.iterations <= 63, "{} iterations", r.iterations);
+    assert_within_issue_iterations(&r, 42);
 }
