@@ -5,7 +5,8 @@
 //! trying settings: `HESSIAN=exact` (a `solver.hessian` value) and
 //! `REG=1e-6` (the proximal regularisation) override the problem's;
 //! `NEWTON=0` turns the working-set Newton steps off, `INEXACT=v` takes
-//! them short of the QP's solution below violation `v` (0: never), `PASSES=n`, `NEWTON_MIN_STEP=a` and
+//! them short of the QP's solution below violation `v` (0: never), `PASSES=n`,
+//! `FIRST_UPDATE=f` (the first update's size that gives a step up), `NEWTON_MIN_STEP=a` and
 //! `NEWTON_GROWTH=k` set their working-set updates, shortest step and
 //! length growth, `NEWTON_WIDENING=w` its widening after refusals, `OBJECTIVE_VIOLATION=v` the objective acceptance's
 //! violation bound (0: off), `DUAL_REG=r` the working-set KKT's static
@@ -79,6 +80,7 @@ fn main() {
     override_from_env("MEMORY", &mut st.line_search.memory);
     override_from_env("NEWTON_VIOL", &mut st.newton_max_violation);
     override_from_env("PASSES", &mut st.newton_passes);
+    override_from_env("FIRST_UPDATE", &mut st.newton_first_update_limit);
     override_from_env("NEWTON_MIN_STEP", &mut st.newton_min_step);
     override_from_env("NEWTON_GROWTH", &mut st.newton_max_growth);
     override_from_env("NEWTON_WIDENING", &mut st.newton_growth_widening);

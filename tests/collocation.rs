@@ -104,6 +104,46 @@ fn b1_trapezoidal_n50_matches_ipopt() {
     check(B1, "problems/bench_b1.json", "B1", Scheme::Trapezoidal, 50);
 }
 
+/// Far from feasibility (violation above 1) a Newton step is taken only
+/// if it solves the QP. B1's iterations 2-4 (Hermite-Simpson, N = 100) try
+/// three whose first working-set update changes 109-251 of some 2500 rows;
+/// none settles in its four updates. Given up at that first update, the
+/// SQP reaches IPOPT's optimum in the same iterations with fewer
+/// working-set factorisations.
+#[test]
+fn b1_gives_up_newton_steps_whose_first_update_is_large() {
+    let (p, file) = common::parse(B1, "problems/bench_b1.json");
+    let mut spec = p.optimize.clone().unwrap();
+    spec.intervals = 100;
+    spec.transcription = Scheme::HermiteSimpson;
+    let t = transcribe(&spec, file, p.chain(file).unwrap()).unwrap();
+    let solve = |limit: f64| {
+        let mut s = t.settings;
+        s.newton_first_update_limit = limit;
+        sqp::solve(&t.nlp, t.x0.clone(), &s)
+    };
+    let given_up = solve(t.settings.newton_first_update_limit);
+    let tried_out = solve(f64::INFINITY);
+    let (j_ref, _) = reference("B1", "hermite-simpson", 100);
+    for r in [&given_up, &tried_out] {
+        assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+        assert!(
+            (r.objective - j_ref).abs() / j_ref <= 1e-6,
+            "J {}",
+            r.objective
+        );
+    }
+    assert_eq!(given_up.iterations, tried_out.iterations);
+    let working_set =
+        |r: &sqp::SqpResult| -> u64 { r.history.iter().map(|h| h.newton_factorizations).sum() };
+    assert!(
+        working_set(&given_up) < working_set(&tried_out),
+        "{} working-set factorisations, {} without giving up",
+        working_set(&given_up),
+        working_set(&tried_out)
+    );
+}
+
 #[test]
 fn b1_hermite_simpson_n50_matches_ipopt() {
     check(

@@ -547,3 +547,21 @@ pub fn working_set(
     }
     rows
 }
+
+/// How many entries two working sets (each sorted, without repeats) do not
+/// share: the rows one update adds plus those it drops.
+pub fn changed_rows(a: &[(usize, Bound)], b: &[(usize, Bound)]) -> usize {
+    let (mut i, mut j, mut shared) = (0, 0, 0);
+    while i < a.len() && j < b.len() {
+        match a[i].cmp(&b[j]) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                shared += 1;
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    a.len() + b.len() - 2 * shared
+}

@@ -34,7 +34,10 @@ pub mod restoration;
 pub mod termination;
 
 use augmented::AugmentedHessian;
-use eqp::{linearised, Bound, EqpSolver, InertiaSettings, PointValues, QpCheck, Regularization};
+use eqp::{
+    changed_rows, linearised, Bound, EqpSolver, InertiaSettings, PointValues, QpCheck,
+    Regularization,
+};
 use linesearch::{LineSearchSettings, Merit, MeritModel, Trial};
 use nlp::{HessianModel, Nlp};
 use qp::{QpOutcome, QpSubproblem};
@@ -77,6 +80,21 @@ pub struct SqpSettings {
     /// max_iterations), in 1537 iterations (1627); five rehab references
     /// in 488 (517).
     pub newton_passes: usize,
+    /// Above [`Self::newton_inexact_violation`], where only a step that
+    /// solves the QP is taken, a Newton step whose first working-set update
+    /// changes more than this fraction of the working rows is given up at
+    /// once: there the updates rarely settle. Measured on B1, B2 (HS,
+    /// N = 100), the kick design (HS, N = 50) and the five rehab
+    /// references: of 196 Newton steps tried above violation 1, 12 settled,
+    /// their first updates changing at most 28 rows (1.8 %); at 3 % none of
+    /// those is lost and 103 working-set solves of the others are saved
+    /// (B1: 125 factorisations against 134, same iterates). Elsewhere the
+    /// iterates move a little (the skipped updates no longer set the
+    /// remembered inertia shift): against no limit, the 72-problem kick
+    /// grid took 1485 SQP iterations (1486), the second grid 775 (768), a
+    /// third (1.1, 1.5, 1.9 Hz x 2.5, 4.5 N, 36 problems) 725 (783), the
+    /// five references 492 (605; rehab_hip's healthy one 72 against 59).
+    pub newton_first_update_limit: f64,
     /// While the violation is below this, a Newton step that is still not
     /// the QP's solution after `newton_passes` updates is taken if the line
     /// search accepts it, the next update carried over to the next
@@ -166,6 +184,7 @@ impl Default for SqpSettings {
             newton: true,
             newton_max_violation: 10.0,
             newton_passes: 4,
+            newton_first_update_limit: 0.03,
             newton_inexact_violation: 1.0,
             newton_min_step: 0.1,
             newton_max_growth: 10.0,
@@ -650,6 +669,13 @@ impl<'a> Solver<'a> {
                 }
                 QpCheck::Inconsistent => return Err(NewtonOutcome::Inconsistent),
                 QpCheck::Update(next) => {
+                    if pass == 0
+                        && vmax >= self.s.newton_inexact_violation
+                        && changed_rows(&rows, &next) as f64
+                            > self.s.newton_first_update_limit * rows.len() as f64
+                    {
+                        return Err(NewtonOutcome::Unsettled);
+                    }
                     // an update back to a set already solved, from a step on
                     // a positive definite reduced Hessian: the updates would
                     // only alternate (a row whose multiplier has the wrong
