@@ -6,7 +6,8 @@
 //! `REG=1e-6` (the proximal regularisation) override the problem's;
 //! `NEWTON=0` turns the working-set Newton steps off, `INEXACT=v` takes
 //! them short of the QP's solution below violation `v` (0: never), `PASSES=n`,
-//! `FIRST_UPDATE=f` (the first update's size that gives a step up), `NEWTON_MIN_STEP=a` and
+//! `FIRST_UPDATE=f` (above violation 1, the fraction of working rows a first
+//! update may change before the step is given up), `NEWTON_MIN_STEP=a` and
 //! `NEWTON_GROWTH=k` set their working-set updates, shortest step and
 //! length growth, `NEWTON_WIDENING=w` its widening after refusals, `OBJECTIVE_VIOLATION=v` the objective acceptance's
 //! violation bound (0: off), `DUAL_REG=r` the working-set KKT's static
