@@ -616,21 +616,7 @@ impl<'a> Solver<'a> {
         if !self.s.newton || vmax > self.s.newton_max_violation {
             return Err(NewtonOutcome::NotTried);
         }
-        // the last step counts as at least 1e-3, so that a stalled iterate
-        // (steps at round-off) may still take a Newton step
-        // widened once for each of the last iterations whose Newton step was
-        // refused as too long
-        let refused = self
-            .history
-            .iter()
-            .rev()
-            .take_while(|h| h.newton == NewtonOutcome::TooLong)
-            .count();
-        let growth = self.s.newton_max_growth * self.s.newton_growth_widening.powi(refused as i32);
-        let max_norm = self
-            .history
-            .last()
-            .map_or(f64::INFINITY, |h| growth * h.step_norm.max(1e-3));
+        let max_norm = self.newton_max_norm();
         let mut rows = self.working.clone().ok_or(NewtonOutcome::NotTried)?;
         let nlp = self.nlp;
         nlp.hessian_values(
@@ -713,6 +699,24 @@ impl<'a> Solver<'a> {
             slack: 0.0,
             solves_qp: solution,
         })
+    }
+
+    /// The longest Newton step allowed ([`SqpSettings::newton_max_growth`]
+    /// times the last step), widened once for each of the last iterations
+    /// whose Newton step was refused as too long; the last step counts as
+    /// at least 1e-3, so that a stalled iterate (steps at round-off) may
+    /// still take a Newton step.
+    fn newton_max_norm(&self) -> f64 {
+        let refused = self
+            .history
+            .iter()
+            .rev()
+            .take_while(|h| h.newton == NewtonOutcome::TooLong)
+            .count();
+        let growth = self.s.newton_max_growth * self.s.newton_growth_widening.powi(refused as i32);
+        self.history
+            .last()
+            .map_or(f64::INFINITY, |h| growth * h.step_norm.max(1e-3))
     }
 
     /// Shorten a Newton step to the fraction `t` of itself, its multipliers
