@@ -5,11 +5,11 @@
 mod common;
 
 use serde_json::Value;
+use swimleg::model::{PlanarChain, NSEG};
 use swimleg::ocp::Scheme;
 use swimleg::spec::ocp::transcribe;
-
 use swimleg::sqp::{self, SqpStatus};
-use swimleg::transcription::{var, PHI};
+use swimleg::transcription::{var, Transcribed, PHI};
 
 const REFERENCE: &str = include_str!("data/collocation_reference.json");
 const B1: &str = include_str!("../problems/bench_b1.json");
@@ -30,6 +30,26 @@ fn reference(problem: &str, scheme: &str, n: usize) -> (f64, f64) {
     )
 }
 
+/// The problem `text` (read as `name`) transcribed at (scheme, n), with a
+/// Hessian model other than the problem's if given, and its chain.
+fn transcribed(
+    text: &str,
+    name: &str,
+    scheme: Scheme,
+    n: usize,
+    hessian: Option<swimleg::spec::ocp::HessianKind>,
+) -> (Transcribed, PlanarChain<NSEG>) {
+    let (p, file) = common::parse(text, name);
+    let mut spec = p.optimize.clone().unwrap();
+    spec.intervals = n;
+    spec.transcription = scheme;
+    if let Some(h) = hessian {
+        spec.solver.hessian = h;
+    }
+    let chain = p.chain(file).unwrap();
+    (transcribe(&spec, file, chain.clone()).unwrap(), chain)
+}
+
 /// Solve at (scheme, n); check status, J and the joint limits on the mesh.
 fn check(text: &str, name: &str, bench: &str, scheme: Scheme, n: usize) {
     check_with(text, name, bench, scheme, n, None);
@@ -44,15 +64,7 @@ fn check_with(
     n: usize,
     hessian: Option<swimleg::spec::ocp::HessianKind>,
 ) {
-    let (p, file) = common::parse(text, name);
-    let mut spec = p.optimize.clone().unwrap();
-    spec.intervals = n;
-    spec.transcription = scheme;
-    if let Some(h) = hessian {
-        spec.solver.hessian = h;
-    }
-    let chain = p.chain(file).unwrap();
-    let t = transcribe(&spec, file, chain.clone()).unwrap();
+    let (t, chain) = transcribed(text, name, scheme, n, hessian);
     let r = sqp::solve(&t.nlp, t.x0.clone(), &t.settings);
     assert_eq!(
         r.status,
@@ -112,11 +124,13 @@ fn b1_trapezoidal_n50_matches_ipopt() {
 /// working-set factorisations.
 #[test]
 fn b1_gives_up_newton_steps_whose_first_update_is_large() {
-    let (p, file) = common::parse(B1, "problems/bench_b1.json");
-    let mut spec = p.optimize.clone().unwrap();
-    spec.intervals = 100;
-    spec.transcription = Scheme::HermiteSimpson;
-    let t = transcribe(&spec, file, p.chain(file).unwrap()).unwrap();
+    let (t, _) = transcribed(
+        B1,
+        "problems/bench_b1.json",
+        Scheme::HermiteSimpson,
+        100,
+        None,
+    );
     let solve = |limit: f64| {
         let mut s = t.settings;
         s.newton_first_update_limit = limit;

@@ -626,6 +626,8 @@ impl<'a> Solver<'a> {
             &mut self.hess_exact,
         );
         let tol = self.s.tol_primal.max(1e-3 * vmax);
+        // far from feasibility only a step that solves the QP is taken
+        let solution_only = vmax >= self.s.newton_inexact_violation;
         let mut pass = 0;
         let mut solution = false;
         // once per Newton step: a working set whose step misses its rows is
@@ -656,7 +658,7 @@ impl<'a> Solver<'a> {
                 QpCheck::Inconsistent => return Err(NewtonOutcome::Inconsistent),
                 QpCheck::Update(next) => {
                     if pass == 0
-                        && vmax >= self.s.newton_inexact_violation
+                        && solution_only
                         && changed_rows(&rows, &next) as f64
                             > self.s.newton_first_update_limit * rows.len() as f64
                     {
@@ -668,7 +670,7 @@ impl<'a> Solver<'a> {
                     // sign, and which the shifted step without it breaks),
                     // so hold this set and take its step as the last update
                     let cycle = visited.contains(&next);
-                    if cycle && st.delta == 0.0 && vmax < self.s.newton_inexact_violation {
+                    if cycle && st.delta == 0.0 && !solution_only {
                         break st;
                     }
                     visited.push(next.clone());
@@ -677,7 +679,7 @@ impl<'a> Solver<'a> {
             }
             pass += 1;
             if pass >= self.s.newton_passes {
-                if vmax >= self.s.newton_inexact_violation {
+                if solution_only {
                     return Err(NewtonOutcome::Unsettled);
                 }
                 break st;
