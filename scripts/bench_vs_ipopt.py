@@ -7,8 +7,11 @@ CasADi + IPOPT peers of ../shared/peers/ipopt/ on the same problems.
   python3 scripts/bench_vs_ipopt.py --grid --freqs 1.2,1.6,2.0 --thrusts 2,4   # another grid
 
 Run from the repository root after `cargo build --release`. Prints one row per
-problem: iterations and seconds of both solvers (ours: the solution.json's
-solve_seconds; IPOPT: its solver call, median of 3 for B1/B2), our time over
+problem: iterations and seconds of both solvers, each by the same protocol
+(B1/B2: the median of 3 solves in one process, ours by `optimize bench
+--problem ... --repeats 3`, IPOPT's by ipopt_solve.py; the kick design and the
+grid: one solve, ours the solution.json's solve_seconds of an `optimize` run,
+IPOPT's solver call), our time over
 IPOPT's, and J's relative difference. Timings depend on the machine's load:
 only rows of one run compare. For the three problems the two solvers take
 turns (`--rounds`, ours then the peer's, each round), so that a drift of the
@@ -45,6 +48,16 @@ def ours(problem, n, scheme):
                         '--transcription', SCHEME[scheme]], capture_output=True, text=True, cwd=ROOT)
         s = json.load(open(os.path.join(d, 'solution.json')))
     return dict(J=s['objective'], it=s['iterations'], status=s['status'], t=s['solve_seconds'])
+
+
+def ours_repeated(problem, n, scheme, repeats=3):
+    """Our solve by the peer's protocol for B1/B2 (ipopt_solve.py: the median
+    of 3 solves in one process): `optimize bench --problem ... --repeats 3`."""
+    out = subprocess.run([TOOL, 'bench', '--problem', problem, '--intervals', str(n),
+                          '--transcription', SCHEME[scheme], '--repeats', str(repeats), '--json'],
+                         capture_output=True, text=True, cwd=ROOT).stdout
+    r = json.loads(out)
+    return dict(J=r['objective'], it=r['iterations'], status=r['status'], t=r['solve_seconds'])
 
 
 def ipopt_bench(name, scheme, n):
@@ -121,7 +134,7 @@ def main():
     if not a.grid:
         for name, f in (('B1', 'bench_b1.json'), ('B2', 'bench_b2.json')):
             p = os.path.join(ROOT, 'problems', f)
-            rows.append(in_turns(name, 'hs', 100, lambda: ours(p, 100, 'hs'),
+            rows.append(in_turns(name, 'hs', 100, lambda: ours_repeated(p, 100, 'hs'),
                                  lambda: ipopt_bench(name, 'hs', 100), a.rounds))
         rows.append(in_turns('kick_freestyle_design', 'hs', 50, lambda: ours(KICK, 50, 'hs'),
                              lambda: ipopt_kick(KICK, 50, 'hs'), a.rounds))

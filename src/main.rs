@@ -74,6 +74,21 @@ enum Command {
         /// Only the simulation rows (skip the collocation solves).
         #[arg(long)]
         quick: bool,
+        /// Time this optimize problem instead: transcribe it once, solve it
+        /// `--repeats` times, print its row (median solve time).
+        #[arg(long, conflicts_with = "quick")]
+        problem: Option<PathBuf>,
+        /// Override the problem's mesh intervals.
+        #[arg(long, requires = "problem")]
+        intervals: Option<usize>,
+        /// Override the problem's transcription.
+        #[arg(long, requires = "problem", value_parser = PossibleValuesParser::new(Scheme::NAMES))]
+        transcription: Option<String>,
+        /// Solves of the problem (the IPOPT peer's B1/B2 figure is the
+        /// median of 3 in one process).
+        #[arg(long, default_value_t = 1, requires = "problem",
+              value_parser = clap::value_parser!(u16).range(1..=50))]
+        repeats: u16,
     },
 }
 
@@ -124,7 +139,15 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
             };
             fit(&problem, &opts, out)
         }
-        Some(Command::Bench { json, quick }) => bench(json, quick),
+        Some(Command::Bench {
+            json,
+            problem: Some(file),
+            intervals,
+            transcription,
+            repeats,
+            ..
+        }) => bench_problem(&file, intervals, transcription.as_deref(), repeats, json),
+        Some(Command::Bench { json, quick, .. }) => bench(json, quick),
         None => {
             let Some(file) = cli.problem else {
                 return Err(AppError::Failed(
@@ -182,6 +205,64 @@ fn bench(json: bool, quick: bool) -> Result<ExitCode, AppError> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The scheme `--transcription` names (clap admits only [`Scheme::NAMES`]).
+fn scheme_named(transcription: Option<&str>) -> Option<Scheme> {
+    transcription.map(|t| Scheme::from_name(t).unwrap_or_default())
+}
+
+/// `--intervals` and `--transcription` over an optimize section's mesh.
+fn override_mesh(
+    opt: &mut swimleg::spec::ocp::OcpSpec,
+    intervals: Option<usize>,
+    scheme: Option<Scheme>,
+) {
+    if let Some(n) = intervals {
+        opt.intervals = n;
+    }
+    if let Some(t) = scheme {
+        opt.transcription = t;
+    }
+}
+
+/// `optimize bench --problem FILE`: one problem's solve row, as a line or
+/// one JSON object.
+fn bench_problem(
+    file: &Path,
+    intervals: Option<usize>,
+    transcription: Option<&str>,
+    repeats: u16,
+    json: bool,
+) -> Result<ExitCode, AppError> {
+    let mut p = load(file)?;
+    if let Some(opt) = p.optimize.as_mut() {
+        override_mesh(opt, intervals, scheme_named(transcription));
+    }
+    let r = app::bench::repeated_solve(&p, file, usize::from(repeats))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
+    } else {
+        let each: Vec<String> = r
+            .solve_seconds_each
+            .iter()
+            .map(|t| format!("{t:.3}"))
+            .collect();
+        println!(
+            "{} {} N={}: {} ({} iterations, {} factorisations, J {:.10}), solve {:.3} s (median of {}: {} s)",
+            r.row.problem,
+            r.row.transcription,
+            r.row.intervals,
+            r.row.status,
+            r.row.iterations,
+            r.row.factorizations,
+            r.row.objective,
+            r.row.solve_seconds,
+            each.len(),
+            each.join(", ")
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// `optimize --problem FILE`: the mesh and scheme overrides, then the task.
 fn run_problem(
     file: &Path,
@@ -190,17 +271,11 @@ fn run_problem(
     transcription: Option<&str>,
 ) -> Result<ExitCode, AppError> {
     let mut p = load(file)?;
-    // clap admits only Scheme::NAMES
-    let scheme = transcription.map(|t| Scheme::from_name(t).unwrap_or_default());
+    let scheme = scheme_named(transcription);
     if app::rehab_task::apply_overrides(&mut p, intervals, scheme) {
         // the rehab section checks them with its own fields
     } else if let Some(opt) = p.optimize.as_mut() {
-        if let Some(n) = intervals {
-            opt.intervals = n;
-        }
-        if let Some(t) = scheme {
-            opt.transcription = t;
-        }
+        override_mesh(opt, intervals, scheme);
     } else if intervals.is_some() || transcription.is_some() {
         return Err(AppError::Failed(format!(
             "{}: --intervals/--transcription apply to optimize problems (an `optimize` or `rehab` section) only; this one is a `{}` problem",

@@ -1049,3 +1049,19 @@ fn weeks_past_the_last_stage_and_day_entry_are_accepted() {
         assert_eq!(o.status.code(), Some(0), "{tag}: {}", stderr(&o));
     }
 }
+
+#[test]
+fn bench_of_a_rehab_problem_is_refused() {
+    let sb = Sandbox::new("bench-rehab");
+    let p = sb.write("knee.json", &shipped("rehab_knee.json").to_string());
+    let out = sb.run(&["bench", "--problem", p.to_str().unwrap()]);
+    assert_bad(&out, &p, &["`rehab`", "task: optimize"]);
+}
+
+#[test]
+fn bench_of_a_simulate_problem_is_refused() {
+    let sb = Sandbox::new("bench-simulate");
+    let p = sb.write("sim.json", &good_simulate().to_string());
+    let out = sb.run(&["bench", "--problem", p.to_str().unwrap()]);
+    assert_bad(&out, &p, &["`task`", "task: optimize"]);
+}

@@ -281,3 +281,51 @@ fn b2_hermite_simpson_n200_converges_at_its_weakly_active_bound() {
         200,
     );
 }
+
+/// `optimize bench --problem` (the protocol of the IPOPT peer's B1/B2
+/// figure: several solves in one process, the median time): B2 at HS
+/// N = 25 solved twice, both times at IPOPT's J, the row's time the median
+/// of the two it lists.
+#[test]
+fn bench_of_one_problem_repeats_its_solve() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
+        .args([
+            "bench",
+            "--problem",
+            "problems/bench_b2.json",
+            "--intervals",
+            "25",
+        ])
+        .args([
+            "--transcription",
+            "hermite-simpson",
+            "--repeats",
+            "2",
+            "--json",
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run optimize bench");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let row: Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let (j_ref, _) = reference("B2", "hermite-simpson", 25);
+    let j = row["objective"].as_f64().unwrap();
+    assert_eq!(row["status"], "converged");
+    assert!(
+        ((j - j_ref) / j_ref).abs() <= 1e-6,
+        "J {j} vs IPOPT {j_ref}"
+    );
+    let each: Vec<f64> = row["solve_seconds_each"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_f64().unwrap())
+        .collect();
+    assert_eq!(each.len(), 2);
+    let median = row["solve_seconds"].as_f64().unwrap();
+    assert!((median - 0.5 * (each[0] + each[1])).abs() <= 1e-12);
+}

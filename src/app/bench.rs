@@ -3,11 +3,14 @@
 //! embedded, so it runs anywhere; the fit row is `fit_task::bench_b3`.
 
 use super::solution::solve;
+use super::AppError;
 use crate::integrate::{rk4_step, Dopri5Settings};
 use crate::model::NSEG;
 use crate::model::{presets, TorqueConvention};
 use crate::simulate::{join, output_times, simulate, LegOde, Method};
 use crate::spec::ocp::transcribe;
+use crate::spec::problem::{Problem, Task};
+use crate::spec::InputError;
 use crate::torque::{b3_truth_law, CosineTorque, TorqueLaw};
 use nalgebra::SVector;
 use serde::Serialize;
@@ -224,6 +227,77 @@ pub fn full3d_kick() -> (f64, u64, f64) {
         steps = black_box(tr).steps;
     }
     (best, steps, sim.step)
+}
+
+/// One optimize problem solved `repeats` times in this process
+/// (`optimize bench --problem FILE --repeats K`): the protocol of the
+/// IPOPT peer, whose B1 and B2 figure is the median of 3 solves in one
+/// process (../shared/peers/ipopt/ipopt_solve.py).
+#[derive(Debug, Clone, Serialize)]
+pub struct RepeatedSolve {
+    /// The solve; its `solve_seconds` is the median of the repeats.
+    #[serde(flatten)]
+    pub row: SolveRow,
+    /// Wall time of each solve (s), in order.
+    pub solve_seconds_each: Vec<f64>,
+}
+
+/// Transcribe `problem` once and solve it `repeats` times (at least once).
+/// Only a plain optimize problem: a rehab problem's run is several solves.
+pub fn repeated_solve(
+    problem: &Problem,
+    file: &Path,
+    repeats: usize,
+) -> Result<RepeatedSolve, AppError> {
+    if problem.rehab.is_some() {
+        return Err(InputError::new(
+            file,
+            "rehab",
+            "makes the run several solves (each leg, verified), while `bench --problem` times one",
+            "give a `task: optimize` problem without a `rehab` section",
+        )
+        .into());
+    }
+    if problem.task != Task::Optimize {
+        return Err(InputError::new(
+            file,
+            "task",
+            "is not `optimize`: `bench --problem` times an optimal-control solve",
+            "give a `task: optimize` problem",
+        )
+        .into());
+    }
+    problem.check_name(file)?;
+    let spec = problem.optimize_spec(file)?;
+    let t = transcribe(spec, file, problem.chain(file)?)?;
+    let runs: Vec<_> = (0..repeats.max(1)).map(|_| solve(&t)).collect();
+    let each: Vec<f64> = runs.iter().map(|r| r.seconds).collect();
+    let r = runs.last().expect("at least one solve");
+    Ok(RepeatedSolve {
+        row: SolveRow {
+            problem: problem.name.clone(),
+            transcription: spec.transcription.name().to_string(),
+            intervals: spec.intervals,
+            iterations: r.iterations,
+            factorizations: crate::sqp::factorizations(&r.history),
+            solve_seconds: median(&each),
+            objective: r.objective,
+            status: r.status,
+        },
+        solve_seconds_each: each,
+    })
+}
+
+/// The median of `v` (the mean of the middle two for an even count).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let m = s.len() / 2;
+    if s.len() % 2 == 1 {
+        s[m]
+    } else {
+        0.5 * (s[m - 1] + s[m])
+    }
 }
 
 /// The shipped benchmark problems, embedded so `bench` runs anywhere.
