@@ -57,7 +57,8 @@ def ours_repeated(problem, n, scheme, repeats=3):
                           '--transcription', SCHEME[scheme], '--repeats', str(repeats), '--json'],
                          capture_output=True, text=True, cwd=ROOT).stdout
     r = json.loads(out)
-    return dict(J=r['objective'], it=r['iterations'], status=r['status'], t=r['solve_seconds'])
+    return dict(J=r['objective'], it=r['iterations'], status=r['status'], t=r['solve_seconds'],
+                qp=statistics.median(r['qp_seconds_each']))
 
 
 def ipopt_bench(name, scheme, n):
@@ -113,7 +114,13 @@ def in_turns(label, scheme, n, run_ours, run_peer, rounds):
     pairs = [(run_ours(), run_peer()) for _ in range(rounds)]
     a = dict(pairs[-1][0], t=statistics.median(p[0]['t'] for p in pairs))
     b = dict(pairs[-1][1], t=statistics.median(p[1]['t'] for p in pairs))
-    return row(label, scheme, n, a, b, [time_ratio(x, y) for x, y in pairs])
+    r = row(label, scheme, n, a, b, [time_ratio(x, y) for x, y in pairs])
+    if 'qp' in a:
+        qp = statistics.median(p[0]['qp'] for p in pairs)
+        print(f"{'':26s}      of ours: Clarabel's QP solves {qp:.3f} s, "
+              f"{qp / b['t']:.2f} of IPOPT's time", flush=True)
+        r['ours_qp_seconds'] = qp
+    return r
 
 
 def main():

@@ -246,8 +246,9 @@ fn bench_problem(
             .iter()
             .map(|t| format!("{t:.3}"))
             .collect();
+        let (qp, ws) = r.median_phases();
         println!(
-            "{} {} N={}: {} ({} iterations, {} factorisations, J {:.10}), solve {:.3} s (median of {}: {} s)",
+            "{} {} N={}: {} ({} iterations, {} factorisations, J {:.10}), solve {:.3} s (median of {}: {} s; medians of the parts: Clarabel QPs {qp:.3} s, working-set solves {ws:.3} s)",
             r.row.problem,
             r.row.transcription,
             r.row.intervals,

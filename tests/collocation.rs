@@ -285,7 +285,7 @@ fn b2_hermite_simpson_n200_converges_at_its_weakly_active_bound() {
 /// `optimize bench --problem` (the protocol of the IPOPT peer's B1/B2
 /// figure: several solves in one process, the median time): B2 at HS
 /// N = 25 solved twice, both times at IPOPT's J, the row's time the median
-/// of the two it lists.
+/// of the two it lists, and the times of its parts within each.
 #[test]
 fn bench_of_one_problem_repeats_its_solve() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_optimize"))
@@ -328,4 +328,13 @@ fn bench_of_one_problem_repeats_its_solve() {
     assert_eq!(each.len(), 2);
     let median = row["solve_seconds"].as_f64().unwrap();
     assert!((median - 0.5 * (each[0] + each[1])).abs() <= 1e-12);
+    // the parts (Clarabel's QPs, the working-set solves) within each whole
+    for (k, whole) in each.iter().enumerate() {
+        let qp = row["qp_seconds_each"][k].as_f64().unwrap();
+        let ws = row["working_set_seconds_each"][k].as_f64().unwrap();
+        assert!(
+            qp > 0.0 && ws > 0.0 && qp + ws <= *whole,
+            "{qp} + {ws} of {whole}"
+        );
+    }
 }

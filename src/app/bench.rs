@@ -240,6 +240,21 @@ pub struct RepeatedSolve {
     pub row: SolveRow,
     /// Wall time of each solve (s), in order.
     pub solve_seconds_each: Vec<f64>,
+    /// Of each solve's time, Clarabel's QP solves (s).
+    pub qp_seconds_each: Vec<f64>,
+    /// Of each solve's time, the working-set KKT solves (s).
+    pub working_set_seconds_each: Vec<f64>,
+}
+
+impl RepeatedSolve {
+    /// The median time of Clarabel's QP solves and of the working-set
+    /// solves (s).
+    pub fn median_phases(&self) -> (f64, f64) {
+        (
+            median(&self.qp_seconds_each),
+            median(&self.working_set_seconds_each),
+        )
+    }
 }
 
 /// Transcribe `problem` once and solve it `repeats` times (at least once).
@@ -270,9 +285,16 @@ pub fn repeated_solve(
     problem.check_name(file)?;
     let spec = problem.optimize_spec(file)?;
     let t = transcribe(spec, file, problem.chain(file)?)?;
-    let runs: Vec<_> = (0..repeats.max(1)).map(|_| solve(&t)).collect();
-    let each: Vec<f64> = runs.iter().map(|r| r.seconds).collect();
-    let r = runs.last().expect("at least one solve");
+    let (mut each, mut qp, mut ws) = (Vec::new(), Vec::new(), Vec::new());
+    let mut r = solve(&t);
+    for k in 0..repeats.max(1) {
+        if k > 0 {
+            r = solve(&t);
+        }
+        each.push(r.seconds);
+        qp.push(r.phase_seconds.qp);
+        ws.push(r.phase_seconds.working_set);
+    }
     Ok(RepeatedSolve {
         row: SolveRow {
             problem: problem.name.clone(),
@@ -285,6 +307,8 @@ pub fn repeated_solve(
             status: r.status,
         },
         solve_seconds_each: each,
+        qp_seconds_each: qp,
+        working_set_seconds_each: ws,
     })
 }
 

@@ -361,6 +361,27 @@ pub struct SqpResult {
     pub history: Vec<IterationRecord>,
     /// Wall time (s).
     pub seconds: f64,
+    /// Where the wall time went: the QP and working-set solves.
+    pub phase_seconds: PhaseSeconds,
+}
+
+/// Wall time (s) of the solves inside an SQP run: the rest of
+/// [`SqpResult::seconds`] is evaluation, line search and bookkeeping.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseSeconds {
+    /// Clarabel's QP solves (steps, elastic steps, second-order
+    /// corrections), with their set-up.
+    pub qp: f64,
+    /// The working-set KKT solves (Newton steps and their corrections).
+    pub working_set: f64,
+}
+
+/// Run `f`, adding its wall time to `total`.
+fn timed<T>(total: &mut f64, f: impl FnOnce() -> T) -> T {
+    let start = Instant::now();
+    let out = f();
+    *total += start.elapsed().as_secs_f64();
+    out
 }
 
 /// Evaluations at one point.
@@ -453,6 +474,7 @@ struct Solver<'a> {
     correction_qp_iterations: u32,
     history: Vec<IterationRecord>,
     start: Instant,
+    phases: PhaseSeconds,
 }
 
 /// Solve the NLP from `x0`.
@@ -505,6 +527,7 @@ impl<'a> Solver<'a> {
                     dual_residual: f64::INFINITY,
                     history: Vec::new(),
                     seconds: start.elapsed().as_secs_f64(),
+                    phase_seconds: PhaseSeconds::default(),
                 }))
             }
         };
@@ -536,6 +559,7 @@ impl<'a> Solver<'a> {
             correction_qp_iterations: 0,
             history: Vec::new(),
             start,
+            phases: PhaseSeconds::default(),
         })
     }
 
@@ -561,6 +585,7 @@ impl<'a> Solver<'a> {
             dual_residual: k.dual,
             history: self.history,
             seconds: self.start.elapsed().as_secs_f64(),
+            phase_seconds: self.phases,
             x: self.x,
             lambda: self.lambda,
         }
@@ -642,10 +667,11 @@ impl<'a> Solver<'a> {
         // the working sets of this step's passes so far
         let mut visited = vec![rows.clone()];
         let mut st = loop {
-            let st = self
-                .eqp
-                .solve(nlp, &rows, &at, reg)
-                .map_err(|_| NewtonOutcome::Inertia)?;
+            let eqp = &mut self.eqp;
+            let st = timed(&mut self.phases.working_set, || {
+                eqp.solve(nlp, &rows, &at, reg)
+            })
+            .map_err(|_| NewtonOutcome::Inertia)?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
                 QpCheck::Solution => {
                     solution = true;
@@ -768,9 +794,10 @@ impl<'a> Solver<'a> {
         let nlp = self.nlp;
         let e = &self.e;
         self.qp.set_gap_tolerance(gap_tol);
-        let mut outcome = self
-            .qp
-            .solve(nlp, &e.g, &e.c, &e.jac, &self.qp_hess, self.reg);
+        let (qp, hess, reg) = (&mut self.qp, &self.qp_hess, self.reg);
+        let mut outcome = timed(&mut self.phases.qp, || {
+            qp.solve(nlp, &e.g, &e.c, &e.jac, hess, reg)
+        });
         let mut kind = StepKind::Qp;
         if matches!(outcome, QpOutcome::Infeasible | QpOutcome::Failed(_)) {
             kind = StepKind::Elastic;
@@ -781,7 +808,10 @@ impl<'a> Solver<'a> {
             }
             let eqp = self.elastic_qp.as_mut().expect("built");
             eqp.set_gap_tolerance(gap_tol);
-            outcome = eqp.solve(nlp, &e.g, &e.c, &e.jac, &self.qp_hess, self.reg);
+            let (hess, reg) = (&self.qp_hess, self.reg);
+            outcome = timed(&mut self.phases.qp, || {
+                eqp.solve(nlp, &e.g, &e.c, &e.jac, hess, reg)
+            });
         }
         match outcome {
             QpOutcome::Solved {
@@ -909,15 +939,17 @@ impl<'a> Solver<'a> {
                     jac: &e.jac,
                     hess: &self.hess_exact,
                 };
-                self.eqp
-                    .solve(nlp, &rows, &at, Regularization::Usual)
-                    .ok()?
-                    .d
+                let eqp = &mut self.eqp;
+                timed(&mut self.phases.working_set, || {
+                    eqp.solve(nlp, &rows, &at, Regularization::Usual)
+                })
+                .ok()?
+                .d
             }
-            _ => match self
-                .qp
-                .solve(nlp, &e.g, &c_corr, &e.jac, &self.qp_hess, self.reg)
-            {
+            _ => match timed(&mut self.phases.qp, || {
+                self.qp
+                    .solve(nlp, &e.g, &c_corr, &e.jac, &self.qp_hess, self.reg)
+            }) {
                 QpOutcome::Solved { d, iterations, .. } => {
                     self.correction_qp_iterations += iterations;
                     d
