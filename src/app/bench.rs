@@ -1,6 +1,8 @@
 //! `optimize bench`: simulation throughput and (when available) solve times,
 //! printed as a table or one JSON object.  The benchmark problems are
 //! embedded, so it runs anywhere; the fit row is `fit_task::bench_b3`.
+//! `optimize bench --problem FILE` times one optimize problem instead
+//! ([`repeated_solve`]).
 
 use super::solution::solve;
 use super::AppError;
