@@ -10,9 +10,10 @@ use crate::integrate::{rk4_step, Dopri5Settings};
 use crate::model::NSEG;
 use crate::model::{presets, TorqueConvention};
 use crate::simulate::{join, output_times, simulate, LegOde, Method};
-use crate::spec::ocp::transcribe;
+use crate::spec::ocp::{transcribe, OcpSpec};
 use crate::spec::problem::{Problem, Task};
 use crate::spec::InputError;
+use crate::sqp::SqpResult;
 use crate::torque::{b3_truth_law, CosineTorque, TorqueLaw};
 use nalgebra::SVector;
 use serde::Serialize;
@@ -78,6 +79,22 @@ pub struct SolveRow {
     pub objective: f64,
     /// Solver status.
     pub status: crate::sqp::SqpStatus,
+}
+
+impl SolveRow {
+    /// The row of one solve `r` of `problem` on `spec`'s mesh.
+    fn of(problem: &str, spec: &OcpSpec, r: &SqpResult) -> Self {
+        Self {
+            problem: problem.to_string(),
+            transcription: spec.transcription.name().to_string(),
+            intervals: spec.intervals,
+            iterations: r.iterations,
+            factorizations: crate::sqp::factorizations(&r.history),
+            solve_seconds: r.seconds,
+            objective: r.objective,
+            status: r.status,
+        }
+    }
 }
 
 /// W2's torques (benchmarks.md): hip `30 cos(2 pi 1.6 t)`, knee `10 cos(2 pi 1.6 t - 1)` N m.
@@ -299,14 +316,8 @@ pub fn repeated_solve(
     }
     Ok(RepeatedSolve {
         row: SolveRow {
-            problem: problem.name.clone(),
-            transcription: spec.transcription.name().to_string(),
-            intervals: spec.intervals,
-            iterations: r.iterations,
-            factorizations: crate::sqp::factorizations(&r.history),
             solve_seconds: median(&each),
-            objective: r.objective,
-            status: r.status,
+            ..SolveRow::of(&problem.name, spec, &r)
         },
         solve_seconds_each: each,
         qp_seconds_each: qp,
@@ -357,17 +368,7 @@ pub fn solves_on(meshes: &[usize]) -> Vec<SolveRow> {
                 let Ok(t) = transcribe(&spec, &file, chain) else {
                     continue;
                 };
-                let r = solve(&t);
-                out.push(SolveRow {
-                    problem: name.to_string(),
-                    transcription: scheme.name().to_string(),
-                    intervals: n,
-                    iterations: r.iterations,
-                    factorizations: crate::sqp::factorizations(&r.history),
-                    solve_seconds: r.seconds,
-                    objective: r.objective,
-                    status: r.status,
-                });
+                out.push(SolveRow::of(name, &spec, &solve(&t)));
             }
         }
     }
@@ -376,17 +377,7 @@ pub fn solves_on(meshes: &[usize]) -> Vec<SolveRow> {
     if let Ok(p) = crate::spec::problem::parse(file, KICK_DESIGN) {
         if let (Some(spec), Ok(chain)) = (p.optimize.as_ref(), p.chain(file)) {
             if let Ok(t) = transcribe(spec, file, chain) {
-                let r = solve(&t);
-                out.push(SolveRow {
-                    problem: "KICK".to_string(),
-                    transcription: spec.transcription.name().to_string(),
-                    intervals: spec.intervals,
-                    iterations: r.iterations,
-                    factorizations: crate::sqp::factorizations(&r.history),
-                    solve_seconds: r.seconds,
-                    objective: r.objective,
-                    status: r.status,
-                });
+                out.push(SolveRow::of("KICK", spec, &solve(&t)));
             }
         }
     }
