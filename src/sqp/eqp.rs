@@ -170,6 +170,8 @@ pub struct EqpSolver {
     /// Factorisations of the working-set KKT matrix so far (more than one
     /// per solve where the inertia was corrected).
     pub factorizations: u64,
+    /// Wall time of the solves so far (s).
+    pub seconds: f64,
     /// Inertia-correction constants.
     pub settings: InertiaSettings,
 }
@@ -188,6 +190,7 @@ impl EqpSolver {
             pattern: None,
             last_delta: 0.0,
             factorizations: 0,
+            seconds: 0.0,
             settings,
         }
     }
@@ -241,6 +244,20 @@ impl EqpSolver {
     /// regularisation `reg`. `Err` when no shift up to
     /// [`InertiaSettings::max`] gives the right inertia.
     pub fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        rows: &[(usize, Bound)],
+        at: &PointValues,
+        reg: Regularization,
+    ) -> Result<EqpStep, String> {
+        let start = std::time::Instant::now();
+        let out = self.solve_with_inertia_correction(nlp, rows, at, reg);
+        self.seconds += start.elapsed().as_secs_f64();
+        out
+    }
+
+    /// [`Self::solve`] without its clock.
+    fn solve_with_inertia_correction(
         &mut self,
         nlp: &dyn Nlp,
         rows: &[(usize, Bound)],

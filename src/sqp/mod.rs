@@ -474,7 +474,8 @@ struct Solver<'a> {
     correction_qp_iterations: u32,
     history: Vec<IterationRecord>,
     start: Instant,
-    phases: PhaseSeconds,
+    /// Wall time of the Clarabel QP solves so far (s).
+    qp_seconds: f64,
 }
 
 /// Solve the NLP from `x0`.
@@ -559,7 +560,7 @@ impl<'a> Solver<'a> {
             correction_qp_iterations: 0,
             history: Vec::new(),
             start,
-            phases: PhaseSeconds::default(),
+            qp_seconds: 0.0,
         })
     }
 
@@ -585,7 +586,10 @@ impl<'a> Solver<'a> {
             dual_residual: k.dual,
             history: self.history,
             seconds: self.start.elapsed().as_secs_f64(),
-            phase_seconds: self.phases,
+            phase_seconds: PhaseSeconds {
+                qp: self.qp_seconds,
+                working_set: self.eqp.seconds,
+            },
             x: self.x,
             lambda: self.lambda,
         }
@@ -667,11 +671,10 @@ impl<'a> Solver<'a> {
         // the working sets of this step's passes so far
         let mut visited = vec![rows.clone()];
         let mut st = loop {
-            let eqp = &mut self.eqp;
-            let st = timed(&mut self.phases.working_set, || {
-                eqp.solve(nlp, &rows, &at, reg)
-            })
-            .map_err(|_| NewtonOutcome::Inertia)?;
+            let st = self
+                .eqp
+                .solve(nlp, &rows, &at, reg)
+                .map_err(|_| NewtonOutcome::Inertia)?;
             match st.check_qp_solution(nlp, &rows, &self.e.c, &self.e.jac, tol) {
                 QpCheck::Solution => {
                     solution = true;
@@ -795,7 +798,7 @@ impl<'a> Solver<'a> {
         let e = &self.e;
         self.qp.set_gap_tolerance(gap_tol);
         let (qp, hess, reg) = (&mut self.qp, &self.qp_hess, self.reg);
-        let mut outcome = timed(&mut self.phases.qp, || {
+        let mut outcome = timed(&mut self.qp_seconds, || {
             qp.solve(nlp, &e.g, &e.c, &e.jac, hess, reg)
         });
         let mut kind = StepKind::Qp;
@@ -809,7 +812,7 @@ impl<'a> Solver<'a> {
             let eqp = self.elastic_qp.as_mut().expect("built");
             eqp.set_gap_tolerance(gap_tol);
             let (hess, reg) = (&self.qp_hess, self.reg);
-            outcome = timed(&mut self.phases.qp, || {
+            outcome = timed(&mut self.qp_seconds, || {
                 eqp.solve(nlp, &e.g, &e.c, &e.jac, hess, reg)
             });
         }
@@ -939,14 +942,12 @@ impl<'a> Solver<'a> {
                     jac: &e.jac,
                     hess: &self.hess_exact,
                 };
-                let eqp = &mut self.eqp;
-                timed(&mut self.phases.working_set, || {
-                    eqp.solve(nlp, &rows, &at, Regularization::Usual)
-                })
-                .ok()?
-                .d
+                self.eqp
+                    .solve(nlp, &rows, &at, Regularization::Usual)
+                    .ok()?
+                    .d
             }
-            _ => match timed(&mut self.phases.qp, || {
+            _ => match timed(&mut self.qp_seconds, || {
                 self.qp
                     .solve(nlp, &e.g, &c_corr, &e.jac, &self.qp_hess, self.reg)
             }) {
