@@ -10,10 +10,11 @@
 //! update may change before the step is given up), `NEWTON_MIN_STEP=a` and
 //! `NEWTON_GROWTH=k` set their working-set updates, shortest step and
 //! length growth, `NEWTON_WIDENING=w` its widening after refusals,
-//! `OBJECTIVE_VIOLATION=v` the objective acceptance's violation bound (0: off), `DUAL_REG=r` the working-set KKT's static
-//! regularisation, `ACTIVE_THRESHOLD=t` the QP working set's multiplier
-//! threshold, `FAR_GAP=g`, `NEAR_GAP=g` and `FAR_VIOLATION=v` the QPs'
-//! duality-gap tolerances and the violation that separates them. The first argument
+//! `OBJECTIVE_VIOLATION=v` the objective acceptance's violation bound
+//! (0: off), `DUAL_REG=r` the working-set KKT's static regularisation,
+//! `ACTIVE_THRESHOLD=t` the QP working set's multiplier threshold,
+//! `FAR_GAP=g`, `NEAR_GAP=g` and `FAR_VIOLATION=v` the QPs' duality-gap
+//! tolerances and the violation that separates them. The first argument
 //! may also be a problem file (a kick design: `FREQ=1.2 THRUST=4` retune it
 //! as the kick grid does).
 
