@@ -809,11 +809,11 @@ impl<'a> Solver<'a> {
                 let q = QpSubproblem::new(nlp, &self.qp_pattern, true, rho).map_err(fail)?;
                 self.elastic_qp = Some(q);
             }
-            let eqp = self.elastic_qp.as_mut().expect("built");
-            eqp.set_gap_tolerance(gap_tol);
+            let elastic = self.elastic_qp.as_mut().expect("built");
+            elastic.set_gap_tolerance(gap_tol);
             let (hess, reg) = (&self.qp_hess, self.reg);
             outcome = timed(&mut self.qp_seconds, || {
-                eqp.solve(nlp, &e.g, &e.c, &e.jac, hess, reg)
+                elastic.solve(nlp, &e.g, &e.c, &e.jac, hess, reg)
             });
         }
         match outcome {
