@@ -5,6 +5,7 @@ CasADi + IPOPT peers of ../shared/peers/ipopt/ on the same problems.
   python3 scripts/bench_vs_ipopt.py                 # B1, B2 (HS, N=100), kick design (HS, N=50)
   python3 scripts/bench_vs_ipopt.py --grid --Ns 25,50,100 --schemes hs,trap
   python3 scripts/bench_vs_ipopt.py --grid --freqs 1.2,1.6,2.0 --thrusts 2,4   # another grid
+  python3 scripts/bench_vs_ipopt.py --summary grid.json   # a grid's summary again, from --json
 
 Run from the repository root after `cargo build --release`. Prints one row per
 problem: iterations and seconds of both solvers, each by the same protocol
@@ -123,6 +124,47 @@ def in_turns(label, scheme, n, run_ours, run_peer, rounds):
     return r
 
 
+SAME_OPTIMUM = 1e-6  # |dJ/J| at which both solvers reached the same local optimum (issue 12)
+
+
+def grid_summary(rows):
+    """The grid against issue 12's criteria: per scheme and N, how many
+    converged, iterations and seconds of both, how many reached the same
+    optimum (|dJ/J| <= 1e-6) and of those how many took over 1.5x IPOPT's
+    iterations; then the totals and the rows over 1.5x, as Markdown."""
+    print('\n| scheme | N | converged ours / IPOPT | iterations ours / IPOPT '
+          '| seconds ours / IPOPT | same optimum | of those over 1.5x |')
+    print('|---|---|---|---|---|---|---|')
+    keys = sorted({(r['scheme'], r['N']) for r in rows})
+    for scheme, n in keys:
+        rs = [r for r in rows if (r['scheme'], r['N']) == (scheme, n)]
+        same = [r for r in rs if abs(r['dJ']) <= SAME_OPTIMUM]
+        over = [r for r in same if r['ours']['it'] > 1.5 * r['ipopt']['it']]
+        print(f"| {scheme} | {n} | {sum(r['ours']['status'] == 'converged' for r in rs)} / "
+              f"{sum(r['ipopt']['status'] == 'Solve_Succeeded' for r in rs)} | "
+              f"{sum(r['ours']['it'] for r in rs)} / {sum(r['ipopt']['it'] for r in rs)} | "
+              f"{sum(r['ours']['t'] for r in rs):.1f} / {sum(r['ipopt']['t'] for r in rs):.1f} | "
+              f"{len(same)} | {len(over)} |")
+    same = [r for r in rows if abs(r['dJ']) <= SAME_OPTIMUM]
+    other = [r for r in rows if not abs(r['dJ']) <= SAME_OPTIMUM]
+    print(f"\n{len(rows)} problems: ours converged on "
+          f"{sum(r['ours']['status'] == 'converged' for r in rows)}, IPOPT on "
+          f"{sum(r['ipopt']['status'] == 'Solve_Succeeded' for r in rows)}; "
+          f"ours {sum(r['ours']['it'] for r in rows)} iterations in "
+          f"{sum(r['ours']['t'] for r in rows):.1f} s, IPOPT {sum(r['ipopt']['it'] for r in rows)} in "
+          f"{sum(r['ipopt']['t'] for r in rows):.1f} s")
+    if same:
+        its = statistics.median(r['ours']['it'] / max(r['ipopt']['it'], 1) for r in same)
+        ts = statistics.median(r['time_ratio'] for r in same)
+        print(f"same optimum on {len(same)}: median iteration ratio {its:.2f}, median time ratio {ts:.2f}")
+    print(f"other optima on {len(other)}: ours lower J on {sum(r['dJ'] < 0 for r in other)}, "
+          f"higher on {sum(r['dJ'] > 0 for r in other)}")
+    for r in same:
+        if r['ours']['it'] > 1.5 * r['ipopt']['it']:
+            print(f"over 1.5x IPOPT's iterations: {r['problem']} {r['scheme']} N = {r['N']}: "
+                  f"{r['ours']['it']} against {r['ipopt']['it']}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--grid', action='store_true', help='the kick design grid instead of the three problems')
@@ -134,7 +176,12 @@ def main():
                     help='turns of ours then the peer for the three problems (medians)')
     ap.add_argument('--json', help='write the rows here')
     ap.add_argument('--tool', default=TOOL, help='our binary (default target/release/optimize)')
+    ap.add_argument('--summary', metavar='JSON',
+                    help="only summarise a grid's rows written earlier by --grid --json")
     a = ap.parse_args()
+    if a.summary:
+        grid_summary(json.load(open(a.summary)))
+        return
     set_tool(a.tool)
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cpus)", flush=True)
     rows = []
@@ -155,6 +202,8 @@ def main():
                             rows.append(row(f'kick {freq} Hz >= {thrust} N', scheme, n, ours(p, n, scheme),
                                             ipopt_kick(KICK, n, scheme, freq, thrust)))
     print(f"load average at end: {os.getloadavg()[0]:.2f}", flush=True)
+    if a.grid:
+        grid_summary(rows)
     if a.json:
         json.dump(rows, open(a.json, 'w'), indent=1)
 
