@@ -200,8 +200,8 @@ fn b2_hermite_simpson_n50_matches_ipopt() {
     );
 }
 
-/// The exact Lagrangian Hessian made definite by `rho J_E^T J_E` plus a
-/// shift (sqp/augmented.rs) reaches the same optimum as IPOPT.
+/// The exact Lagrangian Hessian made definite by `rho J_E^T J_E`
+/// (sqp/augmented.rs) reaches the same optimum as IPOPT.
 #[test]
 fn b2_with_the_augmented_exact_hessian_matches_ipopt() {
     for scheme in [Scheme::Trapezoidal, Scheme::HermiteSimpson] {
@@ -209,6 +209,25 @@ fn b2_with_the_augmented_exact_hessian_matches_ipopt() {
             B2,
             "problems/bench_b2.json",
             "B2",
+            scheme,
+            50,
+            Some(swimleg::spec::ocp::HessianKind::Exact),
+        );
+    }
+}
+
+/// `hessian: exact` on B1, whose first iterates are far from feasible:
+/// where no `rho` makes `H + rho J_E^T J_E` definite, the QP takes the
+/// Gauss-Newton Hessian. With a full-space shift instead, both schemes
+/// stopped at 200 iterations (J 586.2 and 615.3, steps cut short by the
+/// shift); now they reach IPOPT's optimum within 1.5x its iterations.
+#[test]
+fn b1_with_the_exact_hessian_matches_ipopt() {
+    for scheme in [Scheme::Trapezoidal, Scheme::HermiteSimpson] {
+        check_with(
+            B1,
+            "problems/bench_b1.json",
+            "B1",
             scheme,
             50,
             Some(swimleg::spec::ocp::HessianKind::Exact),

@@ -5,6 +5,7 @@
 
 use swimleg::app::kick_grid;
 use swimleg::ocp::Scheme;
+use swimleg::sqp::augmented::AugmentedHessian;
 use swimleg::sqp::eqp::{Bound, EqpSolver, InertiaSettings, PointValues, QpCheck, Regularization};
 use swimleg::sqp::nlp::{HessianModel, Nlp};
 use swimleg::sqp::termination::{kkt_residuals, TerminationSettings};
@@ -485,4 +486,58 @@ fn a_kick_with_dependent_working_rows_converges_at_ipopts_optimum() {
     let r = kick_grid::solve_one(1.4, 5.0, 50, Scheme::HermiteSimpson);
     assert_converged_at(&r, 657.205950324);
     assert_within_issue_iterations(&r, 42);
+}
+
+/// `min 1/2 (a x0^2 + b x1^2)` with the one row `x0`, an equality or not.
+fn quadratic_with_row(a: f64, b: f64, equality: bool) -> (Small, [f64; 3]) {
+    let upper = if equality { 0.0 } else { 1.0 };
+    let nlp = Small::new(
+        vec![0.0],
+        vec![upper],
+        |_| 0.0,
+        |_| [0.0, 0.0],
+        |_| [0.0; 3],
+        |x, c| c[0] = x[0],
+        |_| vec![[1.0, 0.0]],
+        |_| vec![[0.0; 3]],
+        vec![true],
+    );
+    (nlp, [a, 0.0, b])
+}
+
+/// The augmented exact Hessian is used exactly where Debreu's lemma gives
+/// it: `H + rho J_E^T J_E` is positive definite for a large `rho` if and
+/// only if `H` is positive definite on the null space of the equality rows.
+#[test]
+fn augmented_hessian_is_definite_only_where_h_is_on_the_equality_null_space() {
+    let jac = [1.0, 0.0];
+    // (H's diagonal, row x0 an equality, definite for some rho)
+    let cases = [
+        ((-1.0, 1.0), true, true),   // null space x1: H = 1 there
+        ((1.0, -1.0), true, false),  // null space x1: H = -1 there
+        ((-1.0, 1.0), false, false), // no equality row: H itself, indefinite
+        ((1.0, 2.0), false, true),   // H definite already
+    ];
+    for ((a, b), equality, definite) in cases {
+        let (nlp, hess) = quadratic_with_row(a, b, equality);
+        let mut aug = AugmentedHessian::new(&nlp);
+        let mut vals = vec![0.0; aug.pattern.len()];
+        assert_eq!(
+            aug.values(&hess, &jac, &mut vals),
+            definite,
+            "H = diag({a}, {b}), equality {equality}"
+        );
+        if !definite {
+            continue;
+        }
+        let slot = |r, c| aug.pattern.iter().position(|&p| p == (r, c)).unwrap();
+        let (d0, d1) = (slot(0, 0), slot(1, 1));
+        // P = H + rho e0 e0^T over the equality rows: only (0, 0) moves
+        let shifted = if equality { a + aug.rho } else { a };
+        assert!((vals[d0] - shifted).abs() <= 1e-12 * aug.rho.max(1.0));
+        assert_eq!(vals[d1], b);
+        // the Gauss-Newton fallback's assembly: H as it is, rho 0
+        aug.unaugmented(&hess, &jac, &mut vals);
+        assert_eq!((vals[d0], vals[d1], aug.rho), (a, b, 0.0));
+    }
 }

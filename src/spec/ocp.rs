@@ -141,8 +141,9 @@ pub enum HessianKind {
     /// its eigenvalues.
     ExactClipped,
     /// Exact Lagrangian Hessian made positive definite for the QP by
-    /// `rho J_E^T J_E` of the equality rows plus an inertia-style shift
-    /// (sqp/augmented.rs), which keeps the QP's solution.
+    /// `rho J_E^T J_E` of the equality rows (sqp/augmented.rs), which keeps
+    /// the QP's solution; Gauss-Newton in the iterations where no `rho`
+    /// makes it definite (far from a solution).
     Exact,
     /// Objective Hessian only (Gauss-Newton for these least-squares costs):
     /// the default, it converged in 19 SQP iterations on B1 (N = 50) where

@@ -1,5 +1,5 @@
 //! A positive definite QP Hessian from the exact Lagrangian Hessian by the
-//! augmented-Lagrangian device plus an inertia-style shift.
+//! augmented-Lagrangian device, where that gives one.
 //!
 //! Clarabel needs a positive semidefinite `P`; the Lagrangian Hessian `H` of
 //! a collocation NLP is indefinite (the `M(phi) a` saddle, gravity, drag).
@@ -7,34 +7,40 @@
 //! equals the constant `1/2 rho |c_E|^2`, so `P = H + rho J_E^T J_E` has the
 //! QP solution of `H` itself; and if `H` is positive definite on the null
 //! space of `J_E` (second-order sufficiency), `P` is positive definite for
-//! `rho` large enough (Debreu's lemma). Where it is not (far from a
-//! solution), a shift `delta I` is added as IPOPT's inertia correction does,
-//! found by trial sparse Cholesky factorisations (faer) and carried over,
-//! decreasing, to the next iteration. The QP's equality multipliers then
-//! exceed those of `H` by `rho c_E`, which [`AugmentedHessian::true_multipliers`]
-//! removes.
+//! `rho` large enough (Debreu's lemma). The QP's equality multipliers then
+//! exceed those of `H` by `rho c_E`, which
+//! [`AugmentedHessian::true_multipliers`] removes.
+//!
+//! Where no `rho` tried makes `P` definite (far from a solution), the SQP
+//! takes that iteration's QP with the Gauss-Newton Hessian
+//! ([`AugmentedHessian::unaugmented`]). A shift `delta I` large enough to
+//! make `P` definite there (IPOPT's inertia correction, applied in the
+//! full space) shortened every step instead: measured with it, B1
+//! (Hermite-Simpson, N = 100) stopped at 200 iterations with steps of
+//! 0.05-0.2 at J 657 (the optimum is 567.64), kick_freestyle_design
+//! (N = 50) failed after 4 iterations when no shift up to 1e10 sufficed
+//! (Hessian entries of 3.6e11), and of the 72-problem kick grid none
+//! converged; with the Gauss-Newton fallback B1 converges in 11 iterations,
+//! the kick design in 14 and the grid on all 72 (1423 iterations against
+//! the default's 1485).
 
 use super::nlp::Nlp;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::Side;
 use std::collections::HashMap;
 
-/// Assembles `P = H + rho J_E^T J_E + delta I` in a fixed pattern.
+/// Assembles `P = H + rho J_E^T J_E` in a fixed pattern.
 pub struct AugmentedHessian {
-    /// Upper-triangular pattern of `P`: the NLP's Hessian pattern plus the
-    /// pattern of `J_E^T J_E`.
+    /// Upper-triangular pattern of `P`: the NLP's Hessian pattern, the
+    /// diagonal and the pattern of `J_E^T J_E`.
     pub pattern: Vec<(usize, usize)>,
     nlp_map: Vec<usize>,
     /// `(P entry, Jacobian entry a, Jacobian entry b)` products of `J_E^T J_E`.
     products: Vec<(usize, usize, usize)>,
-    diag: Vec<usize>,
     eq_rows: Vec<usize>,
     n: usize,
-    /// Current `rho`.
+    /// Current `rho` (0 when the QP took another model).
     pub rho: f64,
-    /// Current shift `delta` (0 when `H + rho J^T J` was already definite).
-    pub delta: f64,
-    base_rho: f64,
 }
 
 impl AugmentedHessian {
@@ -56,7 +62,10 @@ impl AugmentedHessian {
             .iter()
             .map(|&(r, c)| slot(r, c, &mut pattern))
             .collect();
-        let diag: Vec<usize> = (0..n).map(|i| slot(i, i, &mut pattern)).collect();
+        // every pivot stored, for the definiteness test
+        for i in 0..n {
+            slot(i, i, &mut pattern);
+        }
         let eq_rows: Vec<usize> = (0..l.len()).filter(|&i| l[i] == u[i]).collect();
         let mut is_eq = vec![false; l.len()];
         for &r in &eq_rows {
@@ -80,16 +89,13 @@ impl AugmentedHessian {
             pattern,
             nlp_map,
             products,
-            diag,
             eq_rows,
             n,
             rho: 0.0,
-            delta: 0.0,
-            base_rho: 0.0,
         }
     }
 
-    fn assemble(&self, hess: &[f64], jac: &[f64], rho: f64, delta: f64, vals: &mut [f64]) {
+    fn assemble(&self, hess: &[f64], jac: &[f64], rho: f64, vals: &mut [f64]) {
         vals.fill(0.0);
         for (k, &p) in self.nlp_map.iter().enumerate() {
             vals[p] += hess[k];
@@ -97,9 +103,6 @@ impl AugmentedHessian {
         for &(p, a, b) in &self.products {
             // off-diagonal pairs appear once in the upper triangle
             vals[p] += rho * jac[a] * jac[b];
-        }
-        for &p in &self.diag {
-            vals[p] += delta;
         }
     }
 
@@ -117,38 +120,32 @@ impl AugmentedHessian {
     }
 
     /// `P` values (in [`Self::pattern`] order) from the exact Hessian values
-    /// `hess` (NLP pattern order) and Jacobian values `jac`; `Err` if no
-    /// shift up to `1e10` made it positive definite.
-    pub fn values(&mut self, hess: &[f64], jac: &[f64], vals: &mut [f64]) -> Result<(), String> {
+    /// `hess` (NLP pattern order) and Jacobian values `jac`: whether one of
+    /// the `rho` tried made `P` positive definite (if not, `vals` holds the
+    /// last one tried and the QP must take another model).
+    pub fn values(&mut self, hess: &[f64], jac: &[f64], vals: &mut [f64]) -> bool {
         let hmax = hess.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let jmax = jac.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         // rho in units of the Hessian over the squared Jacobian scale
-        self.base_rho = hmax.max(1e-8) / (jmax * jmax).max(1e-300);
-        // rho does not move the QP solution: try it larger before shifting
+        let base_rho = hmax.max(1e-8) / (jmax * jmax).max(1e-300);
+        // rho does not move the QP solution, only its conditioning
         for mult in [1.0, 10.0, 100.0, 1e3, 1e4] {
-            let rho = self.base_rho * mult;
-            self.assemble(hess, jac, rho, 0.0, vals);
+            let rho = base_rho * mult;
+            self.assemble(hess, jac, rho, vals);
             if self.is_positive_definite(vals) {
                 self.rho = rho;
-                self.delta = 0.0;
-                return Ok(());
+                return true;
             }
         }
-        self.rho = self.base_rho * 1e4;
-        let mut delta = if self.delta > 0.0 {
-            (self.delta / 3.0).max(1e-8 * hmax.max(1.0))
-        } else {
-            1e-4 * hmax.max(1.0)
-        };
-        while delta <= 1e10 {
-            self.assemble(hess, jac, self.rho, delta, vals);
-            if self.is_positive_definite(vals) {
-                self.delta = delta;
-                return Ok(());
-            }
-            delta *= 8.0;
-        }
-        Err("no shift made the QP Hessian positive definite".to_string())
+        false
+    }
+
+    /// `P` values from a positive semidefinite Hessian `hess` (NLP pattern
+    /// order, for instance the Gauss-Newton one) as it is, without the
+    /// augmentation (`rho` 0, so the multipliers need no correction).
+    pub fn unaugmented(&mut self, hess: &[f64], jac: &[f64], vals: &mut [f64]) {
+        self.rho = 0.0;
+        self.assemble(hess, jac, 0.0, vals);
     }
 
     /// Remove the `rho (c - l)` the augmentation adds to the equality

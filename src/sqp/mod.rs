@@ -762,17 +762,23 @@ impl<'a> Solver<'a> {
     }
 
     /// QP Hessian values (in [`Self::qp_pattern`]) of the model at the
-    /// current point.
-    fn model_hessian(&mut self) -> Result<(), String> {
+    /// current point. The augmented exact Hessian ([`augmented`]) falls
+    /// back to Gauss-Newton where no `rho` makes it definite.
+    fn model_hessian(&mut self) {
         let nlp = self.nlp;
         nlp.hessian_values(&self.x, &self.lambda, self.s.hessian, &mut self.hess);
         match self.augmented.as_mut() {
-            Some(a) => a.values(&self.hess, &self.e.jac, &mut self.qp_hess),
+            Some(a) => {
+                if !a.values(&self.hess, &self.e.jac, &mut self.qp_hess) {
+                    let gn = HessianModel::GaussNewton;
+                    nlp.hessian_values(&self.x, &self.lambda, gn, &mut self.hess);
+                    a.unaugmented(&self.hess, &self.e.jac, &mut self.qp_hess);
+                }
+            }
             None => {
                 for (v, &k) in self.qp_hess.iter_mut().zip(&self.support) {
                     *v = self.hess[k];
                 }
-                Ok(())
             }
         }
     }
@@ -792,7 +798,7 @@ impl<'a> Solver<'a> {
     /// infeasible or Clarabel cannot finish it.
     fn qp_step(&mut self, vmax: f64) -> Result<Step, Flow> {
         let fail = |msg: String| Flow::Stop(SqpStatus::Failed, msg, 0);
-        self.model_hessian().map_err(fail)?;
+        self.model_hessian();
         let gap_tol = self.gap_tolerance(vmax);
         let nlp = self.nlp;
         let e = &self.e;
