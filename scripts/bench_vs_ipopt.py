@@ -127,6 +127,15 @@ def in_turns(label, scheme, n, run_ours, run_peer, rounds):
 SAME_OPTIMUM = 1e-6  # |dJ/J| at which both solvers reached the same local optimum (issue 12)
 
 
+def same_optimum(r):
+    return abs(r['dJ']) <= SAME_OPTIMUM
+
+
+def over_iterations(r):
+    """Issue 12's bound: at most 1.5x IPOPT's iterations."""
+    return r['ours']['it'] > 1.5 * r['ipopt']['it']
+
+
 def grid_summary(rows):
     """The grid against issue 12's criteria: per scheme and N, how many
     converged, iterations and seconds of both, how many reached the same
@@ -138,15 +147,15 @@ def grid_summary(rows):
     keys = sorted({(r['scheme'], r['N']) for r in rows})
     for scheme, n in keys:
         rs = [r for r in rows if (r['scheme'], r['N']) == (scheme, n)]
-        same = [r for r in rs if abs(r['dJ']) <= SAME_OPTIMUM]
-        over = [r for r in same if r['ours']['it'] > 1.5 * r['ipopt']['it']]
+        same = [r for r in rs if same_optimum(r)]
+        over = [r for r in same if over_iterations(r)]
         print(f"| {scheme} | {n} | {sum(r['ours']['status'] == 'converged' for r in rs)} / "
               f"{sum(r['ipopt']['status'] == 'Solve_Succeeded' for r in rs)} | "
               f"{sum(r['ours']['it'] for r in rs)} / {sum(r['ipopt']['it'] for r in rs)} | "
               f"{sum(r['ours']['t'] for r in rs):.1f} / {sum(r['ipopt']['t'] for r in rs):.1f} | "
               f"{len(same)} | {len(over)} |")
-    same = [r for r in rows if abs(r['dJ']) <= SAME_OPTIMUM]
-    other = [r for r in rows if not abs(r['dJ']) <= SAME_OPTIMUM]
+    same = [r for r in rows if same_optimum(r)]
+    other = [r for r in rows if not same_optimum(r)]
     print(f"\n{len(rows)} problems: ours converged on "
           f"{sum(r['ours']['status'] == 'converged' for r in rows)}, IPOPT on "
           f"{sum(r['ipopt']['status'] == 'Solve_Succeeded' for r in rows)}; "
@@ -159,10 +168,9 @@ def grid_summary(rows):
         print(f"same optimum on {len(same)}: median iteration ratio {its:.2f}, median time ratio {ts:.2f}")
     print(f"other optima on {len(other)}: ours lower J on {sum(r['dJ'] < 0 for r in other)}, "
           f"higher on {sum(r['dJ'] > 0 for r in other)}")
-    for r in same:
-        if r['ours']['it'] > 1.5 * r['ipopt']['it']:
-            print(f"over 1.5x IPOPT's iterations: {r['problem']} {r['scheme']} N = {r['N']}: "
-                  f"{r['ours']['it']} against {r['ipopt']['it']}")
+    for r in filter(over_iterations, same):
+        print(f"over 1.5x IPOPT's iterations: {r['problem']} {r['scheme']} N = {r['N']}: "
+              f"{r['ours']['it']} against {r['ipopt']['it']}")
 
 
 def main():
