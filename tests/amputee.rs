@@ -759,6 +759,7 @@ fn amputee_nlp<const N: usize>(chain: PlanarChain<N>, scheme: &dyn Scheme) -> Co
             upper: SVector::repeat(60.0),
         },
         at_interior_points: true,
+        angle_rows: Vec::new(),
     };
     let bc = BoundaryConditions {
         initial: vec![(Layout::<N>::W, 0, 0.0)],
@@ -994,6 +995,7 @@ fn transtibial_kick_design_converges_and_resimulates() {
             upper: [60.0, 40.0].into(),
         },
         at_interior_points: true,
+        angle_rows: Vec::new(),
     };
     let bc = BoundaryConditions {
         initial: vec![(Layout::<2>::W, 0, 0.0)],
@@ -1009,7 +1011,7 @@ fn transtibial_kick_design_converges_and_resimulates() {
         n,
         (1.0, 0.0, SVector::repeat(0.0)),
         None,
-        limits,
+        limits.clone(),
         &bc,
     )
     .with_cycle(CycleTerms {

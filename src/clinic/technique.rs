@@ -2,8 +2,9 @@
 //! (`data/kick_aims.csv`): a hip-driven kick, knees nearly straight, the
 //! thigh back in line with the body each kick, and, where the protocol's
 //! stage asks for it, the knee's full extension. Each aim is checked on a
-//! leg's replayed arcs and reported with its source; none is a design
-//! constraint yet (the table's header says why).
+//! leg's replayed arcs and reported with its source; with
+//! `rehab.technique` "taught" they are also rows of the design
+//! (`rehab::aims`).
 
 use super::dose::csv_fields;
 use serde::Serialize;

@@ -182,6 +182,20 @@ impl Default for Limits {
     }
 }
 
+/// A linear row on relative joint angles at mesh nodes,
+/// `lower <= sum c q_joint(node) <= upper` (rad): a shape asked of the whole
+/// cycle, such as the technique aims of a rehab kick (`rehab::aims`), which
+/// couples nodes where a path limit holds at each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AngleRow {
+    /// `(mesh node, joint, coefficient)`; node 0 is the first.
+    pub terms: Vec<(usize, usize, f64)>,
+    /// Least value (rad; may be minus infinity).
+    pub lower: f64,
+    /// Most value (rad; may be infinity).
+    pub upper: f64,
+}
+
 /// Constraints on the horizon's means.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Cycle {
@@ -284,6 +298,8 @@ pub struct ControlProblem {
     pub objective: ObjectiveWeights,
     /// Path limits.
     pub limits: Limits,
+    /// Rows on joint angles coupling mesh nodes.
+    pub angle_rows: Vec<AngleRow>,
     /// Constraints on the horizon's mean thrust and power.
     pub cycle: Cycle,
     /// Restrict every torque not held at zero to `b + A cos(omega t - tau)`

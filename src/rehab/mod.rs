@@ -9,6 +9,7 @@
 //! May import spec (the checked problem), clinic, ocp, transcription, sqp,
 //! safety, record and the numerical base; never report or app.
 
+pub mod aims;
 pub mod cosine;
 pub mod design;
 pub mod legs;

@@ -16,7 +16,7 @@ use crate::ocp::{
 use crate::spec::amputee::AmputeeSetup;
 use crate::spec::ocp::{SolverSpec, VerificationSpec};
 use crate::spec::problem::JointsSpec;
-use crate::spec::rehab::{RehabPlan, RehabSetup, RehabSpec};
+use crate::spec::rehab::{RehabPlan, RehabSetup, RehabSpec, Technique};
 use crate::transcription::nlp::{BoundaryConditions, CollocationNlp, CycleTerms, PathLimits};
 use crate::transcription::Layout;
 use nalgebra::SVector;
@@ -50,6 +50,40 @@ impl ScheduleKind {
 /// solve (hip, knee, ankle, toes).
 const SEED_WAVE: ([f64; NSEG], [f64; NSEG]) = ([0.1, 0.3, 0.35, 0.4], [FRAC_PI_2, 0.6, 0.0, -0.6]);
 
+/// A taught kick's seed (hip and knee flexion, deg): the hip from neutral
+/// through `HIP_ARC`, the knee from `KNEE_FLOOR` through `KNEE_ARC`, in
+/// phase, each from its turning point at t = 0, so that the seed meets the
+/// technique aims' rows (`rehab::aims`). Unsourced: a start, not a target.
+const TAUGHT_SEED_DEG: (f64, f64, f64) = (30.0, 3.0, 10.0);
+
+/// The travelling wave of the absolute angles that seeds a leg's solve:
+/// [`SEED_WAVE`] for the free kick; for the taught kick its foot and toes
+/// with [`TAUGHT_SEED_DEG`]'s thigh and shank (the pelvis along pi).
+fn seed_wave(technique: Technique, omega: f64) -> SinusoidReference {
+    let mut wave = SinusoidReference {
+        offset: SVector::repeat(PI),
+        amplitude: SVector::from(SEED_WAVE.0),
+        omega,
+        phase: SVector::from(SEED_WAVE.1),
+    };
+    if technique == Technique::Taught {
+        let (hip_arc, knee_floor, knee_arc) = TAUGHT_SEED_DEG;
+        let (h, k0, k) = (
+            hip_arc.to_radians() / 2.0,
+            knee_floor.to_radians(),
+            knee_arc.to_radians() / 2.0,
+        );
+        // phi_0 = pi + h (1 - cos), phi_1 = phi_0 - (k0 + k (1 - cos))
+        wave.offset[0] = PI + h;
+        wave.amplitude[0] = h;
+        wave.offset[1] = PI + h - k0 - k;
+        wave.amplitude[1] = h - k;
+        wave.phase[0] = -FRAC_PI_2;
+        wave.phase[1] = -FRAC_PI_2;
+    }
+    wave
+}
+
 /// The collocation problem of one leg, with each limit's floor and
 /// ceiling moved in by `backoff_deg[joint]` (clinical deg, robust
 /// rounds) beyond the margin.
@@ -64,19 +98,14 @@ pub fn four_segment_ocp(
         Role::Operated => plan.ranges[0],
         Role::Healthy => plan.ranges[1],
     };
-    let b = range
-        .shrunk(backoff_deg)
+    let shrunk = range.shrunk(backoff_deg);
+    let b = shrunk
         .to_bounds(s.margin_deg)
         .unwrap_or_else(|_| range.to_bounds(s.margin_deg).expect("checked by plan"));
     let peak = SVector::<f64, NSEG>::from_fn(|i, _| s.intensity.peak_torque[i]);
     let w = 2.0 * PI * s.kick.frequency;
     // weight 0: the travelling wave only seeds the solver
-    let wave = SinusoidReference {
-        offset: SVector::repeat(PI),
-        amplitude: SVector::from(SEED_WAVE.0),
-        omega: w,
-        phase: SVector::from(SEED_WAVE.1),
-    };
+    let wave = seed_wave(s.technique, w);
     let solver = SolverSpec {
         max_iterations: s.max_iterations,
         hessian: s.hessian,
@@ -114,12 +143,29 @@ pub fn four_segment_ocp(
             max_mean_power: s.intensity.max_mean_power,
         },
         harmonic_torques: None,
+        angle_rows: technique_rows(s, plan, role, &shrunk),
         initial_guess: Guess::Reference,
         solver: solver.settings(),
         verification: VerificationSettings {
             tolerance: VerificationSpec::default().tolerance,
         },
     }
+}
+
+/// The technique aims' rows of a four-segment leg (`rehab::aims`), none
+/// when the problem asks for the free kick.
+fn technique_rows(
+    spec: &RehabSpec,
+    plan: &RehabPlan,
+    role: Role,
+    range: &ClinicalLimits,
+) -> Vec<crate::ocp::AngleRow> {
+    if spec.technique == Technique::Free {
+        return Vec::new();
+    }
+    let goal = role == Role::Operated && plan.stage.knee_extension_goal;
+    let aims = crate::clinic::technique::aims();
+    super::aims::aim_rows(&aims, range, spec.margin_deg, spec.intervals, goal)
 }
 
 /// The amputated leg's fixed data at its segment count `N` (`D = 2 N + 3`,
@@ -193,6 +239,7 @@ impl<'a, const N: usize, const D: usize> AmputatedLeg<'a, N, D> {
                 upper: caps,
             },
             at_interior_points: true,
+            angle_rows: Vec::new(),
         };
         let bc = BoundaryConditions {
             initial: vec![(Layout::<N>::W, 0, 0.0)],

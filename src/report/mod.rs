@@ -148,6 +148,9 @@ pub struct ReportInput {
     /// The stage asks for the operated knee's full extension (the
     /// `knee_extension` aim applies).
     pub knee_extension_goal: bool,
+    /// The aims were constraints of the four-segment legs' design
+    /// (`rehab.technique` "taught"), not only checked.
+    pub technique_designed: bool,
 }
 
 /// The prescription and what the figures draw.
@@ -186,6 +189,7 @@ pub fn prescribe(input: &ReportInput) -> Prescribed {
     let prescription = Prescription {
         schedule: "the kick the verdict covers".to_string(),
         technique,
+        technique_designed: input.technique_designed,
         kick_hz,
         kicks_per_minute: 60.0 * kick_hz,
         cycles,

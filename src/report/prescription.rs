@@ -124,6 +124,8 @@ pub struct Prescription {
     pub intensity: Vec<IntensityNote>,
     /// Each leg's kick against the flutter kick's technique aims.
     pub technique: Vec<super::technique::LegTechnique>,
+    /// Whether the aims shaped the design of the four-segment legs.
+    pub technique_designed: bool,
 }
 
 /// Read one leg's prescription off its replayed trace.

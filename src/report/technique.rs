@@ -33,8 +33,11 @@ pub fn checks(legs: &[LegPrescription], extension_goal: bool) -> Vec<LegTechniqu
         .collect()
 }
 
-/// What the section says below its table.
-const CHECKED_NOT_DESIGNED: &str = "These aims are checked on the kick, not yet designed for: the kick is the least-effort kick that gives the thrust target. At the wall that kick bends the knee; a hip-driven kick with nearly straight knees gave a quarter to an eighth of the thrust for the same effort when the project measured it (docs/clinicians.md). An aim not met is one this kick does not practise: teach it separately, or lower the thrust target.";
+/// What the section says below its table when the aims were only checked.
+const CHECKED_NOT_DESIGNED: &str = "These aims are checked on the kick, not designed for: the kick is the least-effort kick that gives the thrust target. At the wall that kick bends the knee; a hip-driven kick with nearly straight knees gave a quarter to an eighth of the thrust for the same effort when the project measured it (docs/clinicians.md). An aim not met is one this kick does not practise: teach it separately, or lower the thrust target.";
+
+/// What it says when the aims shaped the design.
+const DESIGNED: &str = "These aims shaped the kick: each was a condition of the design of every leg with a knee and an ankle (the stage's extension goal the operated leg's), so the kick is the least-effort kick that meets them and gives the thrust target. The table checks them again on the kick as simulated; an aim not met there is one the kick comes close to but does not hold.";
 
 /// The section in the summary's markdown (empty without checks).
 pub fn markdown(p: &Prescription) -> String {
@@ -59,7 +62,12 @@ pub fn markdown(p: &Prescription) -> String {
         }
         m.push('\n');
     }
-    m.push_str(&format!("\n{CHECKED_NOT_DESIGNED}\n\n"));
+    let after = if p.technique_designed {
+        DESIGNED
+    } else {
+        CHECKED_NOT_DESIGNED
+    };
+    m.push_str(&format!("\n{after}\n\n"));
     m
 }
 

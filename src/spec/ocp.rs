@@ -663,6 +663,7 @@ impl OcpSpec {
                 max_mean_power: c.max_mean_power,
             },
             harmonic_torques: self.harmonic_torques,
+            angle_rows: Vec::new(),
             initial_guess,
             solver: self.solver.settings(),
             verification: crate::ocp::VerificationSettings {

@@ -130,6 +130,23 @@ pub struct RehabSpec {
     /// meets the leg (default: at the wall, still water).
     #[serde(default)]
     pub support: Support,
+    /// Whether the flutter kick's technique aims (`data/kick_aims.csv`)
+    /// shape the design (`taught`) or are only checked (default `free`:
+    /// at the wall a taught kick gives little thrust, docs/clinicians.md).
+    #[serde(default)]
+    pub technique: Technique,
+}
+
+/// How the technique aims enter a rehab design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Technique {
+    /// The kick a physiotherapist teaches: the aims are constraints of every
+    /// four-segment leg's design (`rehab::aims`).
+    Taught,
+    /// The least-effort kick for the thrust target; the aims only checked.
+    #[default]
+    Free,
 }
 
 /// How the patient is held while kicking: at the pool wall (the pelvis

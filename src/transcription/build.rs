@@ -40,6 +40,7 @@ pub fn transcribe(problem: &ControlProblem, chain: PlanarChain<NSEG>) -> Transcr
         rate: l.rate,
         torque: l.torque,
         at_interior_points: true,
+        angle_rows: problem.angle_rows.clone(),
     };
     let bc = boundary_conditions(problem);
     let reference = problem.objective.tracking.as_ref().map(|t| &t.reference);
@@ -55,7 +56,7 @@ pub fn transcribe(problem: &ControlProblem, chain: PlanarChain<NSEG>) -> Transcr
         problem.intervals,
         (problem.objective.effort, wt, jw),
         reference.map(|r| r as &dyn Reference),
-        limits,
+        limits.clone(),
         &bc,
     )
     .with_cycle(CycleTerms {

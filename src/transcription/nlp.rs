@@ -16,7 +16,7 @@ use super::{Layout, Scheme};
 use crate::model::water::terms::{added_mass_matrix, drag_force, water_residual, Trig};
 use crate::model::water::Water;
 use crate::model::{Kinematics, PlanarChain, TorqueConvention};
-use crate::ocp::Bounds;
+use crate::ocp::{AngleRow, Bounds};
 use crate::sqp::nlp::{HessianModel, Nlp, StageStructure};
 use nalgebra::{SMatrix, SVector};
 use num_dual::{Dual64, HyperDual64};
@@ -42,8 +42,9 @@ pub struct Objective<const N: usize = 4> {
     pub reference: Vec<SVector<f64, N>>,
 }
 
-/// Path limits, each applied at every point (or nodes only).
-#[derive(Debug, Clone, Copy)]
+/// Path limits, each applied at every point (or nodes only), and rows on
+/// the joint angles coupling nodes.
+#[derive(Debug, Clone)]
 pub struct PathLimits<const N: usize = 4> {
     /// Relative angles q.
     pub relative: Bounds<N>,
@@ -55,6 +56,8 @@ pub struct PathLimits<const N: usize = 4> {
     pub torque: Bounds<N>,
     /// Apply angle and rate limits at interior (midpoint) points too.
     pub at_interior_points: bool,
+    /// Rows on relative angles at mesh nodes.
+    pub angle_rows: Vec<AngleRow>,
 }
 
 /// Fixed boundary entries `(variable, value)` and periodicity.
@@ -98,6 +101,8 @@ pub struct CollocationNlp<const N: usize = 4> {
     pub limit_rows: Vec<(LimitKind, usize, usize)>,
     /// First constraint index of the limit rows.
     pub limit_start: usize,
+    /// Number of angle rows (after the limit rows).
+    pub angle_rows: usize,
     /// Mean-thrust and mean-power terms and rows.
     pub cycle: CycleTerms,
     /// First constraint index of the cycle rows (after every linear row).
@@ -281,6 +286,36 @@ impl LinearRows {
         }
         limit_rows
     }
+
+    /// The angle rows: each relative angle `q_i(node)` as its absolute
+    /// angles (`phi_0 - pelvis` for the hip), entries on one variable summed.
+    fn push_angle_rows<const N: usize>(
+        &mut self,
+        chain: &PlanarChain<N>,
+        rows: &[AngleRow],
+        is_node: &[bool],
+    ) {
+        let (var, PHI) = (Layout::<N>::var, Layout::<N>::PHI);
+        let nodes: Vec<usize> = (0..is_node.len()).filter(|&p| is_node[p]).collect();
+        for row in rows {
+            let (mut terms, mut shift) = (Vec::<(usize, f64)>::new(), 0.0);
+            let mut add = |col: usize, c: f64| match terms.iter_mut().find(|t| t.0 == col) {
+                Some(t) => t.1 += c,
+                None => terms.push((col, c)),
+            };
+            for &(k, i, c) in &row.terms {
+                let p = nodes[k];
+                add(var(p, PHI, i), c);
+                if i == 0 {
+                    shift += c * chain.pelvis_angle;
+                } else {
+                    add(var(p, PHI, i - 1), -c);
+                }
+            }
+            terms.retain(|t| t.1 != 0.0);
+            self.push(terms, row.lower + shift, row.upper + shift);
+        }
+    }
 }
 
 impl<const N: usize> CollocationNlp<N> {
@@ -331,6 +366,8 @@ impl<const N: usize> CollocationNlp<N> {
         rows.push_dynamics_and_boundary::<N>(scheme, t_end, intervals, bc);
         let limit_start = n_dyn + rows.linear.len();
         let limit_rows = rows.push_path_limits(&chain, &limits, &is_node);
+        rows.push_angle_rows(&chain, &limits.angle_rows, &is_node);
+        let angle_rows = limits.angle_rows.len();
         let LinearRows {
             lower,
             upper,
@@ -360,6 +397,7 @@ impl<const N: usize> CollocationNlp<N> {
             n_dyn,
             limit_rows,
             limit_start,
+            angle_rows,
             cycle: CycleTerms::default(),
             cycle_start: 0,
             cycle_offset: 0,
@@ -534,7 +572,7 @@ impl<const N: usize> CollocationNlp<N> {
 
     /// Number of harmonic torque rows ([`Self::with_harmonic_torques`]).
     pub fn harmonic_rows(&self) -> usize {
-        self.cycle_start - self.limit_start - self.limit_rows.len()
+        self.cycle_start - self.limit_start - self.limit_rows.len() - self.angle_rows
     }
 
     /// Whether row `r` is a Hermite-Simpson interpolation (Hermite) row:
