@@ -29,6 +29,13 @@ const KNEE: usize = 1;
 /// risen past the aim's threshold.
 const ROOM_DEG: f64 = 1.0;
 
+/// The kick's size: `h(n/2) - h(0) >= arc + m`, so that the hip's arc, with
+/// the margin, is at least `arc_deg`.
+pub fn hip_arc_row(arc_deg: f64, margin_deg: f64, intervals: usize) -> AngleRow {
+    let terms = vec![(intervals / 2, HIP, 1.0), (0, HIP, -1.0)];
+    row(terms, arc_deg + margin_deg, f64::INFINITY)
+}
+
 /// The rows of every aim in `aims` that this version knows, for a leg whose
 /// limits (after any back-off) are `range`, with `margin_deg` inside every
 /// limit and aim, on a mesh of `intervals`; `extension_goal` for the leg

@@ -70,12 +70,14 @@ pub trait LegDesign<const N: usize, const D: usize>: Sync {
     /// Kick period (s).
     fn period(&self) -> f64;
     /// Solve one round with the limits backed off by `backoff`, from
-    /// `start` (else the leg's guess).
+    /// `start` (else the leg's guess), in at most `budget` SQP iterations
+    /// if given (else the problem's limit).
     fn solve(
         &self,
         kind: ScheduleKind,
         backoff: &Backoff,
         start: Option<Vec<f64>>,
+        budget: Option<usize>,
         say: Say,
     ) -> LegSolve<N, Self::Extra>;
     /// The NLP a solve was solved on.
@@ -231,12 +233,19 @@ fn design<const N: usize, const D: usize, L: LegDesign<N, D>>(
     }
 }
 
+/// A back-off round started from the last round's solution gets this many
+/// SQP iterations before it starts again from the guess (measured: the warm
+/// starts that converge take 20-60; rehab_knee_programme's week 3, operated
+/// leg, third round, cycled for all 800 from the second round's solution and
+/// converged in 20 from the guess; a taught rehab_knee at 1 Hz likewise, 800
+/// then 26).
+pub const WARM_START_BUDGET: usize = 150;
+
 /// One round's solve from `start`; in a back-off round (`back_off`) whose
-/// start, the last round's solution, does not lead to convergence, again
-/// from the leg's guess, that solve kept if it converges (measured:
-/// rehab_knee_programme's week 3, operated leg, third round: 800 iterations
-/// cycling from the second round's solution, 20 from the guess). The
-/// returned solve's `solves` and `seconds` count both.
+/// start, the last round's solution, does not lead to convergence within
+/// [`WARM_START_BUDGET`] iterations, again from the leg's guess with the full
+/// budget, that solve kept. The returned solve's `solves` and `seconds`
+/// count both.
 fn solve_round<const N: usize, const D: usize, L: LegDesign<N, D>>(
     leg: &L,
     kind: ScheduleKind,
@@ -246,24 +255,16 @@ fn solve_round<const N: usize, const D: usize, L: LegDesign<N, D>>(
     say: Say,
 ) -> LegSolve<N, L::Extra> {
     let warm = back_off && start.is_some();
-    let first = leg.solve(kind, backoff, start, say);
+    let budget = warm.then_some(WARM_START_BUDGET);
+    let first = leg.solve(kind, backoff, start, budget, say);
     if !warm || first.r.status == SqpStatus::Converged {
         return first;
     }
     say("starting again from the guess".into());
-    let fresh = leg.solve(kind, backoff, None, say);
-    let (solves, seconds) = (
-        [first.solves.as_slice(), fresh.solves.as_slice()].concat(),
-        first.seconds + fresh.seconds,
-    );
-    let mut kept = if fresh.r.status == SqpStatus::Converged {
-        fresh
-    } else {
-        first
-    };
-    kept.solves = solves;
-    kept.seconds = seconds;
-    kept
+    let mut fresh = leg.solve(kind, backoff, None, None, say);
+    fresh.solves = [first.solves.as_slice(), fresh.solves.as_slice()].concat();
+    fresh.seconds += first.seconds;
+    fresh
 }
 
 /// Replay the last round nominally, check it and write its report.

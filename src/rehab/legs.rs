@@ -46,6 +46,7 @@ impl<'a> FourSegmentLeg<'a> {
             load: LegLoad {
                 thrust: setup.spec.target_thrust / 2.0,
                 torque: None,
+                hip_arc: setup.spec.kick.hip_arc,
             },
         }
     }
@@ -163,13 +164,21 @@ impl LegDesign<NSEG, { 2 * NSEG + 3 }> for FourSegmentLeg<'_> {
         kind: ScheduleKind,
         backoff: &Backoff,
         start: Option<Vec<f64>>,
+        budget: Option<usize>,
         say: Say,
     ) -> LegSolve<NSEG, FourSegmentRound> {
         let (spec, plan) = (&self.setup.spec, &self.setup.plan);
         let mut ocp = four_segment_ocp(spec, plan, self.role, backoff);
-        ocp.cycle.min_mean_thrust = Some(self.load.thrust);
+        // a taught kick sized by its hip arc and asked for no thrust has no
+        // thrust row: at the wall its thrust is an outcome, not a load
+        let sized = self.load.hip_arc.is_some() && self.load.thrust == 0.0;
+        ocp.cycle.min_mean_thrust = (!sized).then_some(self.load.thrust);
         if let Some(b) = self.load.torque {
             ocp.limits.torque = b;
+        }
+        if let Some(arc) = self.load.hip_arc {
+            let row = super::aims::hip_arc_row(arc, spec.margin_deg, spec.intervals);
+            ocp.angle_rows.push(row);
         }
         if kind == ScheduleKind::Prescribed {
             ocp.harmonic_torques = Some(2.0 * PI / plan.period);
@@ -181,6 +190,9 @@ impl LegDesign<NSEG, { 2 * NSEG + 3 }> for FourSegmentLeg<'_> {
         let mut t = transcribe(&ocp, self.setup.chain.clone());
         if let Some(x) = start {
             t.x0 = x;
+        }
+        if let Some(n) = budget {
+            t.settings.max_iterations = t.settings.max_iterations.min(n);
         }
         let mut r = solve(&t);
         solves.push(r.iterations);
@@ -323,11 +335,12 @@ impl<const N: usize, const D: usize> LegDesign<N, D> for AmputatedLeg<'_, N, D> 
         kind: ScheduleKind,
         backoff: &Backoff,
         start: Option<Vec<f64>>,
+        budget: Option<usize>,
         _say: Say,
     ) -> LegSolve<N, CollocationNlp<N>> {
         let s = &self.setup.rehab.spec;
         let settings = SolverSpec {
-            max_iterations: s.max_iterations,
+            max_iterations: budget.map_or(s.max_iterations, |n| n.min(s.max_iterations)),
             hessian: s
                 .amputee
                 .as_ref()

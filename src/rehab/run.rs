@@ -49,9 +49,11 @@ pub fn run(setup: &RehabSetup, say: Say) -> Result<RehabOutcome, RehabError> {
     let table = crate::clinic::strength::at(&plan.protocol.id, plan.week);
     let split_fraction = crate::clinic::strength::smallest(&table);
     let targets = split(spec.target_thrust, split_fraction);
+    let hip_arc = spec.kick.hip_arc;
     let healthy_load = LegLoad {
         thrust: targets[1],
         torque: None,
+        hip_arc,
     };
     let healthy = design_leg::<NSEG, { 2 * NSEG + 3 }, _>(
         &FourSegmentLeg::new(setup, Role::Healthy).with_load(healthy_load),
@@ -68,6 +70,7 @@ pub fn run(setup: &RehabSetup, say: Say) -> Result<RehabOutcome, RehabError> {
     let load = LegLoad {
         thrust: targets[0],
         torque: Some(torque),
+        hip_arc: hip_arc.map(|a| a * split_fraction),
     };
     let operated = design_leg::<NSEG, { 2 * NSEG + 3 }, _>(
         &FourSegmentLeg::new(setup, Role::Operated).with_load(load),

@@ -25,6 +25,9 @@ pub struct LegLoad {
     pub thrust: f64,
     /// Per joint torque bounds tighter than the problem's caps (N m), if any.
     pub torque: Option<Bounds>,
+    /// The hip's arc per kick, at least (deg), for a taught kick
+    /// (`rehab.kick.hip_arc`; the operated leg's is `f` of it, as its thrust).
+    pub hip_arc: Option<f64>,
 }
 
 /// One joint and direction of the operated leg's strength bound.

@@ -7,7 +7,7 @@ use crate::io::error::{finite, positive, InputError};
 use crate::io::results::read_csv;
 use crate::io::solution::{read_solution, SolutionRecord};
 use crate::model::{PlanarChain, TorqueConvention};
-use crate::ocp::{Boundary, Bounds, Scheme};
+use crate::ocp::{AngleRow, Boundary, Bounds, Scheme};
 use crate::spec::problem::{per_joint, resolve, vector, PerJoint, NSEG};
 use crate::sqp::nlp::HessianModel;
 use crate::sqp::{QpSolver, SqpSettings};
@@ -106,6 +106,60 @@ pub struct ObjectiveSpec {
     /// Weight on the mean mechanical power of the torques (W). Default 0.
     #[serde(default)]
     pub power: f64,
+}
+
+/// A row on relative joint angles at mesh nodes (`ocp::AngleRow`), such as
+/// the technique aims a taught rehab design writes back:
+/// `lower <= sum c q_joint(node) <= upper` (rad).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AngleRowSpec {
+    /// `[node, joint, coefficient]` terms; node 0 is the first mesh node,
+    /// joint 0 the hip.
+    pub terms: Vec<(usize, usize, f64)>,
+    /// Least value (rad); absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower: Option<f64>,
+    /// Most value (rad); absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper: Option<f64>,
+}
+
+impl AngleRowSpec {
+    /// The typed row, each term checked against the mesh's `intervals`.
+    fn row(&self, file: &Path, k: usize, intervals: usize) -> Result<AngleRow, InputError> {
+        let field = format!("optimize.angle_rows[{k}]");
+        let bad_term = self
+            .terms
+            .iter()
+            .any(|&(n, j, c)| n >= intervals || j >= NSEG || !c.is_finite());
+        let bad_bound = [self.lower, self.upper]
+            .iter()
+            .flatten()
+            .any(|v| !v.is_finite());
+        if self.terms.is_empty() || bad_term || bad_bound {
+            return Err(InputError::new(
+                file,
+                &field,
+                "has an empty, out-of-range or non-finite entry",
+                &format!("give [node, joint, coefficient] terms with node below {intervals} and joint below {NSEG}, and finite bounds"),
+            ));
+        }
+        Ok(AngleRow {
+            terms: self.terms.clone(),
+            lower: self.lower.unwrap_or(f64::NEG_INFINITY),
+            upper: self.upper.unwrap_or(f64::INFINITY),
+        })
+    }
+
+    /// The spec of a typed row.
+    fn of(r: &AngleRow) -> Self {
+        Self {
+            terms: r.terms.clone(),
+            lower: r.lower.is_finite().then_some(r.lower),
+            upper: r.upper.is_finite().then_some(r.upper),
+        }
+    }
 }
 
 /// Constraints on cycle means over the horizon `[0, T]`.
@@ -267,6 +321,9 @@ pub struct OcpSpec {
     /// a schedule a person or a device can follow.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub harmonic_torques: Option<f64>,
+    /// Rows on the joint angles coupling mesh nodes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub angle_rows: Vec<AngleRowSpec>,
     /// Initial guess.
     #[serde(default)]
     pub initial_guess: GuessSpec,
@@ -663,7 +720,12 @@ impl OcpSpec {
                 max_mean_power: c.max_mean_power,
             },
             harmonic_torques: self.harmonic_torques,
-            angle_rows: Vec::new(),
+            angle_rows: self
+                .angle_rows
+                .iter()
+                .enumerate()
+                .map(|(k, r)| r.row(file, k, self.intervals))
+                .collect::<Result<_, _>>()?,
             initial_guess,
             solver: self.solver.settings(),
             verification: crate::ocp::VerificationSettings {
@@ -813,6 +875,7 @@ impl OcpSpec {
                 },
             ),
             harmonic_torques: p.harmonic_torques,
+            angle_rows: p.angle_rows.iter().map(AngleRowSpec::of).collect(),
             initial_guess,
             solver: SolverSpec {
                 max_iterations: p.solver.max_iterations,

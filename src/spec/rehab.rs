@@ -32,6 +32,11 @@ pub struct KickSpec {
     pub style: Style,
     /// Kick frequency per leg (Hz); one period is optimised, periodic.
     pub frequency: f64,
+    /// The kick's size for a taught kick: the hip moves through at least
+    /// this many degrees each kick (optional; only with `rehab.technique`
+    /// "taught").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hip_arc: Option<f64>,
 }
 
 /// Intensity caps, per leg.
@@ -439,6 +444,24 @@ impl RehabSpec {
                 ),
                 "use 0.5-3 Hz (1.6 Hz is typical of kicking without fins: Zamparo et al. 2006, Eur J Appl Physiol 96:459-470)",
             ));
+        }
+        if let Some(arc) = self.kick.hip_arc {
+            in_range(
+                file,
+                "rehab.kick.hip_arc",
+                arc,
+                [0.0, 60.0],
+                " deg",
+                "give the hip's arc per kick, 0-60 deg, or leave it out",
+            )?;
+            if self.technique != Technique::Taught {
+                return Err(InputError::new(
+                    file,
+                    "rehab.kick.hip_arc",
+                    "sizes a taught kick only",
+                    "add \"technique\": \"taught\" to rehab, or leave the hip arc out",
+                ));
+            }
         }
         in_range(
             file,
