@@ -89,3 +89,47 @@ fn a_taught_kick_meets_every_aim_on_its_mesh_where_the_free_kick_does_not() {
         "free: knee arc {knee_arc} hip arc {hip_arc}"
     );
 }
+
+/// rehab_knee as a taught kick at 1 Hz sized by a 15 deg hip arc with no
+/// thrust asked, 10 Monte Carlo samples.
+fn sized_taught_knee() -> swimleg::spec::rehab::RehabSetup {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/rehab_knee.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let r = &mut v["rehab"];
+    r["technique"] = "taught".into();
+    r["target_thrust"] = 0.0.into();
+    r["kick"]["frequency"] = 1.0.into();
+    r["kick"]["hip_arc"] = 15.0.into();
+    r["uncertainty"]["samples"] = 10.into();
+    let dir = tempdir("sized");
+    let path = dir.join("rehab_knee_taught.json");
+    std::fs::write(&path, v.to_string()).unwrap();
+    let p = load(&path).unwrap();
+    setup(&p, &path).unwrap()
+}
+
+fn tempdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("swimleg_technique_{name}_{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn a_sized_taught_kick_is_prescribed_with_every_aim_met_on_its_replay() {
+    use swimleg::clinic::technique::{check, Arcs};
+    let s = sized_taught_knee();
+    let leg = swimleg::rehab::run::design_four_segment(&s, Role::Healthy, &|_| {})
+        .unwrap()
+        .report;
+    let p = &leg.prescribed;
+    assert_eq!(p.status, SqpStatus::Converged, "{}", p.message);
+    let arcs = Arcs {
+        hip: p.joints[0].nominal_deg,
+        knee: p.joints[1].nominal_deg,
+    };
+    assert!(arcs.hip[1] - arcs.hip[0] >= 15.0, "hip {:?}", arcs.hip);
+    for c in check(&arcs, false) {
+        assert!(c.met, "{}: {}", c.key, c.kick);
+    }
+}

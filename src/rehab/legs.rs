@@ -247,9 +247,12 @@ impl LegDesign<NSEG, { 2 * NSEG + 3 }> for FourSegmentLeg<'_> {
             solution: sol,
             ..
         } = &solve.extra;
+        let asked = match self.load.hip_arc {
+            Some(arc) if self.load.thrust == 0.0 => format!("a hip arc of {arc:.0} deg"),
+            _ => format!("{:.2} N thrust", self.load.thrust),
+        };
         format!(
-            "no feasible kick found at {:.2} N thrust for this leg{} ({starts}): the closest the solver got gives {:.2} N with {} reached ({})",
-            self.load.thrust,
+            "no feasible kick found at {asked} for this leg{} ({starts}): the closest the solver got gives {:.2} N with {} reached ({})",
             if self.load.torque.is_some() { " within its strength" } else { "" },
             sol.mean_thrust.unwrap_or(0.0),
             binding_limits(&self.setup.chain, &t.limits.relative, &sol.phi),
