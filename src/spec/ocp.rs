@@ -142,7 +142,7 @@ impl AngleRowSpec {
                 file,
                 &field,
                 "has an empty, out-of-range or non-finite entry",
-                &format!("give [node, joint, coefficient] terms with node below {intervals} and joint below {NSEG}, and finite bounds"),
+                format!("give [node, joint, coefficient] terms with node below {intervals} and joint below {NSEG}, and finite bounds"),
             ));
         }
         Ok(AngleRow {
