@@ -1113,3 +1113,22 @@ fn every_shipped_problem_passes_check() {
         );
     }
 }
+
+#[test]
+fn an_angle_row_past_the_mesh_is_refused() {
+    let sb = Sandbox::new("angle-row");
+    let p = variant(&sb, "problem.json", good_optimize(), |v| {
+        let n = v["optimize"]["intervals"].as_u64().unwrap();
+        v["optimize"]["angle_rows"] = json!([{"terms": [[n, 0, 1.0]], "lower": 0.1}]);
+    });
+    assert_rejected(&sb, &p, &p, &["optimize.angle_rows[0]", "node below"]);
+}
+
+#[test]
+fn a_hip_arc_without_the_taught_technique_is_refused() {
+    let sb = Sandbox::new("hip-arc");
+    let p = variant(&sb, "problem.json", shipped("rehab_knee.json"), |v| {
+        v["rehab"]["kick"]["hip_arc"] = json!(15)
+    });
+    assert_rejected(&sb, &p, &p, &["rehab.kick.hip_arc", "taught"]);
+}

@@ -133,3 +133,19 @@ fn a_sized_taught_kick_is_prescribed_with_every_aim_met_on_its_replay() {
         assert!(c.met, "{}: {}", c.key, c.kick);
     }
 }
+
+/// A taught leg's problem written back (`optimize.angle_rows`) reads in with
+/// the same rows, so a leg's problem.json runs on its own.
+#[test]
+fn a_taught_legs_rows_survive_the_written_back_problem() {
+    use swimleg::spec::ocp::OcpSpec;
+    let s = sized_taught_knee();
+    let ocp = four_segment_ocp(&s.spec, &s.plan, Role::Operated, &[[0.0; 2]; 4]);
+    assert!(!ocp.angle_rows.is_empty());
+    let spec = OcpSpec::from_problem(&ocp).expect("a written-back problem");
+    let text = serde_json::to_string(&spec).unwrap();
+    let back: OcpSpec = serde_json::from_str(&text).unwrap();
+    let file = Path::new("problem.json");
+    let again = back.problem(file, &s.chain).unwrap();
+    assert_eq!(again.angle_rows, ocp.angle_rows);
+}
