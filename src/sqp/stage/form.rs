@@ -518,6 +518,18 @@ impl StageSubproblem {
         }
     }
 
+    /// The stage QP [`Self::solve`] solves at the values `v` (for
+    /// benchmarks of the interior point alone and for exports to other
+    /// solvers).
+    pub fn stage_qp(&self, nlp: &dyn Nlp, v: &QpValues) -> Result<StageQp, String> {
+        self.build(nlp, v).map(|(qp, _)| qp)
+    }
+
+    /// The interior point's settings.
+    pub fn settings(&self) -> &IpmSettings {
+        &self.settings
+    }
+
     /// A determined row (on fixed variables) that the step takes out of
     /// its bounds, beyond round-off.
     fn broken_determined_row(&self, nlp: &dyn Nlp, d: &[f64], v: &QpValues) -> Option<usize> {
