@@ -12,7 +12,7 @@
 //! indefinite matrix and an error. The interior point measures its residuals on the true data, so a
 //! floored pivot only makes that iteration's direction less exact.
 
-use nalgebra::{DMatrix, DVector};
+use super::dense::axpy;
 
 /// A pivot below this fraction of its original diagonal entry is raised to it.
 pub const PIVOT_FLOOR: f64 = 1e-13;
@@ -21,68 +21,40 @@ pub const PIVOT_FLOOR: f64 = 1e-13;
 /// matrix is not positive semidefinite.
 pub const INDEFINITE: f64 = 1e-6;
 
-/// The factor `L` (lower triangle; the strict upper triangle is not read).
-#[derive(Debug, Clone)]
-pub struct Chol {
-    l: DMatrix<f64>,
-    /// Pivots that were floored.
-    pub floored: usize,
-}
-
-impl Chol {
-    /// Factor the symmetric `a` (its lower triangle is read).
-    pub fn new(mut a: DMatrix<f64>) -> Result<Self, String> {
-        let n = a.nrows();
-        let scale = (0..n).fold(0.0f64, |m, i| m.max(a[(i, i)].abs()));
-        let mut floored = 0;
-        for j in 0..n {
-            let diag = a[(j, j)].abs().max(f64::MIN_POSITIVE * scale.max(1.0));
-            let mut d = a[(j, j)];
-            for k in 0..j {
-                d -= a[(j, k)] * a[(j, k)];
-            }
-            if d < -INDEFINITE * diag || d.is_nan() {
-                return Err(format!("matrix not positive definite (pivot {j}: {d:e})"));
-            }
-            if d <= PIVOT_FLOOR * diag {
-                d = PIVOT_FLOOR * diag;
-                floored += 1;
-            }
-            let ljj = d.sqrt();
-            a[(j, j)] = ljj;
-            for i in j + 1..n {
-                let mut v = a[(i, j)];
-                for k in 0..j {
-                    v -= a[(i, k)] * a[(j, k)];
-                }
-                a[(i, j)] = v / ljj;
+/// Factor the symmetric `a` (n x n, leading dimension `ld`; its lower
+/// triangle read) in place: its lower triangle becomes `L` (the strict
+/// upper triangle is not touched). Column by column (each column's update
+/// an axpy of the earlier columns, contiguous in memory). Returns the
+/// number of floored pivots.
+pub fn factor_in_place(a: &mut [f64], ld: usize, n: usize) -> Result<usize, String> {
+    let scale = (0..n).fold(0.0f64, |m, i| m.max(a[i + i * ld].abs()));
+    let tiny = f64::MIN_POSITIVE * scale.max(1.0);
+    let mut floored = 0;
+    for j in 0..n {
+        let (done, rest) = a.split_at_mut(j * ld);
+        let col = &mut rest[j..n];
+        let diag = col[0].abs().max(tiny);
+        for k in 0..j {
+            let lk = &done[k * ld + j..k * ld + n];
+            let ljk = lk[0];
+            if ljk != 0.0 {
+                axpy(-ljk, lk, col);
             }
         }
-        a.fill_upper_triangle(0.0, 1);
-        Ok(Self { l: a, floored })
+        let mut d = col[0];
+        if d < -INDEFINITE * diag || d.is_nan() {
+            return Err(format!("matrix not positive definite (pivot {j}: {d:e})"));
+        }
+        if d <= PIVOT_FLOOR * diag {
+            d = PIVOT_FLOOR * diag;
+            floored += 1;
+        }
+        let ljj = d.sqrt();
+        col[0] = ljj;
+        let inv = 1.0 / ljj;
+        for v in &mut col[1..] {
+            *v *= inv;
+        }
     }
-
-    /// The factorisation whose factor is the lower triangular `l`.
-    pub fn from_lower(l: DMatrix<f64>) -> Self {
-        Self { l, floored: 0 }
-    }
-
-    /// The factor `L` (its strict upper triangle zero).
-    pub fn factor(&self) -> &DMatrix<f64> {
-        &self.l
-    }
-
-    /// `b <- A^-1 b`, every column.
-    pub fn solve_mut(&self, b: &mut DMatrix<f64>) {
-        self.l.solve_lower_triangular_unchecked_mut(b);
-        self.l.tr_solve_lower_triangular_unchecked_mut(b);
-    }
-
-    /// `A^-1 b`.
-    pub fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
-        let mut x = b.clone();
-        self.l.solve_lower_triangular_unchecked_mut(&mut x);
-        self.l.tr_solve_lower_triangular_unchecked_mut(&mut x);
-        x
-    }
+    Ok(floored)
 }

@@ -9,12 +9,12 @@
 //! `x_0` the solution without the global rows,
 //! `(G K^-1 G' + diag(1 / Sigma_y)) dmu = G x_0 + R_g + (R_y + w_y) / Sigma_y`,
 //! then `dz` solved again with `G' dmu` in the gradient. `G K^-1 G'` costs
-//! one backward pass with a column per row ([`riccati::schur`]), once per
+//! one backward pass with a column per row ([`Factor::schur`]), once per
 //! iteration.
 
 use super::bounds::{Bounds, BoundsStep, Compl, TO_BOUNDARY};
 use super::reduce;
-use super::riccati::{self, Factor, KktRhs, KktSolution, StageQp};
+use super::riccati::{Factor, KktRhs, KktSolution, StageQp};
 use nalgebra::{DMatrix, DVector};
 
 /// Tolerances and limits of the interior point.
@@ -119,19 +119,7 @@ fn is_eq(qp: &StageQp, r: usize) -> bool {
 impl Iterate {
     /// The start: zero variables and multipliers, slacks at least 1.
     fn start(qp: &StageQp) -> Self {
-        let n = qp.stages.len();
-        let x = KktSolution {
-            z: qp.stages.iter().map(|s| DVector::zeros(s.n())).collect(),
-            pi: qp.stages[..n - 1]
-                .iter()
-                .map(|s| DVector::zeros(s.dynamics.nrows()))
-                .collect(),
-            nu: qp
-                .stages
-                .iter()
-                .map(|s| DVector::zeros(s.eq.nrows()))
-                .collect(),
-        };
+        let x = KktSolution::zeros(qp);
         let b = qp
             .stages
             .iter()
@@ -274,10 +262,9 @@ fn objective(qp: &StageQp, z: &[DVector<f64>]) -> f64 {
         .sum()
 }
 
-/// The Newton systems' factorisation of one iteration and the Schur
-/// complement of the global rows.
+/// The Schur complement of the global rows of one iteration's Newton
+/// systems (the Riccati factorisation itself is in the [`Factor`]).
 struct Newton {
-    factor: Factor,
     /// `1 / Sigma_y` of the global rows (0 for equalities).
     dy: DVector<f64>,
     /// LU of `G K^-1 G' + diag(dy)`.
@@ -306,10 +293,9 @@ fn row_nonzeros(qp: &StageQp) -> RowNonzeros {
         .collect()
 }
 
-/// `h += D' diag(sigma) D`, row by row over each row's nonzeros `rows`.
-fn add_rows_outer(h: &mut DMatrix<f64>, rows: &[Vec<(usize, f64)>], sigma: &DVector<f64>) {
-    let n = h.nrows();
-    let hv = h.as_mut_slice();
+/// `h += D' diag(sigma) D` (`h` n x n, column-major), row by row over
+/// each row's nonzeros `rows`.
+fn add_rows_outer(hv: &mut [f64], n: usize, rows: &[Vec<(usize, f64)>], sigma: &DVector<f64>) {
     for (nz, &si) in rows.iter().zip(sigma.iter()) {
         for &(a, va) in nz {
             let col = &mut hv[a * n..(a + 1) * n];
@@ -321,25 +307,24 @@ fn add_rows_outer(h: &mut DMatrix<f64>, rows: &[Vec<(usize, f64)>], sigma: &DVec
     }
 }
 
-/// Factor the Newton system at the iterate.
-fn newton(qp: &StageQp, nz: &RowNonzeros, it: &Iterate) -> Result<Newton, String> {
-    let hhat: Vec<DMatrix<f64>> = qp
-        .stages
-        .iter()
-        .zip(&it.b)
-        .zip(nz)
-        .map(|((st, b), rows)| {
-            let mut h = st.h.clone();
-            add_rows_outer(&mut h, rows, &b.sigma());
-            h
-        })
-        .collect();
-    let factor = riccati::factor(qp, hhat)?;
+/// Factor the Newton system at the iterate into `factor`: the Hessians
+/// `H_k + D_k' Sigma_k D_k` written straight into its blocks.
+fn newton(
+    qp: &StageQp,
+    nz: &RowNonzeros,
+    it: &Iterate,
+    factor: &mut Factor,
+) -> Result<Newton, String> {
+    factor.factor(qp, |k, m| {
+        let st = &qp.stages[k];
+        m.copy_from_slice(st.h.as_slice());
+        add_rows_outer(m, st.n(), &nz[k], &it.b[k].sigma());
+    })?;
     let ng = qp.global.len();
     let sy = it.gb.sigma();
     let dy = DVector::from_fn(ng, |r, _| if is_eq(qp, r) { 0.0 } else { 1.0 / sy[r] });
     let schur = if ng > 0 {
-        let s = riccati::schur(qp, &factor)? + DMatrix::from_diagonal(&dy);
+        let s = factor.schur(qp) + DMatrix::from_diagonal(&dy);
         let lu = s.lu();
         if !lu.is_invertible() {
             return Err("singular Schur complement of the global rows".into());
@@ -348,7 +333,7 @@ fn newton(qp: &StageQp, nz: &RowNonzeros, it: &Iterate) -> Result<Newton, String
     } else {
         None
     };
-    Ok(Newton { factor, dy, schur })
+    Ok(Newton { dy, schur })
 }
 
 /// The Newton direction for complementarity residuals `rc` (per stage) and
@@ -357,6 +342,7 @@ fn direction(
     qp: &StageQp,
     it: &Iterate,
     res: &Residuals,
+    factor: &mut Factor,
     nw: &Newton,
     rc: &[Compl],
     rcg: &Compl,
@@ -369,13 +355,12 @@ fn direction(
             v
         })
         .collect();
-    let e: Vec<DVector<f64>> = res.eq.iter().map(|v| -v).collect();
     let rhs = KktRhs {
         q: &q,
         c: &res.dynamics,
-        e: &e,
     };
-    let mut x = riccati::solve(qp, &nw.factor, &rhs);
+    let mut x = KktSolution::zeros(qp);
+    factor.solve(qp, &rhs, &mut x);
     let ng = qp.global.len();
     let wy = it.gb.gradient_term(&res.gb, rcg);
     let mut dmu = DVector::zeros(ng);
@@ -394,9 +379,8 @@ fn direction(
         let rhs = KktRhs {
             q: &q,
             c: &res.dynamics,
-            e: &e,
         };
-        x = riccati::solve(qp, &nw.factor, &rhs);
+        factor.solve(qp, &rhs, &mut x);
     }
     let dy = DVector::from_fn(ng, |r, _| nw.dy[r] * (dmu[r] - res.y[r] - wy[r]));
     let b = (0..qp.stages.len())
@@ -456,13 +440,14 @@ impl Iterate {
 fn iterate(
     qp: &StageQp,
     nz: &RowNonzeros,
+    factor: &mut Factor,
     it: &mut Iterate,
     res: &Residuals,
 ) -> Result<(), String> {
-    let nw = newton(qp, nz, it)?;
+    let nw = newton(qp, nz, it, factor)?;
     let (comp, m) = it.complementarity();
     let rc: Vec<Compl> = it.b.iter().map(|b| b.affine_compl()).collect();
-    let aff = direction(qp, it, res, &nw, &rc, &it.gb.affine_compl());
+    let aff = direction(qp, it, res, factor, &nw, &rc, &it.gb.affine_compl());
     if m == 0 {
         it.update(&aff, 1.0);
         return Ok(());
@@ -477,7 +462,7 @@ fn iterate(
             .map(|(b, s)| b.corrector_compl(s, sigma_mu))
             .collect();
     let rcg = it.gb.corrector_compl(&aff.gb, sigma_mu);
-    let dir = direction(qp, it, res, &nw, &rc, &rcg);
+    let dir = direction(qp, it, res, factor, &nw, &rc, &rcg);
     let a = (TO_BOUNDARY * dir.max_step(it)).min(1.0);
     it.update(&dir, a);
     Ok(())
@@ -495,6 +480,7 @@ pub fn solve(qp: &StageQp, s: &IpmSettings) -> Result<IpmSolution, String> {
 fn solve_reduced(qp: &StageQp, s: &IpmSettings) -> Result<IpmSolution, String> {
     let (ps, ds) = data_scale(qp);
     let nz = row_nonzeros(qp);
+    let mut factor = Factor::new(qp)?;
     let mut it = Iterate::start(qp);
     for k in 0..=s.max_iterations {
         let res = it.residuals(qp);
@@ -510,7 +496,7 @@ fn solve_reduced(qp: &StageQp, s: &IpmSettings) -> Result<IpmSolution, String> {
         if k == s.max_iterations {
             break;
         }
-        iterate(qp, &nz, &mut it, &res)?;
+        iterate(qp, &nz, &mut factor, &mut it, &res)?;
     }
     Err(format!(
         "structured QP: iteration limit {} reached",

@@ -8,6 +8,7 @@
 //!   factorisation and solve of its KKT system.
 //! - [`bounds`]: the inequality rows' slacks and duals.
 //! - [`chol`]: a Cholesky factorisation with floored pivots.
+//! - [`dense`]: the small dense kernels of the recursion.
 //! - [`reduce`]: the stage equalities eliminated once per QP.
 //! - [`ipm`]: the interior point; global rows (periodicity, a final state,
 //!   a mean over the cycle) by a Schur complement of the Riccati solves.
@@ -18,6 +19,7 @@
 pub mod bounds;
 pub mod chol;
 pub mod compare;
+pub mod dense;
 pub mod form;
 pub mod ipm;
 pub mod reduce;
