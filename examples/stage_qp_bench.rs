@@ -60,6 +60,45 @@ fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, out.expect("one call"))
 }
 
+/// `(stationarity, violation, complementarity)` of a QP solution `(d,
+/// lambda)`, max norms: `|g + (H + reg I) d + J' lambda|`, the rows'
+/// violation of their bounds and `|lambda| *` the distance to the bound its sign names.
+fn kkt(nlp: &dyn Nlp, v: &Values, reg: f64, d: &[f64], l: &[f64]) -> (f64, f64, f64) {
+    let mut r: Vec<f64> = v.g.iter().zip(d).map(|(g, di)| g + reg * di).collect();
+    for (e, &(i, j)) in v.pattern.iter().enumerate() {
+        r[i] += v.h[e] * d[j];
+        if i != j {
+            r[j] += v.h[e] * d[i];
+        }
+    }
+    let mut val = v.c.clone();
+    for (k, &(row, col)) in nlp.jacobian_pattern().iter().enumerate() {
+        r[col] += v.jac[k] * l[row];
+        val[row] += v.jac[k] * d[col];
+    }
+    let (lo, hi) = nlp.constraint_bounds();
+    let (mut viol, mut comp) = (0.0f64, 0.0f64);
+    for i in 0..val.len() {
+        viol = viol.max(lo[i] - val[i]).max(val[i] - hi[i]);
+        if lo[i] != hi[i] {
+            let gap = if l[i] > 0.0 {
+                hi[i] - val[i]
+            } else {
+                val[i] - lo[i]
+            };
+            comp = comp.max(l[i].abs() * gap.abs());
+        }
+    }
+    (r.iter().fold(0.0f64, |a, x| a.max(x.abs())), viol, comp)
+}
+
+fn lambda(o: &QpOutcome) -> &[f64] {
+    match o {
+        QpOutcome::Solved { lambda, .. } => lambda,
+        _ => &[],
+    }
+}
+
 fn step(o: &QpOutcome) -> Option<(&[f64], u32)> {
     match o {
         QpOutcome::Solved { d, iterations, .. } => Some((d, *iterations)),
@@ -102,6 +141,15 @@ fn main() {
         let v = values(nlp, s.hessian, x, &lam);
         let mut cl = QpSubproblem::new(nlp, &v.pattern, false, 0.0).expect("Clarabel QP");
         let mut sq = StageSubproblem::new(nlp, &st, &v.pattern).expect("stage QP");
+        // TOL=t: both solvers' gap tolerance, and ours' feasibility tolerance
+        if let Some(tol) = std::env::var("TOL")
+            .ok()
+            .and_then(|t| t.parse::<f64>().ok())
+        {
+            cl.set_gap_tolerance(tol);
+            sq.settings_mut().tol_gap = tol;
+            sq.settings_mut().tol_feas = tol;
+        }
         let (tc, oc) = best_of(repeats, || cl.solve(nlp, &v.g, &v.c, &v.jac, &v.h, reg));
         let (ts, os) = best_of(repeats, || sq.solve(nlp, &v.g, &v.c, &v.jac, &v.h, reg));
         let qv = QpValues {
@@ -115,7 +163,7 @@ fn main() {
         let (reduced, _) = reduce::reduce(&qp).expect("reduces");
         let (ti, oi) = best_of(repeats, || ipm::solve(&qp, sq.settings()));
         let (dc, ic) = step(&oc).expect("Clarabel solves");
-        let (ds, is) = step(&os).expect("the structured QP solves");
+        let (ds, is) = step(&os).unwrap_or_else(|| panic!("the structured QP: {os:?}"));
         let dd = dc
             .iter()
             .zip(ds)
@@ -136,17 +184,24 @@ fn main() {
             tc * 1e3,
             dd / sc
         );
+        println!(
+            "  KKT (stationarity, violation, complementarity): Clarabel {:?}, structured {:?}",
+            kkt(nlp, &v, reg, dc, lambda(&oc)),
+            kkt(nlp, &v, reg, ds, lambda(&os))
+        );
         if label == "last" {
             if let Ok(path) = std::env::var("EXPORT") {
-                let sol = oi.expect("the interior point solves");
-                export(&reduced, &path, ti, sol.iterations);
+                let (tr, sol) = best_of(repeats, || ipm::solve_reduced(&reduced, sq.settings()));
+                let sol = sol.expect("the interior point solves the reduced QP");
+                export(&reduced, &path, tr, &sol);
             }
         }
     }
 }
 
-/// Write the reduced QP `qp` as JSON to `path`, with our time (s) and iterations.
-fn export(qp: &StageQp, path: &str, seconds: f64, iterations: u32) {
+/// Write the reduced QP `qp` as JSON to `path`, with our time (s),
+/// iterations and solution.
+fn export(qp: &StageQp, path: &str, seconds: f64, sol: &ipm::IpmSolution) {
     let mat = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
         (0..m.nrows())
             .map(|i| m.row(i).iter().copied().collect())
@@ -178,7 +233,8 @@ fn export(qp: &StageQp, path: &str, seconds: f64, iterations: u32) {
         .collect();
     let doc = serde_json::json!({
         "stages": stages, "global": global,
-        "ours_ms": seconds * 1e3, "ours_iterations": iterations,
+        "ours_ms": seconds * 1e3, "ours_iterations": sol.iterations,
+        "ours_z": sol.z.iter().flat_map(|z| z.iter().copied()).collect::<Vec<f64>>(),
     });
     std::fs::write(path, doc.to_string()).expect("export written");
     println!("exported {path}");

@@ -476,8 +476,9 @@ pub fn solve(qp: &StageQp, s: &IpmSettings) -> Result<IpmSolution, String> {
     Ok(red.expand(qp, sol))
 }
 
-/// The interior point on a QP.
-fn solve_reduced(qp: &StageQp, s: &IpmSettings) -> Result<IpmSolution, String> {
+/// The interior point on a QP whose stages have no equalities (as
+/// [`reduce::reduce`] leaves them).
+pub fn solve_reduced(qp: &StageQp, s: &IpmSettings) -> Result<IpmSolution, String> {
     let (ps, ds) = data_scale(qp);
     let nz = row_nonzeros(qp);
     let mut factor = Factor::new(qp)?;
