@@ -166,14 +166,20 @@ fn checked_run(t: &Transcribed) -> (swimleg::sqp::SqpResult, QpComparison) {
     (r, check)
 }
 
-/// Every plain QP of SQP runs on B1 (both schemes), B2 and the kick
-/// design solved by the structured QP (which the run uses) and by
-/// Clarabel. Asserted: each run converges on the structured QP without a
+/// Every plain QP of SQP runs on B1 (both schemes, N = 25; and
+/// Hermite-Simpson N = 100), B2 (Hermite-Simpson N = 25 and 100) and the
+/// kick design (Hermite-Simpson N = 50) solved by the structured QP (which
+/// the run uses) and by Clarabel. Asserted: each run converges on the structured QP without a
 /// fallback to Clarabel, to the objective of the run on Clarabel (1e-8),
 /// and the QPs solved by both at the tight gap tolerance have the same
 /// objective (1e-8). Printed, not asserted: the steps' and multipliers'
-/// differences (measured 3e-8 to 1e-5 in the step: the QPs are nearly
-/// flat along the accelerations), and the QPs the structured QP fails at
+/// differences (measured 2.7e-8 to 7.6e-5 in the step, max norm relative
+/// to max(1, |Clarabel's step|), largest at N = 100; neither solution is
+/// exact to that level: `examples/stage_qp_bench` measures Clarabel's
+/// complementarity `|lambda| * gap` at 5e-9..1.6e-8 and the structured
+/// QP's stationarity at up to 2.6e-8 on these problems' QPs, and a
+/// weakly active row moves the step by about the square root of that),
+/// and the QPs the structured QP fails at
 /// the tight tolerance (Cholesky of the Riccati recursion's input
 /// Hessian, indefinite by round-off when `Sigma` of the active rows
 /// reaches 1e20 and more), which the SQP itself never asks for.
@@ -183,6 +189,8 @@ fn every_sqp_qp_agrees_with_clarabel() {
         ("bench_b1.json", Scheme::Trapezoidal, 25),
         ("bench_b1.json", Scheme::HermiteSimpson, 25),
         ("bench_b2.json", Scheme::HermiteSimpson, 25),
+        ("bench_b1.json", Scheme::HermiteSimpson, 100),
+        ("bench_b2.json", Scheme::HermiteSimpson, 100),
         ("kick_freestyle_design.json", Scheme::HermiteSimpson, 50),
     ] {
         let t = common::transcribed(name, scheme, n);
