@@ -5,7 +5,9 @@
 //! (`perf record`): the QPs are built once and solved `repeats` times.
 //! `EXPORT=file.json` writes the last QP in stage form, its stage
 //! equalities eliminated, with our solution (for
-//! `scripts/hpipm_stage_qp.py`).
+//! `scripts/hpipm_stage_qp.py`). `TOL=t` sets both solvers' gap tolerance
+//! and ours' feasibility tolerance, `REF=t` runs Clarabel with its
+//! reference settings ([`QpSubproblem::set_reference_accuracy`]).
 
 use std::path::Path;
 use std::time::Instant;
@@ -141,6 +143,13 @@ fn main() {
         let v = values(nlp, s.hessian, x, &lam);
         let mut cl = QpSubproblem::new(nlp, &v.pattern, false, 0.0).expect("Clarabel QP");
         let mut sq = StageSubproblem::new(nlp, &st, &v.pattern).expect("stage QP");
+        // REF=t: Clarabel with the reference settings at tolerance t
+        if let Some(tol) = std::env::var("REF")
+            .ok()
+            .and_then(|t| t.parse::<f64>().ok())
+        {
+            cl.set_reference_accuracy(tol);
+        }
         // TOL=t: both solvers' gap tolerance, and ours' feasibility tolerance
         if let Some(tol) = std::env::var("TOL")
             .ok()

@@ -76,6 +76,9 @@ pub struct QpSubproblem {
     gap_tol: f64,
     /// The gap tolerance the solver's settings hold.
     applied_gap_tol: f64,
+    /// Reference settings ([`Self::set_reference_accuracy`]): the
+    /// feasibility tolerance, iterative refinement on.
+    reference: Option<f64>,
     /// Which NLP inequality rows the QP holds (all but the relaxed ones).
     keep: Vec<bool>,
     /// Relaxed rows: `(NLP row, [(Jacobian entry, column)])`.
@@ -363,6 +366,7 @@ impl QpSubproblem {
             b,
             gap_tol: GAP_TOL_TIGHT,
             applied_gap_tol: GAP_TOL_TIGHT,
+            reference: None,
             keep,
             relaxed,
         })
@@ -527,6 +531,10 @@ impl QpSubproblem {
             let mut st = qp_settings();
             st.tol_gap_abs = self.gap_tol;
             st.tol_gap_rel = self.gap_tol;
+            if let Some(tol) = self.reference {
+                st.tol_feas = tol;
+                st.iterative_refinement_enable = true;
+            }
             self.applied_gap_tol = self.gap_tol;
             match DefaultSolver::new(
                 &self.p_pattern,
@@ -575,6 +583,15 @@ impl QpSubproblem {
     /// for the following solves; the feasibility tolerance stays tight.
     pub fn set_gap_tolerance(&mut self, tol: f64) {
         self.gap_tol = tol;
+    }
+
+    /// Solve the following QPs as a reference for other solvers: gap and
+    /// feasibility tolerances `tol`, Clarabel's iterative refinement on
+    /// (off in the SQP, where it doubled the QP time).
+    pub fn set_reference_accuracy(&mut self, tol: f64) {
+        self.reference = Some(tol);
+        self.gap_tol = tol;
+        self.solver = None;
     }
 
     /// Number of NLP rows left out of the QP (0 unless [`Self::relaxed`]).
