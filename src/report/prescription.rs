@@ -281,10 +281,18 @@ pub fn cues(kick_hz: f64, leg: &LegPrescription) -> Vec<String> {
     if passive(3) {
         c.push("Let the toes stay relaxed.".to_string());
     }
-    c.push(format!(
-        "Keep the kick small: the toes travel {:.0} cm up and down; each leg gives {:.1} N of thrust.",
-        leg.toe_excursion_cm, leg.thrust_n
-    ));
+    // a kick at the wall sized by its arc may give no thrust to speak of
+    c.push(if leg.thrust_n.abs() < 0.05 {
+        format!(
+            "Keep the kick small: the toes travel {:.0} cm up and down.",
+            leg.toe_excursion_cm
+        )
+    } else {
+        format!(
+            "Keep the kick small: the toes travel {:.0} cm up and down; each leg gives {:.1} N of thrust.",
+            leg.toe_excursion_cm, leg.thrust_n
+        )
+    });
     c
 }
 

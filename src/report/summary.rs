@@ -268,11 +268,19 @@ pub fn clinical_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> St
             r.precautions.join("; ")
         ));
     }
+    let load = match s.kick.hip_arc {
+        Some(arc) if s.target_thrust == 0.0 => format!(
+            "sized by the hip's arc (at least {arc:.0} deg each kick) with no thrust asked; the prescribed kick gives {:.2} N",
+            r.total_mean_thrust
+        ),
+        _ => format!(
+            "target thrust {:.2} N (both legs), achieved {:.2} N with the prescribed kick",
+            s.target_thrust, r.total_mean_thrust
+        ),
+    };
     m.push_str(&format!(
-        "Kick {:.2} Hz per leg, legs in antiphase, target thrust {:.2} N (both legs), achieved {:.2} N with the prescribed kick. Operated leg: {:?}. Patient's body modelled: {}.\n\n",
+        "Kick {:.2} Hz per leg, legs in antiphase, {load}. Operated leg: {:?}. Patient's body modelled: {}.\n\n",
         s.kick.frequency,
-        s.target_thrust,
-        r.total_mean_thrust,
         s.operated_side,
         setup.body.describe()
     ));
