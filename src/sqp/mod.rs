@@ -31,6 +31,7 @@ pub mod eqp;
 pub mod linesearch;
 pub mod nlp;
 pub mod qp;
+pub mod realtime;
 pub mod restoration;
 pub mod stage;
 pub mod termination;
@@ -134,6 +135,11 @@ pub struct SqpSettings {
     /// ([`Nlp::stage_structure`]); Clarabel solves the rest, the elastic
     /// QPs and any structured QP that fails. Default [`QpSolver::Clarabel`].
     pub qp_solver: QpSolver,
+    /// Take every step whole, without the line search: the real-time
+    /// iteration's full steps ([`realtime`]), which start at a solution of
+    /// a nearby problem, where the full step is the one that converges.
+    /// Default off.
+    pub full_steps: bool,
     /// Solve every structured QP by Clarabel too and record the largest
     /// differences ([`SqpResult::qp`]); for tests. Default off.
     pub check_structured_qps: bool,
@@ -197,6 +203,7 @@ impl Default for SqpSettings {
             line_search: LineSearchSettings::default(),
             restoration: RestorationSettings::default(),
             qp_solver: QpSolver::default(),
+            full_steps: false,
             check_structured_qps: false,
         }
     }
@@ -496,10 +503,37 @@ struct Solver<'a> {
 
 /// Solve the NLP from `x0`.
 pub fn solve(nlp: &dyn Nlp, x0: Vec<f64>, s: &SqpSettings) -> SqpResult {
+    solve_from(nlp, x0, None, s)
+}
+
+/// Solve the NLP from `x0` and, when given, the multipliers `lambda0`
+/// (one per constraint row, as [`SqpResult::lambda`] returns them): a warm
+/// start. The multipliers name the first working set, so that a start
+/// near a solution begins with a Newton step; a start that already passes
+/// the KKT test returns at once, converged after 0 iterations.
+pub fn solve_from(
+    nlp: &dyn Nlp,
+    x0: Vec<f64>,
+    lambda0: Option<Vec<f64>>,
+    s: &SqpSettings,
+) -> SqpResult {
     let mut sv = match Solver::new(nlp, x0, *s) {
         Ok(sv) => sv,
         Err(r) => return *r,
     };
+    if let Some(lambda) = lambda0 {
+        let m = sv.l.len();
+        if lambda.len() != m {
+            let msg = format!(
+                "{} warm-start multipliers for {m} constraint rows",
+                lambda.len()
+            );
+            return sv.finish(SqpStatus::Failed, msg, 0);
+        }
+        if sv.warm_start(lambda) {
+            return sv.finish(SqpStatus::Converged, String::new(), 0);
+        }
+    }
     for it in 1..=s.max_iterations {
         if let Flow::Stop(status, msg, done) = sv.iterate(it) {
             return sv.finish(status, msg, done);
@@ -617,6 +651,16 @@ impl<'a> Solver<'a> {
             start,
             qp_seconds: 0.0,
         })
+    }
+
+    /// Take the multipliers `lambda` and the working set they name (at
+    /// the current point, as after a QP step of length 0); whether the
+    /// point already passes the KKT test.
+    fn warm_start(&mut self, lambda: Vec<f64>) -> bool {
+        let thr = self.s.active_threshold * inf_norm(&lambda).max(1.0);
+        self.working = Some(eqp::working_set(self.nlp, &lambda, &self.e.c, thr));
+        self.lambda = lambda;
+        self.s.termination().is_kkt_point(&self.kkt())
     }
 
     fn kkt(&self) -> KktResiduals {
@@ -1035,6 +1079,15 @@ impl<'a> Solver<'a> {
         model.filtered = !step.solves_qp;
         let xt = self.step_to(&step.d, 1.0);
         let (et, t) = self.trial(&xt);
+        if self.s.full_steps {
+            let step_norm = inf_norm(&step.d);
+            return Some(Accepted {
+                x: xt,
+                e: et,
+                alpha: 1.0,
+                step_norm,
+            });
+        }
         // near-feasible objective test (as a filter would): both iterates
         // feasible to tolerance and the objective not worse; this keeps the
         // QP's own feasibility error (~1e-10 per row, summed and multiplied
