@@ -226,32 +226,70 @@ impl SolutionTrajectory {
         &self,
         t: f64,
     ) -> (SVector<f64, NSEG>, SVector<f64, NSEG>, SVector<f64, NSEG>) {
-        let n = self.time.len();
-        let at = |v: &Vec<[f64; NSEG]>| -> SVector<f64, NSEG> {
-            if n == 1 || t <= self.time[0] {
-                return v[0].into();
-            }
-            if t >= self.time[n - 1] {
-                return v[n - 1].into();
-            }
-            let k = self.time.partition_point(|&x| x <= t) - 1;
-            let s = (t - self.time[k]) / (self.time[k + 1] - self.time[k]);
-            SVector::<f64, NSEG>::from(v[k]) * (1.0 - s) + SVector::<f64, NSEG>::from(v[k + 1]) * s
+        (
+            self.interpolated(&self.phi, t),
+            self.interpolated(&self.dphi, t),
+            self.interpolated(&self.torque, t),
+        )
+    }
+
+    /// The same motion run `factor` times slower (at `factor` times the
+    /// period): times stretched, rates divided by `factor`, accelerations
+    /// by its square, torques kept.
+    pub fn time_scaled(&self, factor: f64) -> Self {
+        let scale = |v: &[[f64; NSEG]], k: f64| v.iter().map(|r| r.map(|x| x * k)).collect();
+        Self {
+            time: self.time.iter().map(|t| t * factor).collect(),
+            phi: self.phi.clone(),
+            dphi: scale(&self.dphi, 1.0 / factor),
+            torque: self.torque.clone(),
+            ddphi: self
+                .ddphi
+                .as_ref()
+                .map(|a| scale(a, 1.0 / (factor * factor))),
+        }
+    }
+
+    /// A periodic motion (its times from 0 to the period) started
+    /// `fraction` of a period later, at the same times: at `t` it is where
+    /// this one is at `t + fraction T` (modulo the period T), linearly
+    /// interpolated between the points; exact where that time is a point
+    /// (a shift by whole mesh intervals).
+    pub fn shifted(&self, fraction: f64) -> Self {
+        let period = self.time[self.time.len() - 1] - self.time[0];
+        let t0 = self.time[0];
+        let at = |t: f64| t0 + (t - t0 + fraction * period).rem_euclid(period);
+        let rows = |v: &Vec<[f64; NSEG]>| -> Vec<[f64; NSEG]> {
+            let row = |t: f64| self.interpolated(v, at(t)).into();
+            self.time.iter().map(|&t| row(t)).collect()
         };
-        (at(&self.phi), at(&self.dphi), at(&self.torque))
+        Self {
+            time: self.time.clone(),
+            phi: rows(&self.phi),
+            dphi: rows(&self.dphi),
+            torque: rows(&self.torque),
+            ddphi: self.ddphi.as_ref().map(rows),
+        }
+    }
+
+    /// The rows `v` (one per point) linearly interpolated at `t`, held
+    /// constant outside the times.
+    fn interpolated(&self, v: &[[f64; NSEG]], t: f64) -> SVector<f64, NSEG> {
+        let n = self.time.len();
+        if n == 1 || t <= self.time[0] {
+            return v[0].into();
+        }
+        if t >= self.time[n - 1] {
+            return v[n - 1].into();
+        }
+        let k = self.time.partition_point(|&x| x <= t) - 1;
+        let s = (t - self.time[k]) / (self.time[k + 1] - self.time[k]);
+        SVector::<f64, NSEG>::from(v[k]) * (1.0 - s) + SVector::<f64, NSEG>::from(v[k + 1]) * s
     }
 
     /// The accelerations at `t` (as [`Self::interpolate`]), if the file has them.
     pub fn acceleration(&self, t: f64) -> Option<SVector<f64, NSEG>> {
-        let a = self.ddphi.as_ref()?;
-        let view = Self {
-            time: self.time.clone(),
-            phi: a.clone(),
-            dphi: a.clone(),
-            torque: a.clone(),
-            ddphi: None,
-        };
-        Some(view.interpolate(t).0)
+        Some(self.interpolated(self.ddphi.as_ref()?, t))
     }
 }
 
