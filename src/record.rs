@@ -56,11 +56,23 @@ pub struct Solution {
     pub qp: QpUse,
     /// Iteration history.
     pub history: Vec<IterationRecord>,
+    /// The SQP's multipliers at the solution, one per constraint row of
+    /// the transcribed NLP: what `optimize replan` warm-starts from.
+    pub multipliers: Vec<f64>,
 }
 
 /// Solve a transcribed problem.
 pub fn solve(t: &Transcribed) -> SqpResult {
     sqp::solve(&t.nlp, t.x0.clone(), &t.settings)
+}
+
+/// Re-plan a transcribed problem whose initial guess is a previous
+/// solution ([`crate::ocp::Guess::Solution`], mapped onto this problem's
+/// mesh): the real-time iteration ([`sqp::realtime`]), at most `max_qps`
+/// full SQP steps from it and its `multipliers` (none: the first QP finds
+/// them).
+pub fn replan(t: &Transcribed, multipliers: Option<Vec<f64>>, max_qps: usize) -> SqpResult {
+    sqp::realtime::real_time_iteration(&t.nlp, t.x0.clone(), multipliers, &t.settings, max_qps)
 }
 
 /// The rows of one variable block (`off`) at every point.
@@ -70,9 +82,32 @@ fn rows(x: &[f64], np: usize, off: usize) -> Vec<[f64; NSEG]> {
         .collect()
 }
 
+/// A point `x` of a transcribed problem as rows, one per collocation point.
+pub struct MeshRows {
+    /// Angles.
+    pub phi: Vec<[f64; NSEG]>,
+    /// Rates.
+    pub dphi: Vec<[f64; NSEG]>,
+    /// Torques.
+    pub torque: Vec<[f64; NSEG]>,
+    /// Accelerations.
+    pub ddphi: Vec<[f64; NSEG]>,
+}
+
+/// The rows of the point `x` of `t`.
+pub fn mesh_rows(t: &Transcribed, x: &[f64]) -> MeshRows {
+    let np = t.nlp.num_points();
+    MeshRows {
+        phi: rows(x, np, PHI),
+        dphi: rows(x, np, W),
+        torque: rows(x, np, TAU),
+        ddphi: rows(x, np, ACC),
+    }
+}
+
 /// Build the solution record.
 pub fn solution_record(t: &Transcribed, r: &SqpResult, tolerance: f64) -> Solution {
-    let np = t.nlp.num_points();
+    let m = mesh_rows(t, &r.x);
     let verification = safety::verify(
         &t.nlp,
         t.scheme.as_ref(),
@@ -91,11 +126,11 @@ pub fn solution_record(t: &Transcribed, r: &SqpResult, tolerance: f64) -> Soluti
         solve_seconds: r.seconds,
         max_constraint_violation: r.violation,
         time: t.nlp.times.clone(),
-        phi: rows(&r.x, np, PHI),
-        dphi: rows(&r.x, np, W),
-        torque: rows(&r.x, np, TAU),
+        phi: m.phi,
+        dphi: m.dphi,
+        torque: m.torque,
         verification,
-        ddphi: rows(&r.x, np, ACC),
+        ddphi: m.ddphi,
         is_node: t.nlp.is_node.clone(),
         torque_convention: format!("{:?}", t.nlp.convention).to_lowercase(),
         dual_residual: r.dual_residual,
@@ -104,5 +139,6 @@ pub fn solution_record(t: &Transcribed, r: &SqpResult, tolerance: f64) -> Soluti
         mean_power: t.nlp.mean_power(&r.x),
         qp: r.qp,
         history: r.history.clone(),
+        multipliers: r.lambda.clone(),
     }
 }

@@ -22,16 +22,34 @@ pub struct SolutionRecord {
     /// or hand-made files, where a warm start rebuilds them from the rates).
     #[serde(default)]
     pub ddphi: Option<Vec<[f64; NSEG]>>,
+    /// The objective J (absent in hand-made files).
+    #[serde(default)]
+    pub objective: Option<f64>,
+    /// Mesh intervals N (absent in hand-made files).
+    #[serde(default)]
+    pub intervals: Option<usize>,
+    /// The scheme's name (absent in hand-made files).
+    #[serde(default)]
+    pub transcription: Option<String>,
+    /// The SQP's multipliers, one per constraint row (absent in older or
+    /// hand-made files).
+    #[serde(default)]
+    pub multipliers: Option<Vec<f64>>,
 }
 
-/// Read a previous solution for an initial guess.
-pub fn read_solution(path: &Path, problem: &Path) -> Result<SolutionRecord, InputError> {
+/// Read a previous solution (for an initial guess or a re-plan) that
+/// `field` of `problem` (or the command line) names.
+pub fn read_solution(
+    path: &Path,
+    problem: &Path,
+    field: &str,
+) -> Result<SolutionRecord, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         InputError::new(
             problem,
-            "optimize.initial_guess.solution",
+            field,
             format!("cannot read {} ({e})", path.display()),
-            "give the path of a solution.json (relative to the problem file)",
+            "give the path of a solution.json `optimize` wrote (in a problem file: relative to it)",
         )
     })?;
     let s: SolutionRecord = serde_json::from_str(&text).map_err(|e| {

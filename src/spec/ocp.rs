@@ -634,7 +634,11 @@ impl OcpSpec {
             GuessSpec::Reference => crate::ocp::Guess::Reference,
             GuessSpec::Solution(path) => {
                 let full = resolve(file, path);
-                crate::ocp::Guess::Solution(warm_start(read_solution(&full, file)?))
+                crate::ocp::Guess::Solution(warm_start(read_solution(
+                    &full,
+                    file,
+                    "optimize.initial_guess.solution",
+                )?))
             }
         };
         let c = self.cycle.clone().unwrap_or_default();
