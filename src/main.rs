@@ -89,6 +89,10 @@ enum Command {
         /// same QPs of SQP runs on B1, B2 and the kick design.
         #[arg(long, conflicts_with_all = ["quick", "problem"])]
         qp: bool,
+        /// Only the re-plan rows: the kick design at N = 25 and 50 re-planned
+        /// after a 10 % higher least mean thrust.
+        #[arg(long, conflicts_with_all = ["quick", "problem", "qp"])]
+        replan: bool,
         /// Time this optimize problem instead: transcribe it once, solve it
         /// `--repeats` times, print its row (median solve time).
         #[arg(long, conflicts_with = "quick")]
@@ -104,6 +108,36 @@ enum Command {
         #[arg(long, default_value_t = 1, requires = "problem",
               value_parser = clap::value_parser!(u16).range(1..=50))]
         repeats: u16,
+    },
+    /// Re-plan an optimize problem from its solution.json after a change
+    /// (the real-time iteration: a few full SQP steps from the previous
+    /// solution and its multipliers; docs/optimiser.md).
+    Replan {
+        /// The optimize problem file.
+        #[arg(long)]
+        problem: PathBuf,
+        /// The solution.json `optimize --problem` wrote for it.
+        #[arg(long)]
+        from: PathBuf,
+        /// New least mean thrust (N), `optimize.cycle.min_mean_thrust`.
+        #[arg(long, conflicts_with_all = ["frequency", "shift"])]
+        thrust: Option<f64>,
+        /// New cycle frequency (Hz) of a periodic problem: the horizon
+        /// becomes one cycle.
+        #[arg(long, conflicts_with = "shift")]
+        frequency: Option<f64>,
+        /// Shift the periodic cycle by this fraction of the period (the plan
+        /// from that phase on; the fixed initial and final entries move with
+        /// it).
+        #[arg(long, allow_negative_numbers = true)]
+        shift: Option<f64>,
+        /// Most QPs (SQP steps) the re-plan may take.
+        #[arg(long, default_value_t = 10,
+              value_parser = clap::value_parser!(u16).range(1..=200))]
+        max_qps: u16,
+        /// Output directory (default results/<problem name>/replan/).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Run a cohort: one rehab run per manifest row (docs/cohorts.md).
     Batch(swimleg::app::cohort_task::BatchArgs),
@@ -173,7 +207,28 @@ fn run(cli: Cli) -> Result<ExitCode, AppError> {
             ..
         }) => bench_problem(&file, intervals, transcription.as_deref(), repeats, json),
         Some(Command::Bench { json, qp: true, .. }) => bench_qp(json),
+        Some(Command::Bench {
+            json, replan: true, ..
+        }) => bench_replan(json),
         Some(Command::Bench { json, quick, .. }) => bench(json, quick),
+        Some(Command::Replan {
+            problem,
+            from,
+            thrust,
+            frequency,
+            shift,
+            max_qps,
+            out,
+        }) => {
+            use app::replan_task::Change;
+            let change = match (thrust, frequency, shift) {
+                (Some(v), _, _) => Change::Thrust(v),
+                (_, Some(v), _) => Change::Frequency(v),
+                (_, _, Some(v)) => Change::Shift(v),
+                _ => Change::None,
+            };
+            replan(&problem, &from, change, usize::from(max_qps), out)
+        }
         Some(Command::Batch(args)) => app::cohort_task::run_cli(&args),
         Some(Command::Aggregate { dir }) => app::cohort_task::aggregate_cli(&dir),
         None => {
@@ -198,6 +253,20 @@ fn check(problem: &Path) -> Result<ExitCode, AppError> {
         p.name
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `optimize replan`: the options checked first, then the re-plan.
+fn replan(
+    problem: &Path,
+    from: &Path,
+    change: app::replan_task::Change,
+    max_qps: usize,
+    out: Option<PathBuf>,
+) -> Result<ExitCode, AppError> {
+    let change = app::replan_task::check_change(change)?;
+    let p = load(problem)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("results").join(&p.name).join("replan"));
+    app::replan_task::run_cli(&p, problem, from, change, max_qps, &out)
 }
 
 /// `optimize fit`: a fit problem on another recording.
@@ -228,6 +297,7 @@ fn bench(json: bool, quick: bool) -> Result<ExitCode, AppError> {
     let mut report = app::bench::run(solves);
     if !quick {
         report.qp_solvers = app::bench::qp_rows();
+        report.replan = app::bench::replan_rows();
     }
     if json {
         println!(
@@ -250,6 +320,20 @@ fn bench_qp(json: bool) -> Result<ExitCode, AppError> {
         );
     } else {
         print!("{}", app::bench::qp_table(&rows));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `optimize bench --replan`: the re-plan rows alone, as a table or JSON.
+fn bench_replan(json: bool) -> Result<ExitCode, AppError> {
+    let rows = app::bench::replan_rows();
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rows).unwrap_or_default()
+        );
+    } else {
+        print!("{}", app::bench::replan_table(&rows));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -57,6 +57,8 @@ pub struct BenchReport {
     pub solves: Vec<SolveRow>,
     /// Per-QP time of the structured QP against Clarabel's ([`qp_rows`]).
     pub qp_solvers: Vec<QpTimeRow>,
+    /// Re-plans of the kick design after a change of its least thrust ([`replan_rows`]).
+    pub replan: Vec<ReplanRow>,
     /// B3 parameter fit from the benchmark's start, against the scipy peer.
     pub fit_b3: Option<crate::app::fit_task::FitBenchRow>,
 }
@@ -220,6 +222,131 @@ QP solvers per QP (the same QPs of one SQP run on the structured QP)
     s
 }
 
+/// One re-plan row: the kick design solved at N intervals, then re-planned
+/// ([`super::replan_task::replan`], the real-time iteration) after a
+/// change of its least mean thrust, [`REPLAN_REPEATS`] times.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplanRow {
+    /// Benchmark name (KICK).
+    pub problem: String,
+    /// Scheme.
+    pub transcription: String,
+    /// Mesh intervals.
+    pub intervals: usize,
+    /// The change: the least mean thrust's relative change (0.1: +10 %).
+    pub thrust_change: f64,
+    /// Median wall time of the re-plan (ms): from the previous solution to
+    /// the new one, the changed problem's transcription included.
+    pub median_ms: f64,
+    /// Of it, the median transcription time (ms).
+    pub transcribe_ms: f64,
+    /// Re-plans timed.
+    pub repeats: usize,
+    /// QPs (SQP steps) the re-plan took.
+    pub qps: usize,
+    /// Of them, working-set Newton steps.
+    pub newton_steps: usize,
+    /// KKT factorisations of the re-plan ([`crate::sqp::factorizations`]).
+    pub factorizations: u64,
+    /// Whether the re-plan ended at a KKT point.
+    pub converged: bool,
+    /// Its J.
+    pub objective: f64,
+    /// The changed problem solved from scratch (its own initial guess): wall time (ms).
+    pub full_solve_ms: f64,
+    /// Its SQP iterations.
+    pub full_iterations: usize,
+    /// Its J.
+    pub full_objective: f64,
+}
+
+/// Re-plans timed per row.
+pub const REPLAN_REPEATS: usize = 11;
+
+/// The re-plan rows: the kick design (Hermite-Simpson) at N = 25 and 50,
+/// re-planned after a 10 % higher least mean thrust.
+pub fn replan_rows() -> Vec<ReplanRow> {
+    [25, 50]
+        .into_iter()
+        .filter_map(|n| replan_row(n, 0.1))
+        .collect()
+}
+
+/// The re-plan row of the kick design at `n` intervals after the least
+/// mean thrust's relative change `change`.
+fn replan_row(n: usize, change: f64) -> Option<ReplanRow> {
+    use super::replan_task::{newton_steps, previous_of, replan, Change};
+    let file = Path::new("problems/kick_freestyle_design.json");
+    let mut p = crate::spec::problem::parse(file, KICK_DESIGN).ok()?;
+    let spec = p.optimize.as_mut()?;
+    spec.intervals = n;
+    let thrust = spec.cycle.as_ref()?.min_mean_thrust? * (1.0 + change);
+    let spec = spec.clone();
+    let t = transcribe(&spec, file, p.chain(file).ok()?).ok()?;
+    let previous = previous_of(&t, &solve(&t));
+    let mut times = Vec::new();
+    let mut transcribe_times = Vec::new();
+    let mut last = None;
+    for _ in 0..REPLAN_REPEATS {
+        let r = replan(&p, file, (&previous, file), Change::Thrust(thrust), 10).ok()?;
+        times.push(r.seconds * 1e3);
+        transcribe_times.push(r.transcribe_seconds * 1e3);
+        last = Some(r);
+    }
+    let r = last?;
+    let full_t = transcribe(r.problem.optimize.as_ref()?, file, p.chain(file).ok()?).ok()?;
+    let full = solve(&full_t);
+    let s = &r.result;
+    Some(ReplanRow {
+        problem: "KICK".into(),
+        transcription: spec.transcription.name().to_string(),
+        intervals: n,
+        thrust_change: change,
+        median_ms: median(&times),
+        transcribe_ms: median(&transcribe_times),
+        repeats: REPLAN_REPEATS,
+        qps: s.iterations,
+        newton_steps: newton_steps(s),
+        factorizations: crate::sqp::factorizations(&s.history),
+        converged: s.status == crate::sqp::SqpStatus::Converged,
+        objective: s.objective,
+        full_solve_ms: full.seconds * 1e3,
+        full_iterations: full.iterations,
+        full_objective: full.objective,
+    })
+}
+
+/// The re-plan rows as a plain-text table.
+pub fn replan_table(rows: &[ReplanRow]) -> String {
+    let mut s = String::from(
+        "
+re-planning (real-time iteration from the previous solution)
+",
+    );
+    s.push_str("  problem  scheme           N   change   median ms  transcr. ms  QPs  Newton  factor.  converged  J              full solve ms  iter  full J
+");
+    for r in rows {
+        s.push_str(&format!(
+            "  {:<8} {:<16} {:>3}  {:>+6.0}%  {:>10.2} {:>12.2} {:>4} {:>7} {:>8}  {:<9}  {:<14.8} {:>13.1} {:>5}  {:.8}\n",
+            r.problem,
+            r.transcription,
+            r.intervals,
+            100.0 * r.thrust_change,
+            r.median_ms,
+            r.transcribe_ms,
+            r.qps,
+            r.newton_steps,
+            r.factorizations,
+            r.converged,
+            r.objective,
+            r.full_solve_ms,
+            r.full_iterations,
+            r.full_objective
+        ));
+    }
+    s
+}
+
 /// W2's torques (benchmarks.md): hip `30 cos(2 pi 1.6 t)`, knee `10 cos(2 pi 1.6 t - 1)` N m.
 pub fn w2_law() -> TorqueLaw<NSEG> {
     let w = 2.0 * PI * 1.6;
@@ -334,6 +461,7 @@ pub fn run(solves: Vec<SolveRow>) -> BenchReport {
         adaptive_b3_evaluations: stats.evaluations,
         solves,
         qp_solvers: Vec::new(),
+        replan: Vec::new(),
         fit_b3: crate::app::fit_task::bench_b3(),
     }
 }
@@ -599,6 +727,9 @@ pub fn table(r: &BenchReport) -> String {
     }
     if !r.qp_solvers.is_empty() {
         s.push_str(&qp_table(&r.qp_solvers));
+    }
+    if !r.replan.is_empty() {
+        s.push_str(&replan_table(&r.replan));
     }
     if !r.solves.is_empty() {
         s.push_str("\ncollocation solves\n");

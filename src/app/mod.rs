@@ -16,6 +16,7 @@ pub mod optimize_task;
 pub mod programme_task;
 pub mod progress;
 pub mod rehab_task;
+pub mod replan_task;
 pub mod simulate_task;
 pub mod solution;
 
