@@ -120,11 +120,11 @@ enum Command {
         #[arg(long)]
         from: PathBuf,
         /// New least mean thrust (N), `optimize.cycle.min_mean_thrust`.
-        #[arg(long, conflicts_with_all = ["frequency", "shift"])]
+        #[arg(long, allow_negative_numbers = true, conflicts_with_all = ["frequency", "shift"])]
         thrust: Option<f64>,
         /// New cycle frequency (Hz) of a periodic problem: the horizon
         /// becomes one cycle.
-        #[arg(long, conflicts_with = "shift")]
+        #[arg(long, allow_negative_numbers = true, conflicts_with = "shift")]
         frequency: Option<f64>,
         /// Shift the periodic cycle by this fraction of the period (the plan
         /// from that phase on; the fixed initial and final entries move with
