@@ -241,6 +241,19 @@ pub fn replan(
     cp.initial_guess = Guess::Solution(traj);
     let t = crate::transcription::transcribe(&cp, chain);
     let transcribe_seconds = start.elapsed().as_secs_f64();
+    let points = t.nlp.num_points();
+    if prev.time.len() != points {
+        return Err(InputError::new(
+            from,
+            "time",
+            format!(
+                "has {} points, the problem's mesh has {points}",
+                prev.time.len()
+            ),
+            "re-plan from a solution.json `optimize` wrote for this problem",
+        )
+        .into());
+    }
     let multipliers = match &prev.multipliers {
         Some(l) if same_rows => Some(check_rows(l, &t, from)?.to_vec()),
         _ => None,
@@ -325,8 +338,7 @@ pub struct ReplanRecord {
     pub dual_residual: f64,
     /// Wall time from the previous solution to the new one (s).
     pub seconds: f64,
-    /// Of it: the transcription of the changed problem, the SQP steps and,
-    /// within those, the QP solves and the working-set solves (s).
+    /// Of it, the transcription of the changed problem (s).
     pub transcribe_seconds: f64,
     /// The real-time iteration (s).
     pub sqp_seconds: f64,
