@@ -19,7 +19,8 @@ use crate::model::{Kinematics, PlanarChain, TorqueConvention};
 use crate::ocp::Bounds;
 use crate::sqp::nlp::{HessianModel, Nlp, StageStructure};
 use nalgebra::{SMatrix, SVector};
-use num_dual::{Dual64, HyperDual64};
+use nalgebra_num_dual::{Const, U1};
+use num_dual::{Derivative, Dual2SVec64, Dual64, HyperDual64};
 
 /// Width of the per-point `(phi, w, a)` arrays: `3 N <= 12`.
 const K: usize = 12;
@@ -611,7 +612,8 @@ impl<const N: usize> CollocationNlp<N> {
         })
     }
 
-    /// `d^2(w_p F_x / T) / d(phi_p, w_p)^2` at point `p`, by hyper-duals.
+    /// `d^2(w_p F_x / T) / d(phi_p, w_p)^2` at point `p`, by second-order
+    /// vector duals.
     fn thrust_hessian_at(&self, x: &[f64], p: usize) -> SMatrix<f64, 8, 8> {
         let Some(water) = &self.chain.water else {
             return SMatrix::zeros();
@@ -619,15 +621,10 @@ impl<const N: usize> CollocationNlp<N> {
         let v = self.point(x, p);
         let scale = self.weights[p] / self.horizon();
         let z: [f64; 8] = padded(&v.0[..2 * N]);
-        hyper_hessian(
-            &z,
-            2 * N,
-            |c1| c1..2 * N,
-            |d: &[HyperDual64; 8]| {
-                let (phi, w) = (block_of::<_, N>(d, Self::PHI), block_of::<_, N>(d, Self::W));
-                scale * drag_force(water, self.chain.lengths(), &phi, &w)[0].eps1eps2
-            },
-        )
+        dual2_hessian(&z, |d| {
+            let (phi, w) = (block_of::<_, N>(d, Self::PHI), block_of::<_, N>(d, Self::W));
+            drag_force(water, self.chain.lengths(), &phi, &w)[0]
+        }) * scale
     }
 
     /// `d(w_p Q . w_p / T)` w.r.t. `(w_p, tau_p)` at point `p` (the first
@@ -770,15 +767,16 @@ fn water_hessian<const N: usize>(
     let (PHI, W, ACC) = (Layout::<N>::PHI, Layout::<N>::W, Layout::<N>::ACC);
     let z: [f64; K] = padded(&v.0[..3 * N]);
     let weighted = |r: [HyperDual64; N]| -> f64 { (0..N).map(|j| lambda[j] * r[j].eps1eps2).sum() };
-    let mut h = hyper_hessian(
-        &z,
-        ACC,
-        |c1| c1..ACC,
-        |d: &[HyperDual64; K]| {
-            let (phi, w, a) = (block_of(d, PHI), block_of(d, W), block_of(d, ACC));
-            weighted(water_residual(water, lengths, &phi, &w, &a))
-        },
-    );
+    // the (phi, w) block in one pass (the accelerations enter linearly)
+    let zw: [f64; 8] = padded(&v.0[..2 * N]);
+    let hw = dual2_hessian(&zw, |d| {
+        let (phi, w) = (block_of::<_, N>(d, PHI), block_of::<_, N>(d, W));
+        let a: [Dual2SVec64<8>; N] = std::array::from_fn(|i| Dual2SVec64::from_re(z[ACC + i]));
+        let r = water_residual(water, lengths, &phi, &w, &a);
+        (0..N).fold(Dual2SVec64::from_re(0.0), |acc, j| acc + r[j] * lambda[j])
+    });
+    let mut h = SMatrix::<f64, K, K>::zeros();
+    h.fixed_view_mut::<8, 8>(0, 0).copy_from(&hw);
     if water.has_added_mass() {
         h += hyper_hessian(
             &z,
@@ -808,6 +806,25 @@ fn seeded<const L: usize>(x: &[f64], c: usize) -> [Dual64; L] {
 /// `x` padded with zeros to `L` entries.
 fn padded<const L: usize>(x: &[f64]) -> [f64; L] {
     std::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0))
+}
+
+/// `f`'s Hessian in the 8 entries of `x`, in one pass of second-order
+/// vector dual numbers (entries `f` does not use get zero rows and columns):
+/// one pass where [`hyper_hessian`] takes one per entry.
+fn dual2_hessian(
+    x: &[f64; 8],
+    f: impl Fn(&[Dual2SVec64<8>; 8]) -> Dual2SVec64<8>,
+) -> SMatrix<f64, 8, 8> {
+    let d: [Dual2SVec64<8>; 8] = std::array::from_fn(|i| {
+        Dual2SVec64::new(
+            x[i],
+            Derivative::derivative_generic(U1, Const::<8>, i),
+            Derivative::none(),
+        )
+    });
+    let h = f(&d).v2.unwrap_generic(Const::<8>, Const::<8>);
+    // symmetric to the last bit (the duals' products round each side apart)
+    SMatrix::from_fn(|i, j| 0.5 * (h[(i, j)] + h[(j, i)]))
 }
 
 /// `f`'s symmetric Hessian in the entries of `x` by hyper-dual numbers
