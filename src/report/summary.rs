@@ -269,7 +269,7 @@ pub fn clinical_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> St
         ));
     }
     let load = match s.kick.hip_arc {
-        Some(arc) if s.target_thrust == 0.0 => format!(
+        Some(arc) if s.target_thrust == 0.0 && s.support == crate::spec::rehab::Support::Wall => format!(
             "sized by the hip's arc (at least {arc:.0} deg each kick) with no thrust asked; the prescribed kick gives {:.2} N",
             r.total_mean_thrust
         ),
