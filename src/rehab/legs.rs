@@ -17,7 +17,7 @@ use crate::ocp::{Bounds, ControlProblem};
 use crate::record::{solution_record, solve, Solution};
 use crate::safety::schedule;
 use crate::spec::ocp::{SolverSpec, VerificationSpec};
-use crate::spec::rehab::{RehabSetup, RehabSpec, Support};
+use crate::spec::rehab::{RehabSetup, RehabSpec};
 use crate::sqp::{SqpResult, SqpStatus};
 use crate::torque::{TableTorque, TorqueLaw};
 use crate::transcription::nlp::CollocationNlp;
@@ -169,11 +169,8 @@ impl LegDesign<NSEG, { 2 * NSEG + 3 }> for FourSegmentLeg<'_> {
     ) -> LegSolve<NSEG, FourSegmentRound> {
         let (spec, plan) = (&self.setup.spec, &self.setup.plan);
         let mut ocp = four_segment_ocp(spec, plan, self.role, backoff);
-        // a taught kick at the wall sized by its hip arc and asked for no
-        // thrust has no thrust row: its thrust is an outcome, not a load (in
-        // a flow the row stays: the kick must at least carry the leg's drag)
-        let sized =
-            self.load.hip_arc.is_some() && self.load.thrust == 0.0 && spec.support == Support::Wall;
+        // a kick at the wall sized by its hip arc has no thrust row
+        let sized = spec.sized_hip_arc().is_some();
         ocp.cycle.min_mean_thrust = (!sized).then_some(self.load.thrust);
         if let Some(b) = self.load.torque {
             ocp.limits.torque = b;
@@ -250,7 +247,7 @@ impl LegDesign<NSEG, { 2 * NSEG + 3 }> for FourSegmentLeg<'_> {
             ..
         } = &solve.extra;
         let asked = match self.load.hip_arc {
-            Some(arc) if self.load.thrust == 0.0 && self.setup.spec.support == Support::Wall => {
+            Some(arc) if self.setup.spec.sized_hip_arc().is_some() => {
                 format!("a hip arc of {arc:.0} deg")
             }
             _ => format!("{:.2} N thrust", self.load.thrust),

@@ -151,6 +151,9 @@ pub struct ReportInput {
     /// The aims were constraints of the four-segment legs' design
     /// (`rehab.technique` "taught"), not only checked.
     pub technique_designed: bool,
+    /// The healthy leg's hip arc (deg) of a kick at the wall sized by it
+    /// with no thrust asked.
+    pub sized_hip_arc: Option<f64>,
 }
 
 /// The prescription and what the figures draw.
@@ -177,7 +180,13 @@ pub fn prescribe(input: &ReportInput) -> Prescribed {
     let kick_hz = 1.0 / input.period;
     let (op, healthy) = prescription::operated_and_healthy(&legs);
     let demand = prescription::demand(op, healthy);
-    let mut intensity = prescription::intensity_notes(&input.protocol, input.week, op, healthy);
+    let mut intensity = prescription::intensity_notes(
+        &input.protocol,
+        input.week,
+        op,
+        healthy,
+        input.sized_hip_arc,
+    );
     let cues = match &input.amputee {
         None => prescription::cues(kick_hz, op),
         Some(a) => {

@@ -443,6 +443,7 @@ fn split_note(
     table: &StrengthTable,
     op: &LegPrescription,
     healthy: &LegPrescription,
+    sized_hip_arc: Option<f64>,
 ) -> IntensityNote {
     let f = smallest(table);
     let weakest = table
@@ -452,12 +453,22 @@ fn split_note(
         .filter(|r| r.fraction == Some(f))
         .map(|r| r.group())
         .next();
-    let text = match weakest {
-        Some(g) => format!(
+    let text = match (weakest, sized_hip_arc) {
+        (Some(g), Some(a)) => format!(
+            "The kick is sized by the hip's arc: the healthy leg's hip moves through at least {a:.0} deg each kick, the operated leg's through {:.0}% of it ({:.0} deg), the strength fraction of its weakest muscle group ({g}), so that it can kick within its strength. At the wall no thrust is asked (the legs give {:.2} N and {:.2} N).",
+            100.0 * f,
+            a * f,
+            op.thrust_n,
+            healthy.thrust_n
+        ),
+        (None, Some(a)) => format!(
+            "The kick is sized by the hip's arc: each hip moves through at least {a:.0} deg each kick (no strength fraction is sourced for this protocol and week). At the wall no thrust is asked."
+        ),
+        (Some(g), None) => format!(
             "The operated leg gives {:.2} N of thrust and the healthy leg {:.2} N, together {:.2} N: the healthy leg gives its half of the target, the operated leg {:.0}% of its half, the strength fraction of its weakest muscle group ({g}), so that it can give it within its strength. Both legs together give less than the target; a lower target for both legs, or a float, keeps the legs even.",
             op.thrust_n, healthy.thrust_n, op.thrust_n + healthy.thrust_n, 100.0 * f
         ),
-        None => format!(
+        (None, None) => format!(
             "Each leg gives half of the thrust ({:.2} N operated, {:.2} N healthy): no strength fraction is sourced for this protocol and week.",
             op.thrust_n, healthy.thrust_n
         ),
@@ -469,7 +480,8 @@ fn split_note(
 }
 
 /// Intensity notes for the operated leg at `week` of `protocol`: how the
-/// thrust was split, then per joint and direction with a row in
+/// thrust was split (or, for a kick at the wall sized by the hip's arc
+/// `sized_hip_arc`, how the arc was), then per joint and direction with a row in
 /// `data/strength_fractions.csv`, the operated leg's peak torque in that
 /// direction against the healthy leg's in the same direction.
 pub fn intensity_notes(
@@ -477,9 +489,10 @@ pub fn intensity_notes(
     week: f64,
     op: &LegPrescription,
     healthy: &LegPrescription,
+    sized_hip_arc: Option<f64>,
 ) -> Vec<IntensityNote> {
     let table = strength::at(protocol, week);
-    let mut notes = vec![split_note(&table, op, healthy)];
+    let mut notes = vec![split_note(&table, op, healthy, sized_hip_arc)];
     notes.extend(
         table
             .iter()

@@ -268,8 +268,8 @@ pub fn clinical_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> St
             r.precautions.join("; ")
         ));
     }
-    let load = match s.kick.hip_arc {
-        Some(arc) if s.target_thrust == 0.0 && s.support == crate::spec::rehab::Support::Wall => format!(
+    let load = match s.sized_hip_arc() {
+        Some(arc) => format!(
             "sized by the hip's arc (at least {arc:.0} deg each kick) with no thrust asked; the prescribed kick gives {:.2} N",
             r.total_mean_thrust
         ),

@@ -142,6 +142,17 @@ pub struct RehabSpec {
     pub technique: Technique,
 }
 
+impl RehabSpec {
+    /// The hip's arc (deg) of a taught kick at the wall sized by it with no
+    /// thrust asked (`kick.hip_arc`, `target_thrust` 0, support the wall):
+    /// such a kick has no thrust row, its thrust an outcome.
+    pub fn sized_hip_arc(&self) -> Option<f64> {
+        self.kick
+            .hip_arc
+            .filter(|_| self.target_thrust == 0.0 && self.support == Support::Wall)
+    }
+}
+
 /// How the technique aims enter a rehab design.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
