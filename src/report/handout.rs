@@ -81,14 +81,24 @@ fn before_block(d: &Dose, prone: bool) -> String {
     )
 }
 
+/// A hip angle in a patient's words: degrees in front of the body
+/// (flexion), behind it (extension) or in line with it.
+fn thigh_words(deg: f64) -> String {
+    match person(deg.abs()).as_str() {
+        "0" => "in line with your body".to_string(),
+        a if deg < 0.0 => format!("{a} degrees behind your body"),
+        a => format!("{a} degrees in front of your body"),
+    }
+}
+
 /// What the kick feels like, from the operated leg's arcs.
 fn feel_block(leg: &LegPrescription) -> String {
     let mut h = String::from("<h2>What you should feel</h2>\n<ul id=\"feel\">\n");
     let [h0, h1] = leg.hip_flexion_deg;
     h.push_str(&format!(
-        "<li>Your thigh swings from {} to {} degrees in front of your body.</li>\n",
-        person(h0),
-        person(h1)
+        "<li>Your thigh swings from {} to {}.</li>\n",
+        thigh_words(h0),
+        thigh_words(h1)
     ));
     if let Some([k0, k1]) = leg.arc(1) {
         let straight = if k0 < 1.0 {
