@@ -411,14 +411,14 @@ pub fn rows(p: &Prescription) -> Vec<[String; 4]> {
     }
     r.push([
         "mean power per leg (W)".into(),
-        format!("{:.1}", o.mean_power_w),
-        format!("{:.1}", h.mean_power_w),
+        fixed(o.mean_power_w, 1),
+        fixed(h.mean_power_w, 1),
         pct(d.mean_power_pct),
     ]);
     r.push([
         "thrust per leg (N)".into(),
-        format!("{:.2}", o.thrust_n),
-        format!("{:.2}", h.thrust_n),
+        fixed(o.thrust_n, 2),
+        fixed(h.thrust_n, 2),
         String::new(),
     ]);
     r
@@ -501,6 +501,16 @@ fn plain_infeasible(r: &str) -> Option<String> {
     ))
 }
 
+/// `x` with `decimals` decimals as a person writes it: a value that rounds
+/// to zero without a minus sign ("0.00", not "-0.00").
+pub fn fixed(x: f64, decimals: usize) -> String {
+    let s = format!("{x:.decimals$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
 /// `s` with its first letter in upper case.
 pub fn capitalised(s: &str) -> String {
     let mut c = s.chars();
@@ -547,4 +557,17 @@ pub fn markdown(p: &Prescription, safe: bool) -> String {
     }
     m.push('\n');
     m
+}
+
+#[cfg(test)]
+mod fixed_tests {
+    use super::fixed;
+
+    #[test]
+    fn a_value_that_rounds_to_zero_has_no_minus_sign() {
+        assert_eq!(fixed(-0.004, 2), "0.00");
+        assert_eq!(fixed(-0.006, 2), "-0.01");
+        assert_eq!(fixed(-0.0, 1), "0.0");
+        assert_eq!(fixed(2.0, 2), "2.00");
+    }
 }

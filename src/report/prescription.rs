@@ -455,11 +455,11 @@ fn split_note(
         .next();
     let text = match (weakest, sized_hip_arc) {
         (Some(g), Some(a)) => format!(
-            "The kick is sized by the hip's arc: the healthy leg's hip moves through at least {a:.0} deg each kick, the operated leg's through {:.0}% of it ({:.0} deg), the strength fraction of its weakest muscle group ({g}), so that it can kick within its strength. At the wall no thrust is asked (the legs give {:.2} N and {:.2} N).",
+            "The kick is sized by the hip's arc: the healthy leg's hip moves through at least {a:.0} deg each kick, the operated leg's through {:.0}% of it ({:.0} deg), the strength fraction of its weakest muscle group ({g}), so that it can kick within its strength. At the wall no thrust is asked (the legs give {} N and {} N).",
             100.0 * f,
             a * f,
-            op.thrust_n,
-            healthy.thrust_n
+            super::fixed(op.thrust_n, 2),
+            super::fixed(healthy.thrust_n, 2)
         ),
         (None, Some(a)) => format!(
             "The kick is sized by the hip's arc: each hip moves through at least {a:.0} deg each kick (no strength fraction is sourced for this protocol and week). At the wall no thrust is asked."

@@ -270,8 +270,8 @@ pub fn clinical_md(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> St
     }
     let load = match s.sized_hip_arc() {
         Some(arc) => format!(
-            "sized by the hip's arc (at least {arc:.0} deg each kick) with no thrust asked; the prescribed kick gives {:.2} N",
-            r.total_mean_thrust
+            "sized by the hip's arc (at least {arc:.0} deg each kick) with no thrust asked; the prescribed kick gives {} N",
+            super::fixed(r.total_mean_thrust, 2)
         ),
         _ => format!(
             "target thrust {:.2} N (both legs), achieved {:.2} N with the prescribed kick",
