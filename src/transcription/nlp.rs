@@ -13,7 +13,9 @@
 #![allow(non_snake_case)]
 
 use super::{Layout, Scheme};
-use crate::model::water::terms::{added_mass_matrix, drag_force, water_residual, Trig};
+use crate::model::water::terms::{
+    added_mass_matrix, drag_force, water_residual, water_residual_and_force, Trig,
+};
 use crate::model::water::Water;
 use crate::model::{Kinematics, PlanarChain, TorqueConvention};
 use crate::ocp::{AngleRow, Bounds};
@@ -650,21 +652,6 @@ impl<const N: usize> CollocationNlp<N> {
         })
     }
 
-    /// `d^2(w_p F_x / T) / d(phi_p, w_p)^2` at point `p`, by second-order
-    /// vector duals.
-    fn thrust_hessian_at(&self, x: &[f64], p: usize) -> SMatrix<f64, 8, 8> {
-        let Some(water) = &self.chain.water else {
-            return SMatrix::zeros();
-        };
-        let v = self.point(x, p);
-        let scale = self.weights[p] / self.horizon();
-        let z: [f64; 8] = padded(&v.0[..2 * N]);
-        dual2_hessian(&z, |d| {
-            let (phi, w) = (block_of::<_, N>(d, Self::PHI), block_of::<_, N>(d, Self::W));
-            drag_force(water, self.chain.lengths(), &phi, &w)[0]
-        }) * scale
-    }
-
     /// `d(w_p Q . w_p / T)` w.r.t. `(w_p, tau_p)` at point `p` (the first
     /// `2 N` of 8 entries).
     fn power_gradient_at(&self, x: &[f64], p: usize) -> [f64; 8] {
@@ -723,6 +710,18 @@ impl<const N: usize> CollocationNlp<N> {
         v: &PointVars<N>,
         lambda: &SVector<f64, N>,
     ) -> SMatrix<f64, 12, 12> {
+        self.residual_and_thrust_hessian(v, lambda, 0.0)
+    }
+
+    /// [`Self::residual_hessian`] plus `thrust d^2 F_x / d(phi, w)^2` (the
+    /// drag force's `x` component at the point), the force's curvature
+    /// from the same second-order dual pass as the water residual's.
+    fn residual_and_thrust_hessian(
+        &self,
+        v: &PointVars<N>,
+        lambda: &SVector<f64, N>,
+        thrust: f64,
+    ) -> SMatrix<f64, 12, 12> {
         let (PHI, W, ACC) = (Self::PHI, Self::W, Self::ACC);
         let (phi, w, a) = (v.block(PHI), v.block(W), v.block(ACC));
         let k = Kinematics::new(&phi);
@@ -757,7 +756,7 @@ impl<const N: usize> CollocationNlp<N> {
             }
         }
         if let Some(water) = &self.chain.water {
-            hs += water_hessian(water, self.chain.lengths(), v, lambda);
+            hs += water_hessian(water, self.chain.lengths(), v, lambda, thrust);
         }
         hs
     }
@@ -791,7 +790,8 @@ fn water_jacobian<const N: usize>(
     jm
 }
 
-/// `sum_j lambda_j d^2 r_water_j / d(phi, w, a)^2` by hyper-dual numbers.
+/// `sum_j lambda_j d^2 r_water_j / d(phi, w, a)^2 + thrust d^2 F_x / d(phi, w)^2`
+/// (`F_x`: the drag force's `x` component) by hyper-dual numbers.
 /// The residual `M_a(phi) a + bias(phi, w) - Q(phi, w)` is linear in `a`
 /// with the angles' added-mass matrix as coefficients: the `(a, a)` and
 /// `(w, a)` blocks are zero, and the `(phi, a)` block comes from `M_a a`
@@ -801,17 +801,24 @@ fn water_hessian<const N: usize>(
     lengths: &[f64; N],
     v: &PointVars<N>,
     lambda: &SVector<f64, N>,
+    thrust: f64,
 ) -> SMatrix<f64, 12, 12> {
     let (PHI, W, ACC) = (Layout::<N>::PHI, Layout::<N>::W, Layout::<N>::ACC);
     let z: [f64; K] = padded(&v.0[..3 * N]);
     let weighted = |r: [HyperDual64; N]| -> f64 { (0..N).map(|j| lambda[j] * r[j].eps1eps2).sum() };
-    // the (phi, w) block in one pass (the accelerations enter linearly)
+    // the (phi, w) block in one pass (the accelerations enter linearly),
+    // the thrust's from the same drag evaluation
     let zw: [f64; 8] = padded(&v.0[..2 * N]);
     let hw = dual2_hessian(&zw, |d| {
         let (phi, w) = (block_of::<_, N>(d, PHI), block_of::<_, N>(d, W));
         let a: [Dual2SVec64<8>; N] = std::array::from_fn(|i| Dual2SVec64::from_re(z[ACC + i]));
-        let r = water_residual(water, lengths, &phi, &w, &a);
-        (0..N).fold(Dual2SVec64::from_re(0.0), |acc, j| acc + r[j] * lambda[j])
+        let (r, force) = water_residual_and_force(water, lengths, &phi, &w, &a);
+        let sum = (0..N).fold(Dual2SVec64::from_re(0.0), |acc, j| acc + r[j] * lambda[j]);
+        if thrust == 0.0 {
+            sum
+        } else {
+            sum + force[0] * thrust
+        }
     });
     let mut h = SMatrix::<f64, K, K>::zeros();
     h.fixed_view_mut::<8, 8>(0, 0).copy_from(&hw);
@@ -1046,16 +1053,10 @@ impl<const N: usize> Nlp for CollocationNlp<N> {
             }
             if matches!(model, HessianModel::ExactConvexified | HessianModel::Exact) {
                 let lam = SVector::<f64, N>::from_fn(|i, _| lambda[p * N + i]);
-                blk += self.residual_hessian(&v, &lam);
-                // the thrust's curvature (objective term and row)
-                if thrust_weight != 0.0 && self.chain.water.is_some() {
-                    let h = self.thrust_hessian_at(x, p);
-                    for a in 0..2 * N {
-                        for b in 0..2 * N {
-                            blk[(a, b)] += thrust_weight * h[(a, b)];
-                        }
-                    }
-                }
+                // with the thrust's curvature (objective term and row):
+                // `d^2(w_p F_x / T) / d(phi_p, w_p)^2` times its weight
+                let thrust = thrust_weight * self.weights[p] / horizon;
+                blk += self.residual_and_thrust_hessian(&v, &lam, thrust);
                 if model == HessianModel::ExactConvexified {
                     blk = convexify(&blk);
                 }

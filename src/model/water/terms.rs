@@ -230,8 +230,22 @@ pub fn water_residual<T: DualNum<f64> + Copy, const N: usize>(
     dphi: &[T; N],
     acc: &[T; N],
 ) -> [T; N] {
+    water_residual_and_force(water, lengths, phi, dphi, acc).0
+}
+
+/// [`water_residual`] and the drag force on the leg `(F_x, F_y)`
+/// ([`drag_force`]) from one evaluation of the drag (zero without drag),
+/// generic for automatic differentiation.
+pub fn water_residual_and_force<T: DualNum<f64> + Copy, const N: usize>(
+    water: &Water<N>,
+    lengths: &[f64; N],
+    phi: &[T; N],
+    dphi: &[T; N],
+    acc: &[T; N],
+) -> ([T; N], [T; 2]) {
     let trig = Trig::new(phi);
     let mut r = [T::from(0.0); N];
+    let mut force = [T::from(0.0); 2];
     if water.has_added_mass() {
         let m = added_mass_matrix(water, lengths, &trig);
         let b = added_mass_bias(water, lengths, &trig, dphi);
@@ -243,12 +257,13 @@ pub fn water_residual<T: DualNum<f64> + Copy, const N: usize>(
         }
     }
     if water.has_drag() {
-        let (q, _) = drag_forces(water, lengths, &trig, dphi);
+        let (q, f) = drag_forces(water, lengths, &trig, dphi);
         for i in 0..N {
             r[i] -= q[i];
         }
+        force = f;
     }
-    r
+    (r, force)
 }
 
 /// The drag force on the leg `(F_x, F_y)` at `(phi, phi')`, generic.
