@@ -4,6 +4,7 @@
 //! `optimize bench --problem FILE` times one optimize problem instead
 //! ([`repeated_solve`]).
 
+use super::kick_grid::{KICK_DESIGN, KICK_DESIGN_FILE};
 use super::solution::solve;
 use super::AppError;
 use crate::integrate::{rk4_step, Dopri5Settings};
@@ -148,7 +149,7 @@ pub fn qp_rows() -> Vec<QpTimeRow> {
         .chain([kick]);
     for (name, text, mesh) in runs {
         let file = match name {
-            "KICK" => Path::new("problems/kick_freestyle_design.json").to_path_buf(),
+            "KICK" => Path::new(KICK_DESIGN_FILE).to_path_buf(),
             _ => Path::new("problems").join(format!("bench_{}.json", name.to_lowercase())),
         };
         if let Some(row) = qp_row(name, &file, text, mesh) {
@@ -276,7 +277,7 @@ pub fn replan_rows() -> Vec<ReplanRow> {
 /// mean thrust's relative change `change`.
 fn replan_row(n: usize, change: f64) -> Option<ReplanRow> {
     use super::replan_task::{newton_steps, previous_of, replan, Change};
-    let file = Path::new("problems/kick_freestyle_design.json");
+    let file = Path::new(KICK_DESIGN_FILE);
     let mut p = crate::spec::problem::parse(file, KICK_DESIGN).ok()?;
     let spec = p.optimize.as_mut()?;
     spec.intervals = n;
@@ -625,7 +626,7 @@ pub fn solves_on(meshes: &[usize]) -> Vec<SolveRow> {
         }
     }
     // in water: the freestyle kick design on its own mesh
-    let file = Path::new("problems/kick_freestyle_design.json");
+    let file = Path::new(KICK_DESIGN_FILE);
     if let Ok(p) = crate::spec::problem::parse(file, KICK_DESIGN) {
         if let (Some(spec), Ok(chain)) = (p.optimize.as_ref(), p.chain(file)) {
             if let Ok(t) = transcribe(spec, file, chain) {
@@ -677,9 +678,6 @@ fn kick_grid_rows(meshes: &[usize]) -> Vec<SolveRow> {
     }
     out
 }
-
-/// The freestyle kick design problem, embedded for `bench`.
-const KICK_DESIGN: &str = include_str!("../../problems/kick_freestyle_design.json");
 
 /// The report as a plain-text table.
 pub fn table(r: &BenchReport) -> String {

@@ -8,8 +8,12 @@ use crate::spec::ocp::{transcribe, OcpSpec, ReferenceSpec};
 use crate::sqp::{self, SqpResult};
 use std::path::Path;
 
-/// The shipped kick design (1.6 Hz, at least 3 N).
+/// The shipped kick design (1.6 Hz, at least 3 N), embedded for the grid
+/// and `bench`.
 pub const KICK_DESIGN: &str = include_str!("../../problems/kick_freestyle_design.json");
+
+/// Its path in the repository, which messages about it name.
+pub const KICK_DESIGN_FILE: &str = "problems/kick_freestyle_design.json";
 
 /// Cycle frequencies (Hz) of the grid.
 pub const FREQUENCIES: [f64; 4] = [1.0, 1.4, 1.8, 2.2];
@@ -48,7 +52,7 @@ pub struct GridRow {
 /// Solve the kick design at `freq` Hz and at least `thrust` N with `n`
 /// intervals of `scheme`.
 pub fn solve_one(freq: f64, thrust: f64, n: usize, scheme: Scheme) -> SqpResult {
-    let file = Path::new("problems/kick_freestyle_design.json");
+    let file = Path::new(KICK_DESIGN_FILE);
     let p = crate::spec::problem::parse(file, KICK_DESIGN).expect("shipped problem parses");
     let mut spec = p.optimize.clone().expect("an optimize problem");
     spec.intervals = n;
