@@ -348,6 +348,8 @@ pub mod caps {
     pub const PEAK_TORQUE: [f64; 4] = [300.0, 300.0, 150.0, 30.0];
     /// Target thrust of both legs (N).
     pub const THRUST: f64 = 100.0;
+    /// A taught kick's hip arc per kick (deg).
+    pub const HIP_ARC: f64 = 60.0;
     /// Mean power per leg (W).
     pub const POWER: f64 = 500.0;
     /// Safety margin (deg).
@@ -441,9 +443,33 @@ impl RehabSpec {
         }
     }
 
-    /// Every magnitude of the section within its allowed range, then the
-    /// counts ([`Self::check_counts`]).
+    /// Every magnitude of the section within its allowed range: the kick,
+    /// the thrust and margin, the intensity caps, then the counts
+    /// ([`Self::check_counts`]).
     fn check_ranges(&self, file: &Path) -> Result<(), InputError> {
+        self.check_kick(file)?;
+        in_range(
+            file,
+            "rehab.target_thrust",
+            self.target_thrust,
+            [0.0, caps::THRUST],
+            " N",
+            "give the mean thrust of both legs, 0-100 N (4 N is a gentle tethered kick)",
+        )?;
+        in_range(
+            file,
+            "rehab.margin_deg",
+            self.margin_deg,
+            [0.0, caps::MARGIN],
+            " deg",
+            "use 0-20 deg (default 2)",
+        )?;
+        self.check_intensity(file)?;
+        self.check_counts(file)
+    }
+
+    /// The kick rate, and a hip arc only for a taught kick.
+    fn check_kick(&self, file: &Path) -> Result<(), InputError> {
         let hz = self.kick.frequency;
         if !(hz.is_finite() && hz > 0.0 && hz <= caps::FREQUENCY) {
             return Err(InputError::new(
@@ -461,7 +487,7 @@ impl RehabSpec {
                 file,
                 "rehab.kick.hip_arc",
                 arc,
-                [0.0, 60.0],
+                [0.0, caps::HIP_ARC],
                 " deg",
                 "give the hip's arc per kick, 0-60 deg, or leave it out",
             )?;
@@ -474,22 +500,12 @@ impl RehabSpec {
                 ));
             }
         }
-        in_range(
-            file,
-            "rehab.target_thrust",
-            self.target_thrust,
-            [0.0, caps::THRUST],
-            " N",
-            "give the mean thrust of both legs, 0-100 N (4 N is a gentle tethered kick)",
-        )?;
-        in_range(
-            file,
-            "rehab.margin_deg",
-            self.margin_deg,
-            [0.0, caps::MARGIN],
-            " deg",
-            "use 0-20 deg (default 2)",
-        )?;
+        Ok(())
+    }
+
+    /// The peak torque per joint (the hip or the knee above 0) and the
+    /// power cap.
+    fn check_intensity(&self, file: &Path) -> Result<(), InputError> {
         let peak = vector(
             file,
             "rehab.intensity.peak_torque",
@@ -536,7 +552,7 @@ impl RehabSpec {
                 "give at most 500 W per leg, or remove the field",
             )?;
         }
-        self.check_counts(file)
+        Ok(())
     }
 
     /// The uncertainty and every count of the section within its range.
@@ -833,6 +849,24 @@ pub fn setup(
     problem.check_name(file)?;
     let spec = problem.rehab.clone().expect("called for rehab problems");
     let body = patient_body(problem, file)?;
+    refuse_other_sections(problem, &spec, file)?;
+    let plan = spec.plan(file)?;
+    let chain = rehab_chain(problem, &spec, &plan, file)?;
+    Ok(RehabSetup {
+        spec,
+        body,
+        plan,
+        chain,
+    })
+}
+
+/// A rehab section that cannot stand here: an amputee programme, an
+/// amputation protocol without its leg, an `optimize` section beside it.
+fn refuse_other_sections(
+    problem: &crate::spec::problem::Problem,
+    spec: &RehabSpec,
+    file: &Path,
+) -> Result<(), InputError> {
     if spec.amputee.is_some() {
         // a programme reaches here; single weeks go to spec::amputee::setup
         return Err(InputError::new(
@@ -858,7 +892,18 @@ pub fn setup(
             "remove one: `rehab` builds the optimal-control problem itself",
         ));
     }
-    let plan = spec.plan(file)?;
+    Ok(())
+}
+
+/// The leg of a rehab problem: in the kick's posture, in water with drag at
+/// the support's speed, every passive joint with stiffness, at anatomical
+/// rest unless the file gives its own.
+fn rehab_chain(
+    problem: &crate::spec::problem::Problem,
+    spec: &RehabSpec,
+    plan: &RehabPlan,
+    file: &Path,
+) -> Result<PlanarChain<NSEG>, InputError> {
     if let Some(p) = problem.posture {
         if p != plan.posture {
             return Err(InputError::new(
@@ -869,7 +914,7 @@ pub fn setup(
             ));
         }
     }
-    let speed = support_speed(file, problem, &spec)?;
+    let speed = support_speed(file, problem, spec)?;
     let mut p2 = problem.clone();
     p2.posture = Some(plan.posture);
     let mut chain = p2.chain(file)?;
@@ -900,14 +945,8 @@ pub fn setup(
     if problem.joints.as_ref().is_none_or(|j| j.rest.is_none()) {
         joints.rest = anatomy::rest_angles().into();
     }
-    check_passive_rest(file, &spec, &plan, joints.rest.as_slice())?;
-    let chain = chain.with_joints(joints);
-    Ok(RehabSetup {
-        spec,
-        body,
-        plan,
-        chain,
-    })
+    check_passive_rest(file, spec, plan, joints.rest.as_slice())?;
+    Ok(chain.with_joints(joints))
 }
 
 /// The problem file's key of each clinical motion.
