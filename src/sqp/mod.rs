@@ -1079,24 +1079,17 @@ impl<'a> Solver<'a> {
         model.filtered = !step.solves_qp;
         let xt = self.step_to(&step.d, 1.0);
         let (et, t) = self.trial(&xt);
-        if self.s.full_steps {
-            let step_norm = inf_norm(&step.d);
-            return Some(Accepted {
-                x: xt,
-                e: et,
-                alpha: 1.0,
-                step_norm,
-            });
-        }
-        // near-feasible objective test (as a filter would): both iterates
-        // feasible to tolerance and the objective not worse; this keeps the
-        // QP's own feasibility error (~1e-10 per row, summed and multiplied
-        // by mu) from blocking the last steps
+        // full steps (the real-time iteration) take the step as it is;
+        // otherwise the near-feasible objective test (as a filter would):
+        // both iterates feasible to tolerance and the objective not worse;
+        // this keeps the QP's own feasibility error (~1e-10 per row, summed
+        // and multiplied by mu) from blocking the last steps
+        let full = self.s.full_steps;
         let feasible_ok = vmax <= self.s.tol_primal
             && t.violation <= self.s.tol_primal
             && et.f <= self.e.f + model.noise;
-        if self.merit.accepts(&model, 1.0, &t) || feasible_ok {
-            if !feasible_ok {
+        if full || feasible_ok || self.merit.accepts(&model, 1.0, &t) {
+            if !full && !feasible_ok {
                 self.merit.record_accepted(&model, 1.0, &t);
             }
             let step_norm = inf_norm(&step.d);
