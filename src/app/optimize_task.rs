@@ -59,19 +59,22 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
         "re-simulation  limit crossing {:.2e} rad, final-state error {:.2e}, periodicity error {:.2e}, max interval error {:.2e}",
         v.max_limit_violation, v.final_state_error, v.periodicity_error, v.max_interval_error
     );
-    println!(
-        "safe           {}{}",
-        v.safe,
-        if v.reason.is_empty() {
-            String::new()
-        } else {
-            format!(" ({})", v.reason)
-        }
-    );
-    println!("results        {}", out.display());
+    print_verdict(v, out);
     Ok(if sol.status == SqpStatus::Converged && v.safe {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The run summary's last lines: the verification's verdict (and why not)
+/// and where the results are.
+pub(super) fn print_verdict(v: &crate::safety::Verification, out: &Path) {
+    let why = if v.reason.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", v.reason)
+    };
+    println!("safe           {}{why}", v.safe);
+    println!("results        {}", out.display());
 }

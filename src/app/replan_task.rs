@@ -440,14 +440,5 @@ fn print_summary(name: &str, rec: &ReplanRecord, v: &crate::safety::Verification
         "violation      {:.2e} on the mesh; dual residual {:.2e}",
         rec.max_constraint_violation, rec.dual_residual
     );
-    println!(
-        "safe           {}{}",
-        v.safe,
-        if v.reason.is_empty() {
-            String::new()
-        } else {
-            format!(" ({})", v.reason)
-        }
-    );
-    println!("results        {}", out.display());
+    super::optimize_task::print_verdict(v, out);
 }
