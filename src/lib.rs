@@ -16,6 +16,7 @@ pub mod fit;
 pub mod full3d;
 pub mod integrate;
 pub mod io;
+pub mod leg3d;
 pub mod model;
 pub mod ocp;
 pub mod plot;

@@ -10,7 +10,8 @@
 //! [`crate::model::water::strip::drag_moments`].
 
 use crate::model::water::strip::drag_moments;
-use nalgebra::Vector3;
+use nalgebra::{Scalar, Vector3};
+use num_dual::DualNum;
 
 /// Water parameters of one segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,26 +23,28 @@ pub struct SegmentWater {
 }
 
 /// Drag force and torque about the CoM, body frame, on a segment spanning
-/// `xi` in `[-com, length - com]`.
+/// `xi` in `[-com, length - com]`; generic over the scalar, so that dual
+/// numbers differentiate it exactly (the 3D collocation, [`crate::leg3d`]).
 #[inline]
-pub fn drag_wrench(
+pub fn drag_wrench<T: DualNum<f64> + Copy + Scalar>(
     drag: f64,
     com: f64,
     length: f64,
-    v: &Vector3<f64>,
-    w: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
+    v: &Vector3<T>,
+    w: &Vector3<T>,
+) -> (Vector3<T>, Vector3<T>) {
     // u(xi) = a + b xi runs from a - b c at the proximal end (s = 0) to
     // a + b (l - c) at the distal end; int xi |u| u = I1 - c I0 with s = xi + c
-    let moments = |a: f64, b: f64| -> (f64, f64) {
+    let moments = |a: T, b: T| -> (T, T) {
         let (i0, i1) = drag_moments(a - b * com, a + b * (length - com), length);
-        (i0, i1 - com * i0)
+        (i0, i1 - i0 * com)
     };
     let (fy0, fy1) = moments(v.y, w.z);
     let (fz0, fz1) = moments(v.z, -w.y);
     // force per length f = -drag |u| u on each transverse axis; torque of a
     // force f_y e_y at xi e_x is xi f_y e_z, of f_z e_z is -xi f_z e_y
-    let force = Vector3::new(0.0, -drag * fy0, -drag * fz0);
-    let torque = Vector3::new(0.0, drag * fz1, -drag * fy1);
+    let zero = T::zero();
+    let force = Vector3::new(zero, fy0 * (-drag), fz0 * (-drag));
+    let torque = Vector3::new(zero, fz1 * drag, fy1 * (-drag));
     (force, torque)
 }

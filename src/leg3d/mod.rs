@@ -1,0 +1,16 @@
+//! The leg in three dimensions for optimisation: the paper's equations
+//! (8)-(9) in reduced coordinates (a three-axis hip, the knee, a two-axis
+//! ankle, the toes), with the water terms of [`crate::full3d`], and its
+//! direct collocation on the same SQP as the planar leg.
+//!
+//! - [`model`]: the 3D leg, its inverse and forward dynamics and energy;
+//! - [`nlp`]: its collocation NLP (either scheme), the planar problem's
+//!   terms in 3D.
+//!
+//! May import full3d (the segments' bodies and water), model, transcription
+//! (the schemes), ocp and sqp.
+
+pub mod model;
+pub mod nlp;
+
+pub use model::{Coordinate, Leg3d, DOF, OUT_OF_PLANE, SAGITTAL, SEGMENTS};

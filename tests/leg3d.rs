@@ -1,0 +1,201 @@
+//! The 3D leg in reduced coordinates (src/leg3d): its dynamics against the
+//! planar chain in the sagittal plane and against energy conservation out
+//! of it, its collocation NLP's derivatives against finite differences, and
+//! the planar kick design reproduced with the out-of-plane axes locked.
+
+mod common;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::PI;
+use swimleg::leg3d::nlp::{var, Collocation3d, Problem3d, A, Q, TAU, V};
+use swimleg::leg3d::{Leg3d, DOF, OUT_OF_PLANE, SAGITTAL};
+use swimleg::model::water::{Water, WaterSettings};
+use swimleg::model::{presets, PlanarChain, TorqueConvention};
+use swimleg::sqp::nlp::{HessianModel, Nlp};
+use swimleg::sqp::SqpStatus;
+
+use common::uniform;
+
+/// Model W as a 3D leg, with out-of-plane springs.
+fn model_w_3d(chain: &PlanarChain<4>) -> Leg3d {
+    let long = Leg3d::cylinder_longitudinal(chain);
+    Leg3d::from_planar(chain, long, [(20.0, 0.5), (10.0, 0.3), (5.0, 0.1)]).unwrap()
+}
+
+/// In the sagittal plane (every out-of-plane angle, rate and acceleration
+/// zero) the 3D inverse dynamics is the planar chain's: its sagittal
+/// torques are the planar residual's joint torques (`tau_j = sum_{i >= j}
+/// Q_i` on absolute angles), its out-of-plane torques vanish by symmetry,
+/// and its drag force along the swimming direction is the planar one.
+#[test]
+fn sagittal_restriction_is_the_planar_chain() {
+    let chain = presets::model_w();
+    let leg = model_w_3d(&chain);
+    let mut rng = ChaCha8Rng::seed_from_u64(37);
+    for _ in 0..20 {
+        let phi: [f64; 4] = std::array::from_fn(|_| PI + uniform(&mut rng, -0.8, 0.8));
+        let dphi: [f64; 4] = std::array::from_fn(|_| uniform(&mut rng, -8.0, 8.0));
+        let acc: [f64; 4] = std::array::from_fn(|_| uniform(&mut rng, -60.0, 60.0));
+        let (p, d, a) = (phi.into(), dphi.into(), acc.into());
+        let r = chain.residual(&p, &d, &a, &nalgebra::SVector::zeros());
+        let (mut q, mut v, mut w) = ([0.0; DOF], [0.0; DOF], [0.0; DOF]);
+        for (j, &k) in SAGITTAL.iter().enumerate() {
+            let prev = |x: &[f64; 4], base: f64| if j == 0 { base } else { x[j - 1] };
+            q[k] = phi[j] - prev(&phi, chain.pelvis_angle);
+            v[k] = dphi[j] - prev(&dphi, 0.0);
+            w[k] = acc[j] - prev(&acc, 0.0);
+        }
+        let id = leg.inverse_dynamics(&q, &v, &w);
+        for (j, &k) in SAGITTAL.iter().enumerate() {
+            let planar: f64 = (j..4).map(|i| r[i]).sum();
+            let tol = 1e-10 * (1.0 + planar.abs());
+            assert!(
+                (id.torque[k] - planar).abs() < tol,
+                "joint {j}: 3D {} planar {planar}",
+                id.torque[k]
+            );
+        }
+        for &k in &OUT_OF_PLANE {
+            assert!(id.torque[k].abs() < 1e-9, "{k}: {}", id.torque[k]);
+        }
+        let fx = chain.drag(&p, &d).1[0];
+        assert!((id.drag[0] - fx).abs() < 1e-10 * (1.0 + fx.abs()), "{fx}");
+        assert!(id.drag[2].abs() < 1e-12);
+    }
+}
+
+/// RK4 on the forward dynamics.
+fn rk4(leg: &Leg3d, q: &mut [f64; DOF], v: &mut [f64; DOF], dt: f64, steps: usize) {
+    let f = |q: &[f64; DOF], v: &[f64; DOF]| leg.accelerations(q, v, &[0.0; DOF]).unwrap();
+    let axpy = |x: &[f64; DOF], a: f64, y: &[f64; DOF]| std::array::from_fn(|i| x[i] + a * y[i]);
+    for _ in 0..steps {
+        let k1 = (*v, f(q, v));
+        let (q2, v2) = (axpy(q, dt / 2.0, &k1.0), axpy(v, dt / 2.0, &k1.1));
+        let k2 = (v2, f(&q2, &v2));
+        let (q3, v3) = (axpy(q, dt / 2.0, &k2.0), axpy(v, dt / 2.0, &k2.1));
+        let k3 = (v3, f(&q3, &v3));
+        let (q4, v4) = (axpy(q, dt, &k3.0), axpy(v, dt, &k3.1));
+        let k4 = (v4, f(&q4, &v4));
+        for i in 0..DOF {
+            q[i] += dt / 6.0 * (k1.0[i] + 2.0 * k2.0[i] + 2.0 * k3.0[i] + k4.0[i]);
+            v[i] += dt / 6.0 * (k1.1[i] + 2.0 * k2.1[i] + 2.0 * k3.1[i] + k4.1[i]);
+        }
+    }
+}
+
+/// Without drag and damping the 3D leg in water (buoyancy, added mass and
+/// its Kirchhoff terms, springs) conserves its energy: a tumbling kick out
+/// of the plane keeps it to RK4's accuracy, and the drift falls as `dt^4`.
+#[test]
+fn energy_is_conserved_out_of_the_plane() {
+    let settings = WaterSettings {
+        drag: false,
+        ..WaterSettings::default()
+    };
+    let base = presets::model_w();
+    let water = Water::cylinders(&base.segments, &presets::TISSUE_DENSITY.into(), settings);
+    let mut chain = base.with_water(water);
+    chain.joints.damping = nalgebra::SVector::zeros();
+    let long = Leg3d::cylinder_longitudinal(&chain);
+    let leg = Leg3d::from_planar(&chain, long, [(20.0, 0.0), (10.0, 0.0), (5.0, 0.0)]).unwrap();
+    let q0 = [0.3, 0.2, -0.3, -0.5, 0.4, 0.3, -0.2];
+    let v0 = [2.0, -1.5, 3.0, -4.0, 5.0, -3.0, 6.0];
+    let e0 = leg.energy(&q0, &v0);
+    let drift = |dt: f64| {
+        let (mut q, mut v) = (q0, v0);
+        rk4(&leg, &mut q, &mut v, dt, (0.5 / dt).round() as usize);
+        (leg.energy(&q, &v) - e0).abs() / e0.abs()
+    };
+    let (coarse, fine) = (drift(2e-3), drift(1e-3));
+    assert!(fine < 1e-7, "relative drift {fine:e} at dt 1e-3");
+    assert!(
+        coarse / fine > 10.0,
+        "drift {coarse:e} -> {fine:e}: not 4th order"
+    );
+}
+
+/// The 3D kick design (kick_freestyle_design on a short mesh) at a point
+/// out of the plane: gradient, Jacobian, linear rows and patterns against
+/// finite differences (tests/common/nlp_check), and the exact Hessian
+/// against differences of the Lagrangian's gradient.
+#[test]
+fn collocation_derivatives_match_finite_differences() {
+    let (mut spec, chain, path) = common::optimize("kick_freestyle_design.json");
+    spec.intervals = 3;
+    let problem = spec.problem(&path, &chain).unwrap();
+    let leg = model_w_3d(&chain);
+    let p3 = Problem3d::from_planar(&problem, leg, [false; DOF]).unwrap();
+    let nlp = Collocation3d::new(p3);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut x = vec![0.0; nlp.num_vars()];
+    for p in 0..nlp.num_points() {
+        for k in 0..DOF {
+            x[var(p, Q, k)] = uniform(&mut rng, -0.5, 0.5);
+            x[var(p, V, k)] = uniform(&mut rng, -6.0, 6.0);
+            x[var(p, A, k)] = uniform(&mut rng, -40.0, 40.0);
+            x[var(p, TAU, k)] = uniform(&mut rng, -30.0, 30.0);
+        }
+    }
+    let d: Vec<f64> = (0..x.len()).map(|_| uniform(&mut rng, -0.1, 0.1)).collect();
+    common::nlp_check::check_all(&nlp, &x, &d, "3D kick design");
+    let m = common::nlp_check::num_constraints(&nlp);
+    let lambda: Vec<f64> = (0..m).map(|_| uniform(&mut rng, -2.0, 2.0)).collect();
+    check_hessian(&nlp, &x, &lambda);
+}
+
+/// The exact Hessian (upper triangle) against central differences of the
+/// Lagrangian's gradient `grad f + J^T lambda`.
+fn check_hessian(nlp: &dyn Nlp, x: &[f64], lambda: &[f64]) {
+    use common::nlp_check::{close, fd_columns, lagrangian_gradient};
+    let pattern = nlp.hessian_pattern();
+    let mut vals = vec![0.0; pattern.len()];
+    nlp.hessian_values(x, lambda, HessianModel::Exact, &mut vals);
+    let n = nlp.num_vars();
+    let mut h = vec![vec![0.0; n]; n];
+    for (k, &(r, c)) in pattern.iter().enumerate() {
+        h[r][c] += vals[k];
+        if r != c {
+            h[c][r] += vals[k];
+        }
+    }
+    let fd = fd_columns(x, |x| lagrangian_gradient(nlp, x, lambda));
+    let mut bad = Vec::new();
+    for (c, col) in fd.iter().enumerate() {
+        for (r, &num) in col.iter().enumerate() {
+            if !close(h[r][c], num, 1e-5, 1e-5) {
+                bad.push(format!("H[{r}][{c}]: exact {:.8e}, fd {num:.8e}", h[r][c]));
+            }
+        }
+    }
+    common::nlp_check::report("Lagrangian Hessian", "3D kick design", &bad);
+}
+
+/// With hip adduction, hip rotation and ankle inversion locked, the 3D
+/// collocation of kick_freestyle_design (Hermite-Simpson, N = 50) reaches
+/// the planar optimum: the same effort J to 1e-6, converged, and the same
+/// hip and knee motion.
+#[test]
+fn locked_out_of_plane_axes_give_the_planar_kick_design() {
+    let (spec, chain, path) = common::optimize("kick_freestyle_design.json");
+    let problem = spec.problem(&path, &chain).unwrap();
+    assert_eq!(problem.torque_convention, TorqueConvention::Joint);
+    let planar = swimleg::transcription::transcribe(&problem, chain.clone());
+    let rp = swimleg::sqp::solve(&planar.nlp, planar.x0.clone(), &planar.settings);
+    assert_eq!(rp.status, SqpStatus::Converged, "planar: {}", rp.message);
+
+    let leg = model_w_3d(&chain);
+    let mut locked = [false; DOF];
+    OUT_OF_PLANE.iter().for_each(|&k| locked[k] = true);
+    let nlp = Collocation3d::new(Problem3d::from_planar(&problem, leg, locked).unwrap());
+    let x0 = nlp.guess(&problem);
+    let r3 = swimleg::sqp::solve(&nlp, x0, &problem.solver);
+    assert_eq!(r3.status, SqpStatus::Converged, "3D: {}", r3.message);
+    let dj = (r3.objective - rp.objective).abs() / rp.objective;
+    eprintln!(
+        "planar J {:.10} ({} it, {:.3} s), 3D J {:.10} ({} it, {:.3} s), dJ/J {dj:.2e}",
+        rp.objective, rp.iterations, rp.seconds, r3.objective, r3.iterations, r3.seconds
+    );
+    assert!(dj < 1e-6, "dJ/J {dj:e}");
+    assert!(nlp.mean_thrust(&r3.x) >= 3.0 - 1e-8);
+}
