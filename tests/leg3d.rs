@@ -172,12 +172,19 @@ fn check_hessian(nlp: &dyn Nlp, x: &[f64], lambda: &[f64]) {
 }
 
 /// With hip adduction, hip rotation and ankle inversion locked, the 3D
-/// collocation of kick_freestyle_design (Hermite-Simpson, N = 50) reaches
+/// collocation of kick_freestyle_design (N = 50, either scheme) reaches
 /// the planar optimum: the same effort J to 1e-6, converged, and the same
 /// hip and knee motion.
 #[test]
 fn locked_out_of_plane_axes_give_the_planar_kick_design() {
-    let (spec, chain, path) = common::optimize("kick_freestyle_design.json");
+    for scheme in swimleg::ocp::Scheme::ALL {
+        locked_kick_design(scheme);
+    }
+}
+
+fn locked_kick_design(scheme: swimleg::ocp::Scheme) {
+    let (mut spec, chain, path) = common::optimize("kick_freestyle_design.json");
+    spec.transcription = scheme;
     let problem = spec.problem(&path, &chain).unwrap();
     assert_eq!(problem.torque_convention, TorqueConvention::Joint);
     let planar = swimleg::transcription::transcribe(&problem, chain.clone());
@@ -193,9 +200,74 @@ fn locked_out_of_plane_axes_give_the_planar_kick_design() {
     assert_eq!(r3.status, SqpStatus::Converged, "3D: {}", r3.message);
     let dj = (r3.objective - rp.objective).abs() / rp.objective;
     eprintln!(
-        "planar J {:.10} ({} it, {:.3} s), 3D J {:.10} ({} it, {:.3} s), dJ/J {dj:.2e}",
-        rp.objective, rp.iterations, rp.seconds, r3.objective, r3.iterations, r3.seconds
+        "{}: planar J {:.10} ({} it, {:.3} s), 3D J {:.10} ({} it, {:.3} s), dJ/J {dj:.2e}",
+        scheme.name(),
+        rp.objective,
+        rp.iterations,
+        rp.seconds,
+        r3.objective,
+        r3.iterations,
+        r3.seconds
     );
     assert!(dj < 1e-6, "dJ/J {dj:e}");
     assert!(nlp.mean_thrust(&r3.x) >= 3.0 - 1e-8);
+}
+
+/// kick_freestyle_design in 3D on `intervals` intervals, every axis free
+/// within anatomical-looking ranges, the hip turned out and abducted at the
+/// hip's turning point (`t = 0`): a kick out of the sagittal plane.
+fn turned_out_kick(intervals: usize) -> (Collocation3d, Vec<f64>, swimleg::sqp::SqpResult) {
+    use swimleg::leg3d::nlp::PointRow;
+    let (mut spec, chain, path) = common::optimize("kick_freestyle_design.json");
+    spec.intervals = intervals;
+    let problem = spec.problem(&path, &chain).unwrap();
+    let leg = model_w_3d(&chain);
+    let mut p3 = Problem3d::from_planar(&problem, leg, [false; DOF]).unwrap();
+    let deg = PI / 180.0;
+    // the hip turned out 10 deg (held), abduction and inversion free
+    p3.angle.lower[2] = -10.0 * deg;
+    p3.angle.upper[2] = -10.0 * deg;
+    for (k, lo, hi) in [(1, -30.0, 20.0), (5, -20.0, 30.0)] {
+        p3.angle.lower[k] = lo * deg;
+        p3.angle.upper[k] = hi * deg;
+    }
+    p3.boundary.push(PointRow {
+        point: 0,
+        terms: vec![(Q, 1, 1.0)],
+        lower: -6.0 * deg,
+        upper: -6.0 * deg,
+    });
+    let nlp = Collocation3d::new(p3);
+    let x0 = nlp.guess(&problem);
+    let r = swimleg::sqp::solve(&nlp, x0, &problem.solver);
+    (nlp, r.x.clone(), r)
+}
+
+/// A 3D optimum (the kick design with the hip turned out 10 deg and
+/// abducted 6 deg at its turning point, the thigh then free to adduct and
+/// the foot to invert on its springs) replayed open loop in the SE(3) model
+/// of src/full3d (stiff joints: 480 Hz) stays within 1e-3 rad of the
+/// collocated joint angles, as close as the reduced model's own replay.
+#[test]
+fn a_3d_optimum_replays_in_the_se3_model() {
+    let (nlp, x, r) = turned_out_kick(50);
+    assert_eq!(r.status, SqpStatus::Converged, "{}", r.message);
+    let adduction: Vec<f64> = (0..nlp.num_points())
+        .map(|p| nlp.joint_angles(&x, p)[1])
+        .collect();
+    let arc = adduction.iter().fold(f64::NEG_INFINITY, |m, v| m.max(*v))
+        - adduction.iter().fold(f64::INFINITY, |m, v| m.min(*v));
+    assert!(
+        arc.to_degrees() > 3.0,
+        "adduction arc {} deg",
+        arc.to_degrees()
+    );
+    let se3 = swimleg::leg3d::replay::replay(&nlp, &x, 480.0);
+    let own = swimleg::leg3d::replay::replay_reduced(&nlp, &x, 20);
+    eprintln!(
+        "SE(3) replay {:.2e} rad ({} steps), reduced replay {:.2e} rad",
+        se3.max_angle_error.0, se3.steps, own.max_angle_error.0
+    );
+    assert!(se3.max_angle_error.0 < 1e-3, "{:?}", se3.max_angle_error);
+    assert!(se3.max_angle_error.0 < 1.5 * own.max_angle_error.0 + 1e-5);
 }

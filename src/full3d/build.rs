@@ -3,7 +3,7 @@
 
 use super::body::{cylinder_added_mass, BodyProps};
 use super::dynamics::{Model3d, SEGMENTS};
-use super::joint::{Coupling, Joint, Parent};
+use super::joint::{Coupling, Joint, JointKind, Parent};
 use super::water::SegmentWater;
 use crate::model::water::Water;
 use nalgebra::{Matrix3, Matrix6, Vector3};
@@ -157,6 +157,8 @@ pub fn build(
                 parent_offset,
                 child_offset: body.proximal(),
                 coupling: couplings[i],
+                kind: JointKind::Hinge,
+                extra_springs: [(0.0, 0.0); 2],
             });
             bodies.push(body);
             wat.push(sw);

@@ -3,7 +3,7 @@
 //! motion, energies and impulses.
 
 use super::body::{quaternion_rate, BodyProps, BodyRate, BodyState};
-use super::joint::{hinge, Joint, Parent};
+use super::joint::{hinge, joint_angles, Joint, JointKind, Parent};
 use super::water::{drag_wrench, SegmentWater};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
@@ -105,31 +105,87 @@ impl Workspace {
 }
 
 /// Force `F` on the child at its attachment (the parent gets `-F` at its
-/// own), couple `T` on the child (the parent gets `-T`) and hinge rate `q'`
-/// of one joint under the active hinge torque `tau`.
+/// own), couple `T` on the child (the parent gets `-T`) and the power of
+/// the active torques `tau` (one per coordinate of the joint).
 #[inline]
 fn joint_wrench(
     j: &Joint,
     k: &JointKin,
     rc: &Matrix3<f64>,
-    tau: f64,
+    tau: &[f64],
 ) -> (Vector3<f64>, Vector3<f64>, f64) {
     let cp = &j.coupling;
     let f = -(k.d * cp.translation_stiffness + k.dd * cp.translation_damping);
-    let zp: Vector3<f64> = k.axes_p.column(2).into();
-    let zc: Vector3<f64> = rc.column(2).into();
-    let mut t = zc.cross(&zp) * cp.off_axis_stiffness;
-    if cp.off_axis_damping != 0.0 {
-        // mean hinge axis (the parent's if the two are opposed)
-        let axis = (zp + zc).try_normalize(1e-12).unwrap_or(zp);
-        let perp = k.dw - axis * k.dw.dot(&axis);
-        t -= perp * cp.off_axis_damping;
+    let mut t = off_axis_couple(j, k, rc);
+    let coords = joint_angles(j.kind, &k.axes_p, rc);
+    let mut power = 0.0;
+    for (c, &active) in tau.iter().enumerate().take(j.kind.coordinates()) {
+        let rate = coords.rates[c].dot(&k.dw);
+        let (stiffness, damping, rest) = spring(j, c);
+        let total = active - stiffness * (coords.angles[c] - rest) - damping * rate;
+        t += coords.rates[c] * total;
+        power += active * rate;
     }
-    let (q, g) = hinge(&k.axes_p, rc);
-    let qdot = g.dot(&k.dw);
-    let tau_h = tau - cp.hinge_stiffness * (q - cp.hinge_rest) - cp.hinge_damping * qdot;
-    t += g * tau_h;
-    (f, t, qdot)
+    (f, t, power)
+}
+
+/// `(stiffness, damping, rest)` of coordinate `c` of joint `j`.
+fn spring(j: &Joint, c: usize) -> (f64, f64, f64) {
+    let cp = &j.coupling;
+    match c {
+        0 => (cp.hinge_stiffness, cp.hinge_damping, cp.hinge_rest),
+        _ => (j.extra_springs[c - 1].0, j.extra_springs[c - 1].1, 0.0),
+    }
+}
+
+/// The couple of the off-axis coupling on the child (the parent gets its
+/// negative): what holds the rotations the joint does not have.
+fn off_axis_couple(j: &Joint, k: &JointKin, rc: &Matrix3<f64>) -> Vector3<f64> {
+    let cp = &j.coupling;
+    let zp: Vector3<f64> = k.axes_p.column(2).into();
+    match j.kind {
+        JointKind::Hinge => {
+            let zc: Vector3<f64> = rc.column(2).into();
+            let mut t = zc.cross(&zp) * cp.off_axis_stiffness;
+            if cp.off_axis_damping != 0.0 {
+                // mean hinge axis (the parent's if the two are opposed)
+                let axis = (zp + zc).try_normalize(1e-12).unwrap_or(zp);
+                let perp = k.dw - axis * k.dw.dot(&axis);
+                t -= perp * cp.off_axis_damping;
+            }
+            t
+        }
+        JointKind::Universal => {
+            // potential 1/2 k_r s^2, s = x_C . z_P; the held axis n = z_P x x_C
+            let xc: Vector3<f64> = rc.column(0).into();
+            let s = xc.dot(&zp);
+            let mut t = xc.cross(&zp) * (-cp.off_axis_stiffness * s);
+            if let Some(n) = zp.cross(&xc).try_normalize(1e-12) {
+                t -= n * (n.dot(&k.dw) * cp.off_axis_damping);
+            }
+            t
+        }
+        JointKind::Ball => Vector3::zeros(),
+    }
+}
+
+/// Elastic energy of joint `j`'s off-axis coupling and coordinate springs.
+fn joint_energy(j: &Joint, k: &JointKin, rc: &Matrix3<f64>) -> f64 {
+    let cp = &j.coupling;
+    let zp: Vector3<f64> = k.axes_p.column(2).into();
+    let off_axis = match j.kind {
+        JointKind::Hinge => cp.off_axis_stiffness * (1.0 - rc.column(2).dot(&zp)),
+        JointKind::Universal => 0.5 * cp.off_axis_stiffness * rc.column(0).dot(&zp).powi(2),
+        JointKind::Ball => 0.0,
+    };
+    let coords = joint_angles(j.kind, &k.axes_p, rc);
+    let springs: f64 = (0..j.kind.coordinates())
+        .map(|c| {
+            let (stiffness, _, rest) = spring(j, c);
+            0.5 * stiffness * (coords.angles[c] - rest).powi(2)
+        })
+        .sum();
+    0.5 * cp.translation_stiffness * k.d.norm_squared() + off_axis + springs
 }
 
 /// World-frame kinematics of both sides of a joint.
@@ -152,6 +208,29 @@ impl Model3d {
     /// Number of legs.
     pub fn legs(&self) -> usize {
         self.bodies.len() / SEGMENTS
+    }
+
+    /// Joint coordinates: one per hinge, more for multi-axis joints (the
+    /// length of the torque vector of [`Self::rates`]).
+    pub fn num_coordinates(&self) -> usize {
+        self.joints.iter().map(|j| j.kind.coordinates()).sum()
+    }
+
+    /// Every joint coordinate and its rate at time `t`, in torque order.
+    pub fn coordinates(&self, t: f64, states: &[BodyState]) -> Vec<(f64, f64)> {
+        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
+        let vel: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
+        let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+        let pelvis = self.pelvis_pose(t);
+        let mut out = Vec::with_capacity(self.num_coordinates());
+        for j in &self.joints {
+            let k = self.joint_kin(&pelvis, j, states, &rot, &vel, &omega);
+            let c = joint_angles(j.kind, &k.axes_p, &rot[j.child]);
+            for i in 0..j.kind.coordinates() {
+                out.push((c.angles[i], c.rates[i].dot(&k.dw)));
+            }
+        }
+        out
     }
 
     /// Degrees of freedom (6 per segment).
@@ -209,8 +288,9 @@ impl Model3d {
         }
     }
 
-    /// Right-hand side: the rates of every body under hinge torques `tau`
-    /// (joint convention, one per joint, `tau.len() == joints.len()`).
+    /// Right-hand side: the rates of every body under joint torques `tau`
+    /// (joint convention, one per coordinate of every joint in order,
+    /// `tau.len() == num_coordinates()`; one per joint for hinges).
     /// Returns the integrands of the run's summaries (see [`Integrands`] and
     /// [`Model3d::pelvis_power`]).
     pub fn rates(
@@ -236,10 +316,13 @@ impl Model3d {
             ws.force[b] = Vector3::new(0.0, fy, 0.0);
             ws.torque[b] = Vector3::zeros();
         }
+        let mut first = 0;
         for (ji, j) in self.joints.iter().enumerate() {
             let k = self.joint_kin(&pelvis, j, states, &ws.rot, &ws.vel, &ws.omega);
-            let (f, t, qdot) = joint_wrench(j, &k, &ws.rot[j.child], tau[ji]);
-            out_i.active_power[ji / SEGMENTS] += tau[ji] * qdot;
+            let n = j.kind.coordinates();
+            let (f, t, power) = joint_wrench(j, &k, &ws.rot[j.child], &tau[first..first + n]);
+            first += n;
+            out_i.active_power[ji / SEGMENTS] += power;
             if let Parent::Pelvis { hip, .. } = j.parent {
                 if self.pelvis_roll.is_some() {
                     let up = pelvis.1.cross(&(pelvis.0 * hip));
@@ -305,10 +388,14 @@ impl Model3d {
         let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
         let pelvis = self.pelvis_pose(t);
         let mut p = 0.0;
-        for (ji, j) in self.joints.iter().enumerate() {
+        let mut first = 0;
+        for j in &self.joints {
+            let n = j.kind.coordinates();
+            first += n;
             if let Parent::Pelvis { hip, .. } = j.parent {
                 let k = self.joint_kin(&pelvis, j, states, &rot, &vel, &omega);
-                let (f, tq, _) = joint_wrench(j, &k, &rot[j.child], tau[ji]);
+                let own = &tau[first - n..first];
+                let (f, tq, _) = joint_wrench(j, &k, &rot[j.child], own);
                 let up = pelvis.1.cross(&(pelvis.0 * hip));
                 p += f.dot(&up) + tq.dot(&pelvis.1);
             }
@@ -356,13 +443,7 @@ impl Model3d {
         let pelvis = self.pelvis_pose(t);
         for j in &self.joints {
             let k = self.joint_kin(&pelvis, j, states, &rot, &zeros, &zeros);
-            let cp = &j.coupling;
-            let zp: Vector3<f64> = k.axes_p.column(2).into();
-            let zc: Vector3<f64> = rot[j.child].column(2).into();
-            let (q, _) = hinge(&k.axes_p, &rot[j.child]);
-            e += 0.5 * cp.translation_stiffness * k.d.norm_squared()
-                + cp.off_axis_stiffness * (1.0 - zc.dot(&zp))
-                + 0.5 * cp.hinge_stiffness * (q - cp.hinge_rest).powi(2);
+            e += joint_energy(j, &k, &rot[j.child]);
         }
         e
     }

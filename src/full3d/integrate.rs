@@ -42,7 +42,7 @@ impl Rk4Group {
                 };
                 n
             ],
-            tau: vec![0.0; model.joints.len()],
+            tau: vec![0.0; model.num_coordinates()],
             ws: Workspace::new(n),
         }
     }
@@ -117,11 +117,14 @@ pub fn highest_frequency(model: &Model3d) -> f64 {
             Parent::Pelvis { .. } => (0.0, 0.0, 0.0),
             Parent::Segment(p) => comp(p, &j.parent_offset),
         };
+        // a multi-axis joint's extra springs act off the hinge axis
+        let extra: f64 = j.extra_springs.iter().map(|s| s.0).sum();
         let w2 = cp.translation_stiffness * (tc + tp)
-            + cp.off_axis_stiffness * (oc + op)
+            + (cp.off_axis_stiffness + extra) * (oc + op)
             + cp.hinge_stiffness * (hc + hp);
+        let extra_damping: f64 = j.extra_springs.iter().map(|s| s.1).sum();
         let c = cp.translation_damping * (tc + tp)
-            + cp.off_axis_damping * (oc + op)
+            + (cp.off_axis_damping + extra_damping) * (oc + op)
             + cp.hinge_damping * (hc + hp);
         load[j.child] += w2;
         rate[j.child] += c;

@@ -60,6 +60,84 @@ pub enum Parent {
     Segment(usize),
 }
 
+/// How a joint turns: the coordinates its muscles and springs act on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum JointKind {
+    /// One axis, the hinge `z` (the planar joint); the off-axis coupling
+    /// holds the hinge axes parallel.
+    #[default]
+    Hinge,
+    /// Two axes, the parent's `z` then the child's `x` (the ankle's
+    /// flexion and inversion): relative rotation `Rz(a) Rx(b)`; the off-axis
+    /// coupling holds the third rotation (`x_C . z_P = 0`, potential
+    /// `1/2 k_r (x_C . z_P)^2`).
+    Universal,
+    /// Three axes (the hip's flexion, adduction and rotation): relative
+    /// rotation `Rz(a) Ry(b) Rx(c)`, no off-axis coupling.
+    Ball,
+}
+
+impl JointKind {
+    /// Number of coordinates.
+    pub fn coordinates(self) -> usize {
+        match self {
+            JointKind::Hinge => 1,
+            JointKind::Universal => 2,
+            JointKind::Ball => 3,
+        }
+    }
+}
+
+/// A joint's coordinates and, per coordinate `k`, the vector `r_k` (world)
+/// with `q_k' = r_k . (omega_C - omega_P)`: the rows of `U^-1` for the
+/// coordinates' axes `U`. A couple `sum tau_k r_k` on the child (minus it on
+/// the parent) then has the power `sum tau_k q_k'` exactly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointAngles {
+    /// The coordinates (rad); unused entries zero.
+    pub angles: [f64; 3],
+    /// The rate vectors `r_k`; unused entries zero.
+    pub rates: [Vector3<f64>; 3],
+}
+
+/// The coordinates of a joint of `kind` between parent and child frames
+/// (columns are the body axes in world coordinates).
+pub fn joint_angles(kind: JointKind, parent: &Matrix3<f64>, child: &Matrix3<f64>) -> JointAngles {
+    let zero = Vector3::zeros();
+    let col = |m: &Matrix3<f64>, i: usize| -> Vector3<f64> { m.column(i).into() };
+    let (angles, axes) = match kind {
+        JointKind::Hinge => {
+            let (q, g) = hinge(parent, child);
+            return JointAngles {
+                angles: [q, 0.0, 0.0],
+                rates: [g, zero, zero],
+            };
+        }
+        JointKind::Universal => {
+            let (xc, zc, zp) = (col(child, 0), col(child, 2), col(parent, 2));
+            let a = xc.dot(&col(parent, 1)).atan2(xc.dot(&col(parent, 0)));
+            let y1 = col(parent, 1) * a.cos() - col(parent, 0) * a.sin();
+            let b = (-zc.dot(&y1)).atan2(zc.dot(&zp));
+            let n = zp.cross(&xc).try_normalize(1e-12).unwrap_or(y1.cross(&zp));
+            ([a, b, 0.0], [zp, xc, n])
+        }
+        JointKind::Ball => {
+            let r = parent.transpose() * child;
+            let a = r[(1, 0)].atan2(r[(0, 0)]);
+            let b = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
+            let c = r[(2, 1)].atan2(r[(2, 2)]);
+            let y2 = col(parent, 1) * a.cos() - col(parent, 0) * a.sin();
+            ([a, b, c], [col(parent, 2), y2, col(child, 0)])
+        }
+    };
+    let u = Matrix3::from_columns(&axes);
+    let inv = u.try_inverse().unwrap_or_else(Matrix3::zeros);
+    let rows: [Vector3<f64>; 3] = std::array::from_fn(|k| inv.row(k).transpose());
+    let mut rates = [zero; 3];
+    rates[..kind.coordinates()].copy_from_slice(&rows[..kind.coordinates()]);
+    JointAngles { angles, rates }
+}
+
 /// One joint of the model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Joint {
@@ -74,6 +152,11 @@ pub struct Joint {
     pub child_offset: Vector3<f64>,
     /// Stiffness and damping.
     pub coupling: Coupling,
+    /// Its axes.
+    pub kind: JointKind,
+    /// Passive `(stiffness, damping)` of the second and third coordinates
+    /// (relaxed at zero; the first one's are the coupling's hinge terms).
+    pub extra_springs: [(f64, f64); 2],
 }
 
 /// Hinge angle `q` and hinge couple axis `g` of a child frame relative to a

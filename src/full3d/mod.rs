@@ -29,5 +29,5 @@ pub mod water;
 pub use body::{BodyProps, BodyRate, BodyState};
 pub use dynamics::{Integrands, Model3d, PelvisRoll, Workspace, MAX_LEGS, SEGMENTS};
 pub use integrate::{simulate, stable_step, Rk4Group, Trajectory3d};
-pub use joint::{hinge_torques, Coupling, Joint, Parent};
+pub use joint::{hinge_torques, joint_angles, Coupling, Joint, JointAngles, JointKind, Parent};
 pub use run::{sagittal_angles, Full3dRun, Full3dSummary, LegInputs, WaterSummary};

@@ -5,12 +5,14 @@
 //!
 //! - [`model`]: the 3D leg, its inverse and forward dynamics and energy;
 //! - [`nlp`]: its collocation NLP (either scheme), the planar problem's
-//!   terms in 3D.
+//!   terms in 3D;
+//! - [`replay`]: a collocated kick replayed in the SE(3) model.
 //!
 //! May import full3d (the segments' bodies and water), model, transcription
 //! (the schemes), ocp and sqp.
 
 pub mod model;
 pub mod nlp;
+pub mod replay;
 
-pub use model::{Coordinate, Leg3d, DOF, OUT_OF_PLANE, SAGITTAL, SEGMENTS};
+pub use model::{Coordinate, Leg3d, SegmentState, DOF, OUT_OF_PLANE, SAGITTAL, SEGMENTS};

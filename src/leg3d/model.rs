@@ -147,6 +147,19 @@ pub struct Leg3d {
     pub rest: [f64; DOF],
 }
 
+/// One segment's pose and velocities ([`Leg3d::segment_states`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentState {
+    /// Rotation body to world (rows).
+    pub rotation: [[f64; 3]; 3],
+    /// Centre of mass (world).
+    pub com: [f64; 3],
+    /// Centre-of-mass velocity in body axes.
+    pub v_body: [f64; 3],
+    /// Angular velocity in body axes.
+    pub w_body: [f64; 3],
+}
+
 /// What one inverse-dynamics pass gives at a point.
 #[derive(Debug, Clone, Copy)]
 pub struct InverseDynamics<T> {
@@ -299,6 +312,22 @@ impl Leg3d {
             out[i + 1] = add(&s.joint, &s.to_next);
         }
         out
+    }
+
+    /// Every segment's pose and body-frame velocities at `(q, q')`:
+    /// `(rotation body to world (rows), CoM position, CoM velocity in body
+    /// axes, angular velocity in body axes)`.
+    pub fn segment_states(&self, q: &[f64; DOF], v: &[f64; DOF]) -> [SegmentState; SEGMENTS] {
+        let pass = self.forward_pass(q, v, &[0.0; DOF]);
+        std::array::from_fn(|i| {
+            let s = &pass.segments[i];
+            SegmentState {
+                rotation: s.rotation,
+                com: s.com,
+                v_body: s.v_body,
+                w_body: s.w_body,
+            }
+        })
     }
 
     /// Orientation (body to world, rows) of every segment.

@@ -15,7 +15,7 @@
 //! A locked coordinate keeps angle, rate and acceleration at zero (its
 //! torque is the joint's reaction, free and outside the effort).
 
-use super::model::{Leg3d, DOF, SAGITTAL};
+use super::model::{Coordinate, Leg3d, DOF, OUT_OF_PLANE, SAGITTAL};
 use crate::ocp::{Boundary, ControlProblem, Guess};
 use crate::sqp::nlp::{HessianModel, Nlp};
 use crate::transcription::{scheme, var_of};
@@ -542,7 +542,9 @@ impl Problem3d {
     /// The planar `problem` on the 3D `leg`, with the coordinates of
     /// `locked` held at zero: the same horizon, mesh, scheme, periodicity,
     /// boundary values, effort, limits (relative angles and rates, joint
-    /// torques) and least mean thrust. The terms the 3D NLP does not have
+    /// torques; a joint's out-of-plane torques within its sagittal torque's
+    /// limits, none out of the plane for angles and rates) and least mean
+    /// thrust. The terms the 3D NLP does not have
     /// yet (tracking, absolute-angle limits, thrust or power in the
     /// objective, a power ceiling, angle rows, harmonic torques, torques on
     /// absolute angles) are refused.
@@ -561,6 +563,15 @@ impl Problem3d {
             }
             r
         };
+        // a joint's out-of-plane muscles as strong as its sagittal ones
+        // (none where the joint is passive, as the ankle of the kick design)
+        let mut torque = sagittal(&l.torque);
+        for &k in &OUT_OF_PLANE {
+            let segment = Coordinate::ALL[k].segment();
+            let first = SAGITTAL[segment];
+            torque.lower[k] = torque.lower[first];
+            torque.upper[k] = torque.upper[first];
+        }
         let last = scheme(problem.transcription).node_point(problem.intervals);
         let mut boundary = boundary_rows(&problem.initial_state, 0);
         boundary.extend(boundary_rows(&problem.final_state, last));
@@ -574,7 +585,7 @@ impl Problem3d {
             effort: problem.objective.effort,
             angle: sagittal(&l.relative),
             rate: sagittal(&l.rate),
-            torque: sagittal(&l.torque),
+            torque,
             locked,
             min_mean_thrust: problem.cycle.min_mean_thrust,
         })
