@@ -420,6 +420,7 @@ fn run_problem(
     let out = out.unwrap_or_else(|| PathBuf::from("results").join(&p.name));
     match p.task {
         Task::Simulate => simulate(&p, file, &out),
+        Task::Optimize if p.leg3d.is_some() => app::leg3d_task::run_cli(&p, file, &out),
         Task::Optimize if p.rehab.as_ref().is_some_and(|r| r.weeks.is_some()) => {
             app::programme_task::run_cli(&p, file, &out)
         }

@@ -1132,3 +1132,58 @@ fn a_hip_arc_without_the_taught_technique_is_refused() {
     });
     assert_rejected(&sb, &p, &p, &["rehab.kick.hip_arc", "taught"]);
 }
+
+/// A 3D kick's `leg3d` section: an unknown axis, reversed or non-finite
+/// limits, a start outside its range, a term the 3D leg does not take, and
+/// a rehab problem each give one line naming the field, exit 2.
+#[test]
+fn bad_leg3d_sections_are_refused() {
+    let sb = Sandbox::new("leg3d");
+    let base = shipped("kick3d_turned_out.json");
+    type Edit = Box<dyn FnOnce(&mut Value)>;
+    let cases: Vec<(&str, Edit, Vec<&str>)> = vec![
+        (
+            "axis.json",
+            Box::new(|v| v["leg3d"]["locked"] = json!(["hip_twist"])),
+            vec!["leg3d.locked", "hip_twist", "hip_rotation"],
+        ),
+        (
+            "reversed.json",
+            Box::new(|v| v["leg3d"]["limits"]["hip_adduction"] = json!([0.2, -0.2])),
+            vec!["leg3d.limits.hip_adduction", "lower"],
+        ),
+        (
+            "huge.json",
+            Box::new(|v| v["leg3d"]["limits"]["ankle_inversion"] = json!([-9.0, 0.2])),
+            vec!["leg3d.limits.ankle_inversion", "pi/2"],
+        ),
+        (
+            "start.json",
+            Box::new(|v| v["leg3d"]["initial"]["hip_adduction"] = json!(1.0)),
+            vec!["leg3d.initial.hip_adduction", "outside"],
+        ),
+        (
+            "springs.json",
+            Box::new(|v| v["leg3d"]["springs"]["hip_rotation"] = json!([-1.0, 0.0])),
+            vec!["leg3d.springs.hip_rotation", ">= 0"],
+        ),
+        (
+            "power.json",
+            Box::new(|v| v["optimize"]["cycle"]["max_mean_power"] = json!(40.0)),
+            vec!["optimize", "mean-power ceiling", "3D"],
+        ),
+        (
+            "unknown.json",
+            Box::new(|v| v["leg3d"]["stifness"] = json!({})),
+            vec!["leg3d", "stifness"],
+        ),
+    ];
+    for (name, edit, needles) in cases {
+        let p = variant(&sb, name, base.clone(), edit);
+        assert_rejected(&sb, &p, &p, &needles);
+    }
+    let p = variant(&sb, "rehab.json", shipped("rehab_knee.json"), |v| {
+        v["leg3d"] = json!({})
+    });
+    assert_rejected(&sb, &p, &p, &["leg3d", "rehab"]);
+}

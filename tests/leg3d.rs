@@ -213,39 +213,25 @@ fn locked_kick_design(scheme: swimleg::ocp::Scheme) {
     assert!(nlp.mean_thrust(&r3.x) >= 3.0 - 1e-8);
 }
 
-/// kick_freestyle_design in 3D on `intervals` intervals, every axis free
-/// within anatomical-looking ranges, the hip turned out and abducted at the
-/// hip's turning point (`t = 0`): a kick out of the sagittal plane.
+/// problems/kick3d_turned_out.json (the kick design on the 3D leg, the
+/// hip turned out 10 deg and abducted 6 deg at its turning point) solved
+/// on `intervals` intervals.
 fn turned_out_kick(intervals: usize) -> (Collocation3d, Vec<f64>, swimleg::sqp::SqpResult) {
-    use swimleg::leg3d::nlp::PointRow;
-    let (mut spec, chain, path) = common::optimize("kick_freestyle_design.json");
-    spec.intervals = intervals;
-    let problem = spec.problem(&path, &chain).unwrap();
-    let leg = model_w_3d(&chain);
-    let mut p3 = Problem3d::from_planar(&problem, leg, [false; DOF]).unwrap();
-    let deg = PI / 180.0;
-    // the hip turned out 10 deg (held), abduction and inversion free
-    p3.angle.lower[2] = -10.0 * deg;
-    p3.angle.upper[2] = -10.0 * deg;
-    for (k, lo, hi) in [(1, -30.0, 20.0), (5, -20.0, 30.0)] {
-        p3.angle.lower[k] = lo * deg;
-        p3.angle.upper[k] = hi * deg;
-    }
-    p3.boundary.push(PointRow {
-        point: 0,
-        terms: vec![(Q, 1, 1.0)],
-        lower: -6.0 * deg,
-        upper: -6.0 * deg,
-    });
+    let (mut prob, file) = common::load("problems/kick3d_turned_out.json");
+    prob.optimize.as_mut().unwrap().intervals = intervals;
+    let (p3, planar) = prob
+        .leg3d
+        .as_ref()
+        .unwrap()
+        .problem3d(&prob, &file)
+        .unwrap();
     let nlp = Collocation3d::new(p3);
-    let x0 = nlp.guess(&problem);
-    let r = swimleg::sqp::solve(&nlp, x0, &problem.solver);
+    let r = swimleg::sqp::solve(&nlp, nlp.guess(&planar), &planar.solver);
     (nlp, r.x.clone(), r)
 }
 
-/// A 3D optimum (the kick design with the hip turned out 10 deg and
-/// abducted 6 deg at its turning point, the thigh then free to adduct and
-/// the foot to invert on its springs) replayed open loop in the SE(3) model
+/// A 3D optimum (kick3d_turned_out: the thigh free to adduct after its
+/// abducted start, the foot to invert on its spring) replayed open loop in the SE(3) model
 /// of src/full3d (stiff joints: 480 Hz) stays within 1e-3 rad of the
 /// collocated joint angles, as close as the reduced model's own replay.
 #[test]

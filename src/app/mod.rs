@@ -12,6 +12,7 @@ pub mod fit_strides;
 pub mod fit_task;
 pub mod full3d_task;
 pub mod kick_grid;
+pub mod leg3d_task;
 pub mod optimize_task;
 pub mod programme_task;
 pub mod progress;

@@ -30,7 +30,7 @@ mod kick;
 pub use histogram::{bin_counts, histogram};
 pub use kick::{kick_figure, KickLeg};
 pub use lines::{envelope_panel_plot, line_plot, log_history_plot, panel_plot};
-pub use stick::stick_strip;
+pub use stick::{stick_strip, stick_strip_axes};
 
 /// One named curve: `y[i]` plotted against `x[i]`.
 ///

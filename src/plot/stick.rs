@@ -212,6 +212,22 @@ pub fn stick_strip(
     frames: &[Frame],
     spacing: f64,
 ) -> Result<(), PlotError> {
+    stick_strip_axes(path, title, frames, spacing, ("x", "y"))
+}
+
+/// [`stick_strip`] of a view whose horizontal and vertical axes are named
+/// `axes` (e.g. `("z", "y")` for a front view of a 3D leg).
+///
+/// # Errors
+///
+/// As [`stick_strip`].
+pub fn stick_strip_axes(
+    path: &Path,
+    title: &str,
+    frames: &[Frame],
+    spacing: f64,
+    axes: (&str, &str),
+) -> Result<(), PlotError> {
     if !spacing.is_finite() {
         return Err(PlotError::InvalidInput(format!(
             "stick_strip spacing must be finite, got {spacing}"
@@ -232,10 +248,11 @@ pub fn stick_strip(
         chart
             .configure_mesh()
             .x_desc(format!(
-                "x (m), frames shifted by {} m",
+                "{} (m), frames shifted by {} m",
+                axes.0,
                 fmt_trimmed(spacing, 6)
             ))
-            .y_desc("y (m)")
+            .y_desc(format!("{} (m)", axes.1))
             .x_label_formatter(&tick_formatter(xa, xb))
             .y_label_formatter(&tick_formatter(ya, yb))
             .bold_line_style(BLACK.mix(GRID_ALPHA))

@@ -20,6 +20,7 @@
 pub mod amputee;
 pub mod fit;
 pub mod full3d;
+pub mod leg3d;
 pub mod legs;
 pub mod ocp;
 pub mod problem;

@@ -66,6 +66,9 @@ pub struct Problem {
     /// A rehabilitation kick (optimize): protocol, kick, goal, margin, uncertainty.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rehab: Option<crate::spec::rehab::RehabSpec>,
+    /// Design the kick on the 3D leg (optimize): the out-of-plane axes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub leg3d: Option<crate::spec::leg3d::Leg3dSpec>,
     /// The parameter identification (fit).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fit: Option<super::fit::FitSpec>,
@@ -651,6 +654,9 @@ impl Problem {
                     s.initial_state(file, first)?;
                 }
                 self.simulation(file)?;
+            }
+            Task::Optimize if self.leg3d.is_some() => {
+                self.leg3d.as_ref().unwrap().problem3d(self, file)?;
             }
             Task::Optimize if self.rehab.as_ref().is_some_and(|r| r.weeks.is_some()) => {
                 crate::spec::rehab::programme_weeks(self, file)?;
