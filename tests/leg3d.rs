@@ -27,7 +27,8 @@ fn model_w_3d(chain: &PlanarChain<4>) -> Leg3d {
 /// zero) the 3D inverse dynamics is the planar chain's: its sagittal
 /// torques are the planar residual's joint torques (`tau_j = sum_{i >= j}
 /// Q_i` on absolute angles), its out-of-plane torques vanish by symmetry,
-/// and its drag force along the swimming direction is the planar one.
+/// as do the knee's off-axis moments, and its drag force along the
+/// swimming direction is the planar one.
 #[test]
 fn sagittal_restriction_is_the_planar_chain() {
     let chain = presets::model_w();
@@ -58,6 +59,9 @@ fn sagittal_restriction_is_the_planar_chain() {
         }
         for &k in &OUT_OF_PLANE {
             assert!(id.torque[k].abs() < 1e-9, "{k}: {}", id.torque[k]);
+        }
+        for m in id.knee_off_axis {
+            assert!(m.abs() < 1e-9, "knee off-axis moment {m} in the plane");
         }
         let fx = chain.drag(&p, &d).1[0];
         assert!((id.drag[0] - fx).abs() < 1e-10 * (1.0 + fx.abs()), "{fx}");

@@ -52,6 +52,10 @@ pub struct Solution3d {
     pub rate: Vec<[f64; DOF]>,
     /// Muscle torques per point (N m).
     pub torque: Vec<[f64; DOF]>,
+    /// The knee's off-axis moments per point (N m): towards varus
+    /// (adduction of the shank) and towards internal rotation, supplied by
+    /// the knee's structures rather than its muscles.
+    pub knee_off_axis: Vec<[f64; 2]>,
     /// Largest joint-angle difference of the SE(3) replay from the
     /// collocated motion (rad), and its coordinate.
     pub se3_replay_error: (f64, &'static str),
@@ -112,6 +116,7 @@ fn record(
         angle: (0..np).map(|p| nlp.joint_angles(&r.x, p)).collect(),
         rate: (0..np).map(rates).collect(),
         torque: (0..np).map(|p| nlp.torques(&r.x, p)).collect(),
+        knee_off_axis: (0..np).map(|p| nlp.knee_off_axis(&r.x, p)).collect(),
         se3_replay_error: (se3.max_angle_error.0, name(se3.max_angle_error.1)),
         reduced_replay_error: (own.max_angle_error.0, name(own.max_angle_error.1)),
         tolerance,
@@ -217,6 +222,16 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
             hi.to_degrees()
         );
     }
+    let largest = |i: usize| {
+        sol.knee_off_axis
+            .iter()
+            .fold(0.0_f64, |m, k| m.max(k[i].abs()))
+    };
+    println!(
+        "knee off-axis  varus-valgus up to {:.2} N m, rotation up to {:.2} N m",
+        largest(0),
+        largest(1)
+    );
     println!(
         "replay         SE(3) model {:.2e} rad ({}), reduced model {:.2e} rad; tolerance {:.1e}",
         sol.se3_replay_error.0, sol.se3_replay_error.1, sol.reduced_replay_error.0, sol.tolerance

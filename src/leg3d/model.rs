@@ -123,6 +123,9 @@ impl Coordinate {
     }
 }
 
+/// The shank, whose proximal joint is the knee.
+pub const KNEE_SEGMENT: usize = 1;
+
 /// Indices of the sagittal coordinates, the planar joints' order.
 pub const SAGITTAL: [usize; 4] = [0, 3, 4, 6];
 /// Indices of the out-of-plane coordinates.
@@ -167,6 +170,12 @@ pub struct InverseDynamics<T> {
     pub torque: [T; DOF],
     /// Drag force on the leg, world frame (N); its `x` is the thrust.
     pub drag: [T; 3],
+    /// The moments the knee's structures (not its flexors and extensors)
+    /// supply to the shank, about the axes the hinge does not turn on
+    /// (N m): about the shank's antero-posterior axis, positive towards
+    /// adduction (varus) of the shank, and about its long axis, positive
+    /// towards internal rotation.
+    pub knee_off_axis: [T; 2],
 }
 
 impl Leg3d {
@@ -246,7 +255,7 @@ impl Leg3d {
         a: &[T; DOF],
     ) -> InverseDynamics<T> {
         let pass = self.forward_pass(q, v, a);
-        let mut torque = self.backward_pass(&pass);
+        let (mut torque, knee_off_axis) = self.backward_pass(&pass);
         for (k, t) in torque.iter_mut().enumerate() {
             // the springs' torque is the muscles' help: subtract it
             let passive = (q[k] - self.rest[k]) * (-self.stiffness[k]) + v[k] * (-self.damping[k]);
@@ -256,7 +265,11 @@ impl Leg3d {
         for s in &pass.segments {
             drag = add(&drag, &s.drag);
         }
-        InverseDynamics { torque, drag }
+        InverseDynamics {
+            torque,
+            drag,
+            knee_off_axis,
+        }
     }
 
     /// Mass matrix `M(q)` (added mass included) and the bias `b(q, q')` of
@@ -390,8 +403,9 @@ impl Leg3d {
         alpha: &Vec3<T>,
         (joint, vj, aj): (&Vec3<T>, &Vec3<T>, &Vec3<T>),
     ) -> SegmentPass<T> {
-        let to_com = scale(&column(rot, Axis::X), T::from(body.com));
-        let to_next = scale(&column(rot, Axis::X), T::from(body.length));
+        let long = column(rot, Axis::X);
+        let to_com = scale(&long, T::from(body.com));
+        let to_next = scale(&long, T::from(body.length));
         let (vc, ac) = point_motion(w, alpha, &to_com);
         let (vc, ac) = (add(vj, &vc), add(aj, &ac));
         // body-frame velocities and the rates of their components
@@ -421,6 +435,8 @@ impl Leg3d {
             com: add(joint, &to_com).map(|x| x.re()),
             to_com,
             to_next,
+            long,
+            normal: column(rot, Axis::Y),
             v_body: vb.map(|x| x.re()),
             w_body: wb.map(|x| x.re()),
             force: mat_vec(rot, &f_joint),
@@ -430,11 +446,13 @@ impl Leg3d {
     }
 
     /// Each coordinate's generalised force: the moment about its joint of
-    /// the wrenches of its segment and every segment beyond, along its axis.
-    fn backward_pass<T: DualNum<f64> + Copy>(&self, pass: &Pass<T>) -> [T; DOF] {
+    /// the wrenches of its segment and every segment beyond, along its
+    /// axis; and the knee's moments off its hinge axis.
+    fn backward_pass<T: DualNum<f64> + Copy>(&self, pass: &Pass<T>) -> ([T; DOF], [T; 2]) {
         let zero = [T::zero(); 3];
         let (mut f_next, mut n_next) = (zero, zero);
         let mut out = [T::zero(); DOF];
+        let mut knee = [T::zero(); 2];
         for i in (0..SEGMENTS).rev() {
             let s = &pass.segments[i];
             let f = add(&s.force, &f_next);
@@ -445,10 +463,15 @@ impl Leg3d {
             for k in (0..DOF).filter(|&k| Coordinate::ALL[k].segment() == i) {
                 out[k] = dot(&pass.axes[k], &n);
             }
+            if i == KNEE_SEGMENT {
+                // +y turns the shank's distal end to -z (adduction), -x is
+                // internal rotation (as the hip's axes)
+                knee = [dot(&s.normal, &n), -dot(&s.long, &n)];
+            }
             f_next = f;
             n_next = n;
         }
-        out
+        (out, knee)
     }
 }
 
@@ -467,6 +490,10 @@ struct SegmentPass<T> {
     com: [f64; 3],
     to_com: Vec3<T>,
     to_next: Vec3<T>,
+    /// The segment's long axis (world).
+    long: Vec3<T>,
+    /// Its sagittal normal `y` (world).
+    normal: Vec3<T>,
     v_body: [f64; 3],
     w_body: [f64; 3],
     /// Force the proximal joint supplies (world).

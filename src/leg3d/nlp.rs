@@ -217,6 +217,18 @@ impl Collocation3d {
         out
     }
 
+    /// The knee's moments off its hinge axis at point `p` (N m; see
+    /// [`super::model::InverseDynamics::knee_off_axis`]).
+    pub fn knee_off_axis(&self, x: &[f64], p: usize) -> [f64; 2] {
+        let s = self.joint_state(&self.state(x, p));
+        let part = |o: usize| std::array::from_fn(|i| s[o + i]);
+        let id = self
+            .problem
+            .leg
+            .inverse_dynamics(&part(Q), &part(V), &part(A));
+        id.knee_off_axis
+    }
+
     /// The joint angles at point `p` (rad).
     pub fn joint_angles(&self, x: &[f64], p: usize) -> [f64; DOF] {
         let s = self.joint_state(&self.state(x, p));
