@@ -4,6 +4,7 @@
 //! the report's intensity notes compare with.
 
 use super::dose::csv_fields;
+use crate::model::presets::Sex;
 use crate::model::NSEG;
 use serde::Serialize;
 
@@ -139,6 +140,71 @@ pub fn smallest(t: &StrengthTable) -> f64 {
         .fold(1.0, f64::min)
 }
 
+/// The shipped table of the healthy side's strength per kilogram of body mass.
+pub const STRENGTH_CAPACITY: &str = include_str!("../../data/strength_capacity.csv");
+
+/// One row of `data/strength_capacity.csv`: a healthy person's maximal
+/// isometric torque of one muscle group, per kilogram of body mass.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CapacityRow {
+    /// Joint index (hip 0 .. toes 3).
+    pub joint: usize,
+    /// Which torque direction the muscle group gives.
+    pub direction: Direction,
+    /// Whose figure.
+    pub sex: Sex,
+    /// Strength (N m per kg of body mass).
+    pub nm_per_kg: f64,
+    /// The figure and why it was chosen.
+    pub finding: String,
+    /// The full source.
+    pub source: String,
+    /// "sourced", "applied" or "unsourced".
+    pub status: String,
+}
+
+/// Parse one data line of the strength table.
+fn capacity_row(line: &str) -> Option<CapacityRow> {
+    let f = csv_fields(line);
+    let name = f.first()?.as_str();
+    let joint = JOINTS.iter().position(|j| *j == name)?;
+    let sex = match f.get(2)?.as_str() {
+        "male" => Sex::Male,
+        "female" => Sex::Female,
+        _ => return None,
+    };
+    Some(CapacityRow {
+        joint,
+        direction: direction_of(joint, f.get(1)?)?,
+        sex,
+        nm_per_kg: f.get(3)?.trim().parse().ok().filter(|v: &f64| *v > 0.0)?,
+        finding: f.get(4)?.clone(),
+        source: f.get(5)?.clone(),
+        status: f.get(6)?.clone(),
+    })
+}
+
+/// Every row of the shipped strength table (a malformed row panics: the
+/// table ships with the binary and `tests` parse it).
+pub fn capacity_rows() -> Vec<CapacityRow> {
+    STRENGTH_CAPACITY
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .skip(1)
+        .map(|l| {
+            capacity_row(l).unwrap_or_else(|| panic!("data/strength_capacity.csv: bad row {l}"))
+        })
+        .collect()
+}
+
+/// The healthy strength of joint `joint`'s muscles in `direction` for a
+/// person of `sex`, if the table has it.
+pub fn capacity(joint: usize, direction: Direction, sex: Sex) -> Option<CapacityRow> {
+    capacity_rows()
+        .into_iter()
+        .find(|r| r.joint == joint && r.direction == direction && r.sex == sex)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,5 +222,23 @@ mod tests {
         assert_eq!(fraction(&t, 0, 0), None);
         assert_eq!(smallest(&t), 0.58);
         assert_eq!(t[1][1].as_ref().unwrap().group(), "knee flexors");
+    }
+
+    #[test]
+    fn shipped_strength_rows_parse() {
+        let r = capacity_rows();
+        assert_eq!(r.len(), 4);
+        let ext = capacity(1, Direction::Positive, Sex::Male).unwrap();
+        assert_eq!(ext.nm_per_kg, 1.34);
+        assert_eq!(
+            capacity(1, Direction::Negative, Sex::Female)
+                .unwrap()
+                .nm_per_kg,
+            0.46
+        );
+        assert!(capacity(0, Direction::Positive, Sex::Male).is_none());
+        assert!(r
+            .iter()
+            .all(|r| r.source.contains("2021") && r.status == "applied"));
     }
 }
