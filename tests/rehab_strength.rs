@@ -1,8 +1,9 @@
 //! The operated leg designed to its own strength, and a programme's load.
 //! A rehab run designs the healthy leg first, then the operated leg with
 //! each joint's peak torque in each direction within its sourced fraction
-//! of the healthy leg's in that direction (data/strength_fractions.csv):
-//! read back from solution.json. A programme's load (the thrust target)
+//! (data/strength_fractions.csv) of the healthy side's strength for the
+//! patient's body (data/strength_capacity.csv): read back from
+//! solution.json. A programme's load (the thrust target)
 //! rises at each stage change of the protocol and never falls
 //! (data/load_progression.csv), and programme.html shows it in a table
 //! and a figure.
@@ -43,10 +44,28 @@ fn direction_peaks(leg: &Value) -> Vec<[f64; 2]> {
         .collect()
 }
 
-#[test]
-fn the_operated_knee_is_designed_within_its_strength_per_direction() {
-    let out = common::temp_dir("strength", "knee");
-    let st = run(&common::manifest("problems/rehab_knee.json"), &out, "30");
+/// The healthy side's knee strength (N m per kg) of `muscles` for a man, read
+/// from data/strength_capacity.csv by this test.
+fn male_knee_strength(muscles: &str) -> f64 {
+    let text = std::fs::read_to_string(common::manifest("data/strength_capacity.csv")).unwrap();
+    let prefix = format!("knee,{muscles},male,");
+    let line = text.lines().find(|l| l.starts_with(&prefix)).unwrap();
+    line[prefix.len()..]
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+/// Run `problem` (a rehab_knee: TKA week 3, a 75 kg man, caps 60 / 40 N m)
+/// and check every strength bound of its solution.json against this test's
+/// own figure: the knee extensors and flexors (Vuorenmaa et al. 2008; Silva
+/// et al. 2003) at their fraction of a healthy man's knee strength for 75 kg
+/// (Sarabon et al. 2021), within the 40 N m cap, and the operated leg's
+/// prescribed peak torque in each direction within it. Returns solution.json.
+fn run_and_check_strength(problem: &Path, out: &Path) -> Value {
+    let st = run(problem, out, "30");
     assert!(
         st.status.code() == Some(0) || st.status.code() == Some(1),
         "{}",
@@ -58,7 +77,6 @@ fn the_operated_knee_is_designed_within_its_strength_per_direction() {
     assert_eq!(legs[0]["role"], "operated");
     let (op, healthy) = (direction_peaks(&legs[0]), direction_peaks(&legs[1]));
     let bounds = sol["rehab"]["strength"]["bounds"].as_array().unwrap();
-    // TKA: knee extensors (Vuorenmaa et al. 2008) and knee flexors (Silva et al. 2003)
     assert_eq!(bounds.len(), 2, "{bounds:?}");
     for b in bounds {
         let j = b["joint"].as_u64().unwrap() as usize;
@@ -70,26 +88,50 @@ fn the_operated_knee_is_designed_within_its_strength_per_direction() {
             "{b}: healthy peak {}",
             healthy[j][k]
         );
+        let (muscles, fraction) = if k == 0 {
+            ("extensors", 0.58)
+        } else {
+            ("flexors", 0.68)
+        };
+        assert_eq!((j, f), (1, fraction), "{b}");
+        assert_eq!(b["basis"], "healthy_strength", "{b}");
+        let own = (f * male_knee_strength(muscles) * 75.0).min(40.0);
+        let bound = b["bound_nm"].as_f64().unwrap();
         assert!(
-            op[j][k] <= f * healthy[j][k],
-            "{}: operated {:.3} N m > {f} x healthy {:.3} N m",
+            (bound - own).abs() < 1e-9,
+            "{b}: bound {bound}, expected {own}"
+        );
+        assert!(
+            op[j][k] <= own,
+            "{}: operated {:.3} N m > {own:.3} N m",
             b["muscles"],
-            op[j][k],
-            healthy[j][k]
+            op[j][k]
         );
     }
-    // per leg: the healthy leg its half, the operated leg the smallest fraction of its half
-    let split = &sol["rehab"]["strength"];
-    let f = split["split_fraction"].as_f64().unwrap();
-    let t = split["thrust_target_n"].as_array().unwrap();
-    let (to, th) = (t[0].as_f64().unwrap(), t[1].as_f64().unwrap());
-    assert!((th - 2.0).abs() < 1e-9 && (to / th - f).abs() < 1e-9);
     if sol["rehab"]["safe"] == true {
         for n in sol["prescription"]["intensity"].as_array().unwrap() {
             let text = n["text"].as_str().unwrap();
             assert!(!text.starts_with("High for the stage"), "{text}");
         }
     }
+    sol
+}
+
+/// The free 4 N kick of rehab_knee within the operated knee's strength per
+/// direction, and its thrust split per leg (the healthy leg its half, the
+/// operated leg the smallest fraction of its half).
+#[test]
+fn the_operated_knee_is_designed_within_its_strength_per_direction() {
+    let out = common::temp_dir("strength", "knee");
+    std::fs::create_dir_all(&out).unwrap();
+    let free = out.join("free.json.in");
+    std::fs::write(&free, common::free_knee_kick().to_string()).unwrap();
+    let sol = run_and_check_strength(&free, &out.join("free"));
+    let split = &sol["rehab"]["strength"];
+    let f = split["split_fraction"].as_f64().unwrap();
+    let t = split["thrust_target_n"].as_array().unwrap();
+    let (to, th) = (t[0].as_f64().unwrap(), t[1].as_f64().unwrap());
+    assert!((th - 2.0).abs() < 1e-9 && (to / th - f).abs() < 1e-9);
 }
 
 #[test]

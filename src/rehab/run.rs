@@ -41,7 +41,8 @@ pub fn design_four_segment(
 /// Design both legs of a four-segment rehab problem: the healthy leg
 /// first, for its share of the thrust; then the operated leg for the rest,
 /// each joint and direction within its sourced fraction of the healthy
-/// leg's designed peak torque (`rehab::strength`). The legs run one after
+/// side's strength for the patient's body where it is tabled, else of the
+/// healthy leg's designed peak torque (`rehab::strength`). The legs run one after
 /// the other (the second needs the first); the Monte Carlo of each runs in
 /// parallel.
 pub fn run(setup: &RehabSetup, say: Say) -> Result<RehabOutcome, RehabError> {
@@ -65,8 +66,13 @@ pub fn run(setup: &RehabSetup, say: Say) -> Result<RehabOutcome, RehabError> {
         .cosine
         .clone()
         .ok_or(RehabError::NoPrescribedLaw(Role::Healthy))?;
-    let (torque, bounds) =
-        operated_bounds(&table, &law, &spec.intensity.peak_torque, spec.intervals);
+    let (torque, bounds) = operated_bounds(
+        &table,
+        &law,
+        &setup.body,
+        &spec.intensity.peak_torque,
+        spec.intervals,
+    );
     let load = LegLoad {
         thrust: targets[0],
         torque: Some(torque),

@@ -154,6 +154,8 @@ pub struct ReportInput {
     /// The healthy leg's hip arc (deg) of a kick at the wall sized by it
     /// with no thrust asked.
     pub sized_hip_arc: Option<f64>,
+    /// The patient's body (the healthy side's strength is estimated for it).
+    pub body: crate::spec::rehab::Body,
 }
 
 /// The prescription and what the figures draw.
@@ -183,6 +185,7 @@ pub fn prescribe(input: &ReportInput) -> Prescribed {
     let mut intensity = prescription::intensity_notes(
         &input.protocol,
         input.week,
+        &input.body,
         op,
         healthy,
         input.sized_hip_arc,

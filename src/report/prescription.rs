@@ -5,8 +5,9 @@ use super::PrescribedLeg;
 use crate::clinic::protocol::ClinicalLimits;
 use crate::clinic::strength::{self, smallest, Direction, StrengthRow, StrengthTable};
 use crate::clinic::Role;
-use crate::rehab::strength::direction_peaks;
+use crate::rehab::strength::{direction_peaks, healthy_strength};
 use crate::rehab::trace::{min_max, toe_excursion, Trace};
+use crate::spec::rehab::Body;
 use serde::Serialize;
 
 /// One leg's prescription.
@@ -399,9 +400,13 @@ pub fn amputee_intensity_notes(d: &Demand, op: &LegPrescription) -> Vec<Intensit
 }
 
 /// The note on one joint and direction of the operated leg against its
-/// strength row: within, high, not loaded, or not sourced.
+/// strength row: within, high, not loaded, or not sourced. Where the
+/// healthy side's strength for `body` is tabled the operated leg's peak is
+/// judged against its fraction of that strength, else against its fraction
+/// of the healthy leg's peak.
 fn strength_note(
     r: &StrengthRow,
+    body: &Body,
     op: &LegPrescription,
     healthy: &LegPrescription,
 ) -> IntensityNote {
@@ -413,26 +418,65 @@ fn strength_note(
     };
     let (o, h) = (peak(op), peak(healthy));
     let group = r.group();
-    // "knee flexor peak": the group's name as an adjective
-    let one = group.trim_end_matches('s');
-    let basis = format!(
+    let mut basis = format!(
         "{} ({}; {}; applied to weeks {}-{})",
         r.finding, r.source, r.status, r.weeks[0], r.weeks[1]
     );
-    let text = match (r.fraction, pct(o, h)) {
+    let strength = healthy_strength(j, r.direction, body);
+    if let Some((_, c)) = &strength {
+        basis.push_str(&format!(
+            "; the healthy side's strength: {} N m per kg of body mass, {} ({}; {})",
+            c.nm_per_kg, c.finding, c.source, c.status
+        ));
+    }
+    let text = match (r.fraction, strength) {
         (None, _) => format!("The operated {group}: no sourced strength fraction, so the design does not hold them below the healthy leg's and this is not judged (asked for {o:.1} N m, the healthy leg's {h:.1} N m)."),
         _ if o < NOT_LOADED_NM => format!("The operated {group} are not loaded by this kick ({o:.1} N m)."),
-        (Some(f), Some(p)) if p > 100.0 * f => format!(
+        (Some(f), Some((nm, _))) => against_strength(&group, o, f, nm, body),
+        (Some(f), None) => against_healthy_peak(&group, o, h, f),
+    };
+    IntensityNote { text, basis }
+}
+
+/// The operated `group`'s peak `o` (N m) against `f` of the healthy side's
+/// strength `nm` (N m) for `body`.
+fn against_strength(group: &str, o: f64, f: f64, nm: f64, body: &Body) -> String {
+    let own = f * nm;
+    let who = match body.sex {
+        crate::model::presets::Sex::Male => "man",
+        crate::model::presets::Sex::Female => "woman",
+    };
+    let of = format!(
+        "about {:.0} N m: {:.0}% of the {:.0} N m of a healthy {who} of {} kg",
+        own,
+        100.0 * f,
+        nm,
+        super::fixed(body.body_mass, 0)
+    );
+    let share = 100.0 * o / own;
+    if o > own {
+        format!("High for the stage: the operated {group} are asked for {o:.1} N m, more than their estimated strength ({of}). Consider a smaller kick, shorter sets or a float.")
+    } else {
+        format!("The operated {group} are asked for {o:.1} N m, {share:.0}% of their estimated strength ({of}): the kick was designed within it.")
+    }
+}
+
+/// The operated `group`'s peak `o` against `f` of the healthy leg's peak `h`
+/// in the same direction (N m).
+fn against_healthy_peak(group: &str, o: f64, h: f64, f: f64) -> String {
+    // "knee flexor peak": the group's name as an adjective
+    let one = group.trim_end_matches('s');
+    match pct(o, h) {
+        Some(p) if p > 100.0 * f => format!(
             "High for the stage: the operated {group} are asked for {p:.0}% of the healthy leg's {one} peak ({o:.1} of {h:.1} N m), while their strength is about {:.0}% of the other side's. Consider a lower thrust target, shorter sets or a float.",
             100.0 * f
         ),
-        (Some(f), Some(p)) => format!(
+        Some(p) => format!(
             "The operated {group} are asked for {p:.0}% of the healthy leg's {one} peak ({o:.1} of {h:.1} N m): the kick was designed within their strength, about {:.0}% of the other side's.",
             100.0 * f
         ),
-        (Some(_), None) => format!("High for the stage: the operated {group} are asked for {o:.1} N m where the healthy leg's {group} give none."),
-    };
-    IntensityNote { text, basis }
+        None => format!("High for the stage: the operated {group} are asked for {o:.1} N m where the healthy leg's {group} give none."),
+    }
 }
 
 /// Below this peak (N m) a muscle group counts as not loaded by the kick.
@@ -475,7 +519,7 @@ fn split_note(
     };
     IntensityNote {
         text,
-        basis: "the operated leg is designed after the healthy leg, each joint and direction within its fraction of the healthy leg's peak torque in that direction (data/strength_fractions.csv)".into(),
+        basis: "the operated leg is designed after the healthy leg, each joint and direction within its fraction (data/strength_fractions.csv) of the healthy side's strength for the patient's body where data/strength_capacity.csv gives it, else of the healthy leg's peak torque in that direction".into(),
     }
 }
 
@@ -483,10 +527,13 @@ fn split_note(
 /// thrust was split (or, for a kick at the wall sized by the hip's arc
 /// `sized_hip_arc`, how the arc was), then per joint and direction with a row in
 /// `data/strength_fractions.csv`, the operated leg's peak torque in that
-/// direction against the healthy leg's in the same direction.
+/// direction against its fraction of the healthy side's strength for the
+/// patient's `body` (`data/strength_capacity.csv`), or where that is not
+/// tabled, of the healthy leg's peak in the same direction.
 pub fn intensity_notes(
     protocol: &str,
     week: f64,
+    body: &Body,
     op: &LegPrescription,
     healthy: &LegPrescription,
     sized_hip_arc: Option<f64>,
@@ -498,7 +545,7 @@ pub fn intensity_notes(
             .iter()
             .flatten()
             .flatten()
-            .map(|r| strength_note(r, op, healthy)),
+            .map(|r| strength_note(r, body, op, healthy)),
     );
     if notes.len() == 1 {
         notes.push(IntensityNote {

@@ -338,6 +338,7 @@ pub fn common_input(problem: &Problem, setup: &RehabSetup, r: &RehabReport) -> R
         knee_extension_goal: setup.plan.stage.knee_extension_goal,
         technique_designed: s.technique == crate::spec::rehab::Technique::Taught,
         sized_hip_arc: s.sized_hip_arc(),
+        body: setup.body,
     }
 }
 

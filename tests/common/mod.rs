@@ -56,6 +56,20 @@ pub fn transcribed(name: &str, scheme: Scheme, intervals: usize) -> Transcribed 
     swimleg::spec::ocp::transcribe(&spec, &path, chain).expect("problem transcribes")
 }
 
+/// problems/rehab_knee.json as the free kick with a thrust target it shipped
+/// as before it became a taught kick (technique "free", 1.6 Hz, 4 N from
+/// both legs, no hip arc): the template of the tests of a least-effort kick
+/// asked for thrust.
+pub fn free_knee_kick() -> serde_json::Value {
+    let text = std::fs::read_to_string(manifest("problems/rehab_knee.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let r = &mut v["rehab"];
+    r["technique"] = "free".into();
+    r["kick"] = serde_json::json!({"style": "freestyle", "frequency": 1.6});
+    r["target_thrust"] = 4.0.into();
+    v
+}
+
 /// A fresh, empty directory path under the system temp dir, unique per test
 /// file (`group`), process and test (`name`); not created.
 pub fn temp_dir(group: &str, name: &str) -> PathBuf {
