@@ -476,7 +476,14 @@ fn manifest_cells_reach_the_template_by_path() {
     assert_eq!(peak(0), [50.0, 30.0, 0.0, 0.0]);
     assert_eq!(freq(0), 1.4);
     assert_eq!(peak(1), [60.0, 35.0, 0.0, 0.0]);
-    assert_eq!(freq(1), 1.6);
+    // an empty cell keeps the template's frequency
+    let template: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("template.json")).unwrap()).unwrap();
+    assert_eq!(
+        freq(1),
+        template["rehab"]["kick"]["frequency"].as_f64().unwrap()
+    );
+    assert_ne!(freq(1), 1.4);
     assert_eq!(plan.rows[1].problem.name, "b");
     assert_ne!(plan.rows[0].hash, plan.rows[1].hash);
     // the same row again hashes the same

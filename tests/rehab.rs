@@ -20,16 +20,11 @@ use swimleg::torque::{CosineTorque, TorqueLaw};
 
 type V4 = SVector<f64, 4>;
 
+/// rehab_knee as the free 4 N kick at 1.6 Hz (`common::free_knee_kick`),
+/// named by the shipped file's path.
 fn knee_problem() -> (Problem, &'static Path) {
-    let path: &'static Path = Box::leak(
-        Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/problems/rehab_knee.json"
-        ))
-        .to_path_buf()
-        .into_boxed_path(),
-    );
-    (load(path).unwrap(), path)
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/problems/rehab_knee.json");
+    common::parse(&common::free_knee_kick().to_string(), path)
 }
 
 fn with(p: &Problem, edit: impl FnOnce(&mut swimleg::spec::rehab::RehabSpec)) -> Problem {
@@ -434,8 +429,7 @@ fn harmonic_torque_rows_give_an_exact_equation_7_schedule() {
 /// contract verdict (`verification.safe`) is false with the reason.
 #[test]
 fn an_impossible_protocol_exits_1_and_is_never_safe_in_solution_json() {
-    let mut v: serde_json::Value =
-        serde_json::from_str(include_str!("../problems/rehab_knee.json")).unwrap();
+    let mut v = common::free_knee_kick();
     v["rehab"]["target_thrust"] = 40.0.into();
     v["rehab"]["extra_limits"] =
         serde_json::json!({"hip_flexion": [-5, 5], "knee_flexion": [0, 20]});

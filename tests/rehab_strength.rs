@@ -117,12 +117,33 @@ fn run_and_check_strength(problem: &Path, out: &Path) -> Value {
     sol
 }
 
-/// The free 4 N kick of rehab_knee within the operated knee's strength per
-/// direction, and its thrust split per leg (the healthy leg its half, the
-/// operated leg the smallest fraction of its half).
+/// The shipped rehab_knee (a taught kick sized by a 15 deg hip arc, no thrust
+/// asked) and the free 4 N kick it was before: both within the operated
+/// knee's strength per direction; the free kick's thrust split per leg (the
+/// healthy leg its half, the operated leg the smallest fraction of its half);
+/// the taught kick's operated hip through at least that fraction of the
+/// healthy leg's 15 deg arc, no thrust asked of either leg.
 #[test]
 fn the_operated_knee_is_designed_within_its_strength_per_direction() {
     let out = common::temp_dir("strength", "knee");
+    let sol = run_and_check_strength(&common::manifest("problems/rehab_knee.json"), &out);
+    let split = &sol["rehab"]["strength"];
+    let f = split["split_fraction"].as_f64().unwrap();
+    assert_eq!(f, 0.58);
+    let t = split["thrust_target_n"].as_array().unwrap();
+    assert_eq!((t[0].as_f64(), t[1].as_f64()), (Some(0.0), Some(0.0)));
+    let legs = sol["prescription"]["legs"].as_array().unwrap();
+    let hip_arc = |l: &Value| {
+        let r = l["hip_flexion_deg"].as_array().unwrap();
+        r[1].as_f64().unwrap() - r[0].as_f64().unwrap()
+    };
+    assert!(hip_arc(&legs[1]) >= 15.0, "{}", legs[1]["hip_flexion_deg"]);
+    assert!(
+        hip_arc(&legs[0]) >= f * 15.0,
+        "{}",
+        legs[0]["hip_flexion_deg"]
+    );
+
     std::fs::create_dir_all(&out).unwrap();
     let free = out.join("free.json.in");
     std::fs::write(&free, common::free_knee_kick().to_string()).unwrap();

@@ -182,9 +182,12 @@ fn the_knee_run_writes_a_prescription_that_matches_its_schedule_and_clinical_fig
     let sol: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("solution.json")).unwrap()).unwrap();
     let pr = &sol["prescription"];
+    // the problem's kick rate, per second and per minute
+    let problem: Value = serde_json::from_str(include_str!("../problems/rehab_knee.json")).unwrap();
+    let asked = problem["rehab"]["kick"]["frequency"].as_f64().unwrap();
     let hz = pr["kick_hz"].as_f64().unwrap();
-    assert!((hz - 1.6).abs() < 1e-12);
-    assert!((pr["kicks_per_minute"].as_f64().unwrap() - 96.0).abs() < 1e-9);
+    assert!((hz - asked).abs() < 1e-12, "{hz} Hz, asked {asked}");
+    assert!((pr["kicks_per_minute"].as_f64().unwrap() - 60.0 * asked).abs() < 1e-9);
     let cycles = pr["cycles"].as_u64().unwrap() as usize;
     assert!(cycles >= 3);
     for (leg, dir) in ["operated", "healthy"].iter().enumerate() {

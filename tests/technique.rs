@@ -6,6 +6,8 @@
 //! where the free kick of the same target bends the knee through more
 //! degrees than the hip moves.
 
+mod common;
+
 use std::path::Path;
 use swimleg::clinic::Role;
 use swimleg::rehab::problem::four_segment_ocp;
@@ -26,11 +28,12 @@ impl NodeAngles {
     }
 }
 
-/// Solve the healthy leg of rehab_knee at `thrust` (both legs) with
-/// `technique`; its node angles and mean thrust.
+/// Solve the healthy leg of rehab_knee's free 1.6 Hz kick
+/// (`common::free_knee_kick`) at `thrust` (both legs) with `technique`; its
+/// node angles and mean thrust.
 fn healthy_leg(technique: Technique, thrust: f64) -> (NodeAngles, f64) {
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/rehab_knee.json");
-    let p = load(&file).unwrap();
+    let (p, _) = common::parse(&common::free_knee_kick().to_string(), "rehab_knee.json");
     let mut s = setup(&p, &file).unwrap();
     s.spec.technique = technique;
     s.spec.target_thrust = thrust;
