@@ -155,17 +155,13 @@ fn the_operated_knee_is_designed_within_its_strength_per_direction() {
     assert!((th - 2.0).abs() < 1e-9 && (to / th - f).abs() < 1e-9);
 }
 
-#[test]
-fn the_programme_load_rises_at_each_stage_change_and_never_falls() {
-    let out = common::temp_dir("strength", "programme");
-    let mut p: Value = serde_json::from_str(
-        &std::fs::read_to_string(common::manifest("problems/rehab_knee_programme.json")).unwrap(),
-    )
-    .unwrap();
-    // weeks 1, 2, 5, 6, 8: each stage and both sides of each change
+/// Run the programme `p` at weeks 1, 2, 5, 6, 8 (each stage and both sides
+/// of each change; 20 samples) into `out`: the per-week rows of
+/// programme.json and programme.html.
+fn run_programme(mut p: Value, out: &Path) -> (Vec<Value>, String) {
     p["rehab"]["weeks"] = serde_json::json!({"list": [1, 2, 5, 6, 8]});
     p["rehab"]["uncertainty"]["samples"] = 20.into();
-    std::fs::create_dir_all(&out).unwrap();
+    std::fs::create_dir_all(out).unwrap();
     let file = out.join("programme.json.in");
     std::fs::write(&file, p.to_string()).unwrap();
     let st = run(&file, &out.join("run"), "30");
@@ -177,24 +173,54 @@ fn the_programme_load_rises_at_each_stage_change_and_never_falls() {
     let rows: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run/programme.json")).unwrap())
             .unwrap();
-    let load: Vec<(f64, f64)> = rows
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            (
-                r["week"].as_f64().unwrap(),
-                r["target_thrust_n"].as_f64().unwrap(),
-            )
-        })
-        .collect();
+    assert!(out.join("run/programme_load.svg").exists());
+    let html = std::fs::read_to_string(out.join("run/programme.html")).unwrap();
+    assert!(html.contains("<svg"));
+    (rows.as_array().unwrap().clone(), html)
+}
+
+/// A load per week that rises at the TKA protocol's stage changes (weeks 2
+/// and 6) and never falls, the same within a stage.
+fn rises_at_each_stage_change(load: &[(f64, f64)]) {
     assert_eq!(load.len(), 5);
     assert!(load.windows(2).all(|w| w[1].1 >= w[0].1), "{load:?}");
-    // stage changes of the TKA protocol at weeks 2 and 6: the load rises there
     let at = |w: f64| load.iter().find(|l| l.0 == w).unwrap().1;
     assert!(at(2.0) > at(1.0) && at(6.0) > at(5.0), "{load:?}");
     assert_eq!((at(2.0), at(8.0)), (at(5.0), at(6.0)));
-    let html = std::fs::read_to_string(out.join("run/programme.html")).unwrap();
-    assert!(html.contains("load: thrust target, both legs (N)") && html.contains("<svg"));
-    assert!(out.join("run/programme_load.svg").exists());
+}
+
+/// The shipped programme (a taught kick sized by its hip arc) and the free
+/// 4 N programme: the hip arc asked, or the thrust target, rises at each
+/// stage change and never falls, to the programme's own figure from week
+/// 6; programme.html shows it in a table and a figure.
+#[test]
+fn the_programme_load_rises_at_each_stage_change_and_never_falls() {
+    let out = common::temp_dir("strength", "programme");
+    let path = common::manifest("problems/rehab_knee_programme.json");
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let arc = p["rehab"]["kick"]["hip_arc"].as_f64().unwrap();
+    let (rows, html) = run_programme(p, &out.join("taught"));
+    let num = |r: &Value, k: &str| r[k].as_f64().unwrap();
+    let load: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (num(r, "week"), num(r, "hip_arc_deg")))
+        .collect();
+    rises_at_each_stage_change(&load);
+    assert_eq!(load[4].1, arc, "{load:?}");
+    assert!(rows.iter().all(|r| num(r, "target_thrust_n") == 0.0));
+    assert!(html.contains("load: hip arc asked, healthy leg (deg)"));
+
+    let mut free = common::free_knee_kick();
+    free["name"] = "rehab_knee_programme".into();
+    let r = free["rehab"].as_object_mut().unwrap();
+    r.remove("week");
+    let (rows, html) = run_programme(free, &out.join("free"));
+    let load: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (num(r, "week"), num(r, "target_thrust_n")))
+        .collect();
+    rises_at_each_stage_change(&load);
+    assert_eq!(load[4].1, 4.0, "{load:?}");
+    assert!(rows.iter().all(|r| r.get("hip_arc_deg").is_none()));
+    assert!(html.contains("load: thrust target, both legs (N)"));
 }

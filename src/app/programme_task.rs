@@ -20,8 +20,42 @@ use rayon::prelude::*;
 use std::path::Path;
 use std::process::ExitCode;
 
-/// The programme's row of one finished week (the operated leg's prescription).
-fn week_row(week: f64, programme_thrust: f64, run: &RehabRun) -> WeekRow {
+/// Where a week's load comes from: its `step`'s fraction of the programme's
+/// thrust target or, for a kick sized by its hip arc (`sized`), of the
+/// programme's hip arc (`programme`: the programme's rehab section).
+fn load_words(
+    step: Option<&crate::clinic::progression::LoadStep>,
+    programme: &crate::spec::rehab::RehabSpec,
+    sized: bool,
+) -> String {
+    let num = crate::clinic::protocol::num;
+    match (step, programme.kick.hip_arc) {
+        (Some(s), Some(a)) if sized => format!(
+            "{:.0}% of the programme's {} deg hip arc ({}: {})",
+            100.0 * s.hip_arc_fraction,
+            num(a),
+            s.status,
+            s.source
+        ),
+        (Some(s), _) => format!(
+            "{:.0}% of the programme's {} N ({}: {})",
+            100.0 * s.thrust_fraction,
+            num(programme.target_thrust),
+            s.status,
+            s.source
+        ),
+        (None, _) => "the programme's target every week (no load steps for this protocol)".into(),
+    }
+}
+
+/// The programme's row of one finished week (the operated leg's
+/// prescription), `sized` its hip arc (deg) if the kick is sized by one.
+fn week_row(
+    week: f64,
+    programme: &crate::spec::rehab::RehabSpec,
+    sized: Option<f64>,
+    run: &RehabRun,
+) -> WeekRow {
     let (r, p) = (&run.report, &run.prescription);
     let o = &p.legs[0];
     let step = crate::clinic::progression::at(&r.protocol, week);
@@ -36,16 +70,8 @@ fn week_row(week: f64, programme_thrust: f64, run: &RehabRun) -> WeekRow {
         peak_torque_nm: [o.peak_torque_nm[0], o.peak_torque_nm[1]],
         mean_power_w: o.mean_power_w,
         target_thrust_n: r.inputs.target_thrust,
-        load: match step {
-            Some(s) => format!(
-                "{:.0}% of the programme's {} N ({}: {})",
-                100.0 * s.thrust_fraction,
-                crate::clinic::protocol::num(programme_thrust),
-                s.status,
-                s.source
-            ),
-            None => "the programme's target every week (no load steps for this protocol)".into(),
-        },
+        hip_arc_deg: sized,
+        load: load_words(step.as_ref(), programme, sized.is_some()),
         thrust_n: p.legs.iter().map(|l| l.thrust_n).sum(),
         verdict: r.verdict.headline(),
         safe: r.safe,
@@ -72,7 +98,10 @@ fn design_key(s: &RehabSetup) -> String {
 /// the programme, exit 0 only if every week's verdict is SAFE.
 pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
     problem.check_name(file)?;
-    let programme_thrust = problem.rehab.as_ref().map_or(0.0, |r| r.target_thrust);
+    let programme = problem
+        .rehab
+        .as_ref()
+        .expect("a programme is a rehab problem");
     let weeks = programme_weeks(problem, file)?;
     let setups = weeks
         .iter()
@@ -105,8 +134,8 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
         })
         .collect();
     let mut rows = Vec::new();
-    for (r, (w, _)) in runs.into_iter().zip(&weeks) {
-        rows.push(week_row(*w, programme_thrust, &r?));
+    for ((r, (w, _)), s) in runs.into_iter().zip(&weeks).zip(&setups) {
+        rows.push(week_row(*w, programme, s.spec.sized_hip_arc(), &r?));
     }
     write_programme(problem, &rows, distinct.len(), out)?;
     Ok(if rows.iter().all(|r| r.safe) {

@@ -1,6 +1,6 @@
 //! The load of a rehab programme per protocol stage
-//! (`data/load_progression.csv`): each week's thrust target is the
-//! problem's times the fraction of the week's row.
+//! (`data/load_progression.csv`): each week's thrust target, and a taught
+//! kick's hip arc, is the problem's times the fraction of the week's row.
 
 use super::dose::csv_fields;
 use serde::Serialize;
@@ -17,6 +17,8 @@ pub struct LoadStep {
     pub weeks: [f64; 2],
     /// The week's thrust target over the problem's.
     pub thrust_fraction: f64,
+    /// The week's hip arc (`rehab.kick.hip_arc`) over the problem's.
+    pub hip_arc_fraction: f64,
     /// The stage in words.
     pub stage: String,
     /// The source, or why there is none.
@@ -36,9 +38,10 @@ fn step(line: &str) -> Option<LoadStep> {
         protocol: f.first()?.clone(),
         weeks: [week(1)?, week(2)?],
         thrust_fraction: f.get(3)?.trim().parse().ok()?,
-        stage: f.get(4)?.clone(),
-        source: f.get(5)?.clone(),
-        status: f.get(6)?.clone(),
+        hip_arc_fraction: f.get(4)?.trim().parse().ok()?,
+        stage: f.get(5)?.clone(),
+        source: f.get(6)?.clone(),
+        status: f.get(7)?.clone(),
     })
 }
 
@@ -76,6 +79,10 @@ mod tests {
         assert!(s
             .windows(2)
             .all(|w| w[1].thrust_fraction > w[0].thrust_fraction));
+        assert!(s
+            .windows(2)
+            .all(|w| w[1].hip_arc_fraction > w[0].hip_arc_fraction));
+        assert_eq!(at("tka", 12.0).unwrap().hip_arc_fraction, 1.0);
         assert!(at("acl", 3.0).is_none());
     }
 }

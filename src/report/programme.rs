@@ -30,6 +30,11 @@ pub struct WeekRow {
     pub mean_power_w: f64,
     /// The week's prescribed load: both legs' thrust target (N).
     pub target_thrust_n: f64,
+    /// For a kick at the wall sized by its hip arc, the week's load instead:
+    /// the healthy leg's hip arc asked (deg; the operated leg's is its
+    /// strength fraction of it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hip_arc_deg: Option<f64>,
     /// Where the week's load comes from, in words.
     pub load: String,
     /// Both legs' thrust (N).
@@ -52,7 +57,10 @@ fn cells(r: &WeekRow) -> [String; 10] {
     let a = |i: usize| format!("{:.0} to {:.0}", r.arcs_deg[i][0], r.arcs_deg[i][1]);
     [
         format!("{}", r.week),
-        format!("{:.1}", r.target_thrust_n),
+        match r.hip_arc_deg {
+            Some(a) => format!("{a:.1}"),
+            None => format!("{:.1}", r.target_thrust_n),
+        },
         format!(
             "hip {}, knee {}, ankle {}",
             range(r.allowed.get(0)),
@@ -69,7 +77,7 @@ fn cells(r: &WeekRow) -> [String; 10] {
     ]
 }
 
-/// Column heads of the programme table.
+/// Column heads of the programme table; the load's is [`load_head`].
 const HEADS: [&str; 10] = [
     "week",
     "load: thrust target, both legs (N)",
@@ -82,6 +90,24 @@ const HEADS: [&str; 10] = [
     "thrust, both legs (N)",
     "verdict",
 ];
+
+/// The load column's head of a kick sized by its hip arc.
+const SIZED_LOAD_HEAD: &str = "load: hip arc asked, healthy leg (deg)";
+
+/// The programme table's heads for `rows`: the load is the thrust target,
+/// or the hip arc asked when every week's kick is sized by it.
+fn heads(rows: &[WeekRow]) -> [&'static str; 10] {
+    let mut h = HEADS;
+    if sized(rows) {
+        h[1] = SIZED_LOAD_HEAD;
+    }
+    h
+}
+
+/// Every week's kick is sized by its hip arc.
+fn sized(rows: &[WeekRow]) -> bool {
+    !rows.is_empty() && rows.iter().all(|r| r.hip_arc_deg.is_some())
+}
 
 /// What the programme's load follows, and how many weeks were designed.
 fn load_words(rows: &[WeekRow], designs: usize) -> String {
@@ -117,7 +143,7 @@ pub fn markdown(name: &str, rows: &[WeekRow], designs: usize) -> String {
     m.push_str(&format!("{}\n\n", load_words(rows, designs)));
     m.push_str(&format!(
         "| {} |\n|{}\n",
-        HEADS.join(" | "),
+        heads(rows).join(" | "),
         "---|".repeat(HEADS.len())
     ));
     for r in rows {
@@ -163,13 +189,38 @@ fn stage_runs(rows: &[WeekRow]) -> Vec<(String, &str)> {
         .collect()
 }
 
-/// programme_load.svg: per week the thrust target (the load) and the
-/// thrust both legs give, and the operated knee's allowed and prescribed
-/// peak flexion.
+/// The load panel's words (title, axis, the two series) and values: the
+/// thrust target and the thrust both legs give, or for a kick sized by its
+/// hip arc the arc asked of the healthy leg and the operated leg's
+/// prescribed hip arc.
+fn load_series(rows: &[WeekRow]) -> ([&'static str; 4], Vec<f64>, Vec<f64>) {
+    if sized(rows) {
+        let asked = rows.iter().map(|r| r.hip_arc_deg.unwrap_or(f64::NAN));
+        let done = rows.iter().map(|r| r.arcs_deg[0][1] - r.arcs_deg[0][0]);
+        let words = [
+            "load: the hip's arc each kick",
+            "hip arc (deg)",
+            "asked of the healthy leg (the prescribed load)",
+            "operated leg, prescribed",
+        ];
+        return (words, asked.collect(), done.collect());
+    }
+    let words = [
+        "load: thrust of both legs",
+        "thrust (N)",
+        "target (the prescribed load)",
+        "given by the designed kick",
+    ];
+    let target = rows.iter().map(|r| r.target_thrust_n).collect();
+    (words, target, rows.iter().map(|r| r.thrust_n).collect())
+}
+
+/// programme_load.svg: per week the load (the thrust target and the thrust
+/// both legs give, or the hip arc asked and the operated leg's), and the
+/// operated knee's allowed and prescribed peak flexion.
 pub fn load_figure(path: &Path, name: &str, rows: &[WeekRow]) -> Result<(), ReportError> {
     let w: Vec<f64> = rows.iter().map(|r| r.week).collect();
-    let target: Vec<f64> = rows.iter().map(|r| r.target_thrust_n).collect();
-    let given: Vec<f64> = rows.iter().map(|r| r.thrust_n).collect();
+    let (first, target, given) = load_series(rows);
     let allowed: Vec<f64> = rows
         .iter()
         .map(|r| r.allowed.get(1).map_or(f64::NAN, |k| k[1]))
@@ -177,16 +228,16 @@ pub fn load_figure(path: &Path, name: &str, rows: &[WeekRow]) -> Result<(), Repo
     let knee: Vec<f64> = rows.iter().map(|r| r.arcs_deg[1][1]).collect();
     let panels = [
         Panel {
-            title: "load: thrust of both legs",
-            y_label: "thrust (N)",
+            title: first[0],
+            y_label: first[1],
             series: vec![
                 Series {
-                    name: "target (the prescribed load)",
+                    name: first[2],
                     x: &w,
                     y: &target,
                 },
                 Series {
-                    name: "given by the designed kick",
+                    name: first[3],
                     x: &w,
                     y: &given,
                 },
@@ -242,7 +293,7 @@ fn html_page(name: &str, rows: &[WeekRow], designs: usize, svg: &str) -> String 
         esc(name),
         rows.len()
     ));
-    for head in HEADS {
+    for head in heads(rows) {
         h.push_str(&format!("<th>{}</th>", esc(head)));
     }
     h.push_str("</tr>\n");

@@ -1054,6 +1054,7 @@ pub fn programme_weeks(
         r.week = Some(w);
         if let Some(step) = crate::clinic::progression::at(&r.protocol, w) {
             r.target_thrust = spec.target_thrust * step.thrust_fraction;
+            r.kick.hip_arc = spec.kick.hip_arc.map(|a| a * step.hip_arc_fraction);
         }
         setup(&p, file).map_err(|mut e| {
             e.message = format!("programme week {w}: {}", e.message);
