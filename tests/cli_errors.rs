@@ -1127,7 +1127,9 @@ fn an_angle_row_past_the_mesh_is_refused() {
 #[test]
 fn a_hip_arc_without_the_taught_technique_is_refused() {
     let sb = Sandbox::new("hip-arc");
+    // rehab_knee without its technique: the default, "free"
     let p = variant(&sb, "problem.json", shipped("rehab_knee.json"), |v| {
+        v["rehab"].as_object_mut().unwrap().remove("technique");
         v["rehab"]["kick"]["hip_arc"] = json!(15)
     });
     assert_rejected(&sb, &p, &p, &["rehab.kick.hip_arc", "taught"]);
