@@ -42,6 +42,20 @@ pub fn var(p: usize, off: usize, i: usize) -> usize {
     var_of(DOF, p, off, i)
 }
 
+/// `sum_j lambda_j tau_j + c thrust`.
+fn weighted<T: num_dual::DualNum<f64> + Copy>(
+    tau: &[T; DOF],
+    thrust: T,
+    lambda: &[f64],
+    c: f64,
+) -> T {
+    let mut f = thrust * c;
+    for (t, &l) in tau.iter().zip(lambda) {
+        f += *t * l;
+    }
+    f
+}
+
 /// Bounds per coordinate, infinite where absent.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Range3d {
@@ -259,22 +273,56 @@ impl Collocation3d {
         (std::array::from_fn(|j| grad(&tau[j])), grad(&thrust))
     }
 
-    /// Hessian of `sum_j lambda_j ID_j + c F_x` in the state entries, one pass.
+    /// Hessian of `sum_j lambda_j ID_j + c F_x` in the state entries. The
+    /// function is linear in the accelerations: its `(q, q')` block comes
+    /// from one pass of second-order duals over those 14 entries, its
+    /// `(q, q'')` block from the angle gradients of `f(q'' + e_k) - f(q'')`
+    /// (exact for a linear function), its `(q', q'')` and `(q'', q'')`
+    /// blocks are zero (the mass matrix depends on the angles only).
     fn state_hessian(&self, s: &[f64; NX], lambda: &[f64], c: f64) -> DMatrix<f64> {
-        let d: [Dual2SVec64<NX>; NX] = std::array::from_fn(|i| {
-            Dual2SVec64::new(
+        const NQV: usize = 2 * DOF;
+        let d: [Dual2SVec64<NQV>; NX] = std::array::from_fn(|i| match i {
+            i if i < NQV => Dual2SVec64::new(
                 s[i],
-                Derivative::derivative_generic(U1, Const::<NX>, i),
+                Derivative::derivative_generic(U1, Const::<NQV>, i),
                 Derivative::none(),
-            )
+            ),
+            _ => Dual2SVec64::from(s[i]),
         });
         let (tau, thrust) = self.evaluate(&d);
-        let mut f = thrust * c;
-        for (t, &l) in tau.iter().zip(lambda) {
-            f += *t * l;
+        let h = weighted(&tau, thrust, lambda, c)
+            .v2
+            .unwrap_generic(Const::<NQV>, Const::<NQV>);
+        let mut out = DMatrix::zeros(NX, NX);
+        for i in 0..NQV {
+            for j in 0..NQV {
+                out[(i, j)] = 0.5 * (h[(i, j)] + h[(j, i)]);
+            }
         }
-        let h = f.v2.unwrap_generic(Const::<NX>, Const::<NX>);
-        DMatrix::from_fn(NX, NX, |i, j| 0.5 * (h[(i, j)] + h[(j, i)]))
+        // angle gradient of f with the accelerations shifted by e_k
+        let angle_gradient = |shift: Option<usize>| -> [f64; DOF] {
+            let d: [DualSVec64<DOF>; NX] = std::array::from_fn(|i| match i {
+                i if i < DOF => {
+                    DualSVec64::new(s[i], Derivative::derivative_generic(Const::<DOF>, U1, i))
+                }
+                i => DualSVec64::from(s[i] + if Some(i - A) == shift { 1.0 } else { 0.0 }),
+            });
+            let (tau, thrust) = self.evaluate(&d);
+            let g = weighted(&tau, thrust, lambda, c)
+                .eps
+                .unwrap_generic(Const::<DOF>, U1);
+            std::array::from_fn(|i| g[i])
+        };
+        let g0 = angle_gradient(None);
+        for k in 0..DOF {
+            let gk = angle_gradient(Some(k));
+            for i in 0..DOF {
+                let v = gk[i] - g0[i];
+                out[(Q + i, A + k)] = v;
+                out[(A + k, Q + i)] = v;
+            }
+        }
+        out
     }
 
     /// The Lagrangian's weight on the mean thrust: its row's multiplier.
@@ -504,10 +552,12 @@ impl Nlp for Collocation3d {
         &self.hess_pattern
     }
     fn hessian_values(&self, x: &[f64], lambda: &[f64], model: HessianModel, vals: &mut [f64]) {
+        use rayon::prelude::*;
         let mu = self.thrust_multiplier(lambda);
-        let mut k = 0;
-        for p in 0..self.num_points() {
-            let block = match model {
+        // the points' blocks are independent: one task each
+        let blocks: Vec<DMatrix<f64>> = (0..self.num_points())
+            .into_par_iter()
+            .map(|p| match model {
                 HessianModel::GaussNewton => DMatrix::zeros(NX, NX),
                 _ => {
                     let lam = &lambda[p * DOF..(p + 1) * DOF];
@@ -518,7 +568,10 @@ impl Nlp for Collocation3d {
                         _ => h,
                     }
                 }
-            };
+            })
+            .collect();
+        let mut k = 0;
+        for (p, block) in blocks.iter().enumerate() {
             for c in 0..NX {
                 for r in 0..=c {
                     vals[k] = block[(r, c)];
