@@ -7,7 +7,9 @@
 //! equalities eliminated, with our solution (for
 //! `scripts/hpipm_stage_qp.py`). `TOL=t` sets both solvers' gap tolerance
 //! and ours' feasibility tolerance, `REF=t` runs Clarabel with its
-//! reference settings ([`QpSubproblem::set_reference_accuracy`]).
+//! reference settings ([`QpSubproblem::set_reference_accuracy`]),
+//! `REF2=t` a second Clarabel at reference tolerance `t` beside it (how
+//! far Clarabel's own step moves with its tolerance).
 
 use std::path::Path;
 use std::time::Instant;
@@ -178,6 +180,24 @@ fn main() {
             .zip(ds)
             .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
         let sc = dc.iter().fold(1.0f64, |a, x| a.max(x.abs()));
+        // REF2=t: a second Clarabel at reference tolerance t beside the first
+        if let Some(t) = std::env::var("REF2")
+            .ok()
+            .and_then(|t| t.parse::<f64>().ok())
+        {
+            let mut c2 = QpSubproblem::new(nlp, &v.pattern, false, 0.0).expect("Clarabel QP");
+            c2.set_reference_accuracy(t);
+            let o2 = c2.solve(nlp, &v.g, &v.c, &v.jac, &v.h, reg);
+            let (d2, _) = step(&o2).expect("Clarabel solves");
+            let dd = dc
+                .iter()
+                .zip(d2)
+                .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+            println!(
+                "  Clarabel at reference tolerance {t:e}: its step {dd:.1e} from the first's; KKT {:?}",
+                kkt(nlp, &v, reg, d2, lambda(&o2))
+            );
+        }
         let ri = oi.as_ref().map(|o| o.iterations).unwrap_or(0);
         println!(
             "{bench} {} N={n} {label} QP ({} vars, {} stages, ns {} nu {} (reduced), {} global rows): structured {:.3} ms ({is} its; interior point alone {:.3} ms, {:.3} ms per iteration), Clarabel {:.3} ms ({ic} its); |dd|/max(1,|d|) {:.1e}",

@@ -44,6 +44,16 @@ pub struct BoundsStep {
     pub zu: DVector<f64>,
 }
 
+impl BoundsStep {
+    /// `self += s`.
+    pub fn add(&mut self, s: &BoundsStep) {
+        self.tl += &s.tl;
+        self.zl += &s.zl;
+        self.tu += &s.tu;
+        self.zu += &s.zu;
+    }
+}
+
 /// The complementarity residuals `(R_cl, R_cu)` of a Newton system.
 pub type Compl = (DVector<f64>, DVector<f64>);
 
@@ -225,6 +235,30 @@ impl Bounds {
                 .sum::<f64>()
         };
         f(&self.tl, &self.zl, &s.tl, &s.zl) + f(&self.tu, &self.zu, &s.tu, &s.zu)
+    }
+
+    /// The Newton equations' left-hand sides at a direction `s` of the
+    /// slacks and duals and `dr` of the row values, on the finite sides:
+    /// the primal residuals' change `(dr - dt_l, -dr - dt_u)` and the
+    /// complementarity's `(z_l dt_l + t_l dz_l, z_u dt_u + t_u dz_u)`.
+    pub fn linear_parts(
+        &self,
+        dr: &DVector<f64>,
+        s: &BoundsStep,
+    ) -> ((DVector<f64>, DVector<f64>), Compl) {
+        let n = self.len();
+        let side = |b: &DVector<f64>, f: &dyn Fn(usize) -> f64| {
+            DVector::from_fn(n, |i, _| if b[i].is_finite() { f(i) } else { 0.0 })
+        };
+        let primal = (
+            side(&self.lo, &|i| dr[i] - s.tl[i]),
+            side(&self.hi, &|i| -dr[i] - s.tu[i]),
+        );
+        let compl = (
+            side(&self.lo, &|i| self.zl[i] * s.tl[i] + self.tl[i] * s.zl[i]),
+            side(&self.hi, &|i| self.zu[i] * s.tu[i] + self.tu[i] * s.zu[i]),
+        );
+        (primal, compl)
     }
 
     /// Take the step `a s`.

@@ -17,6 +17,17 @@ use super::reduce;
 use super::riccati::{Factor, KktRhs, KktSolution, StageQp};
 use nalgebra::{DMatrix, DVector};
 
+/// Iterative refinement steps of a Newton direction at most.
+const REFINEMENT_STEPS: usize = 2;
+
+/// A direction is refined while what it leaves of its Newton system
+/// exceeds this fraction of the termination tolerances.
+const REFINEMENT_FRACTION: f64 = 0.1;
+
+/// Directions are refined once both residuals are within this factor of
+/// their tolerances.
+const REFINEMENT_FROM: f64 = 100.0;
+
 /// Tolerances and limits of the interior point.
 #[derive(Debug, Clone, Copy)]
 pub struct IpmSettings {
@@ -396,7 +407,121 @@ fn direction(
     }
 }
 
+/// `(a, b) + (c, d)` of two pairs of vectors.
+fn add_pair(
+    a: &(DVector<f64>, DVector<f64>),
+    b: &(DVector<f64>, DVector<f64>),
+) -> (DVector<f64>, DVector<f64>) {
+    (&a.0 + &b.0, &a.1 + &b.1)
+}
+
+/// What a direction `dir` leaves of its Newton system `J dir = -res` (the
+/// complementarity rows `z dt + t dz = -rc`): `res + J dir` and `rc + z dt
+/// + t dz`, computed on the unreduced system (the rows' slacks and duals
+/// apart, with the true Hessians and rows instead of the factorised
+/// `H + D' Sigma D`).
+fn newton_residuals(
+    qp: &StageQp,
+    it: &Iterate,
+    (res, rc, rcg): (&Residuals, &[Compl], &Compl),
+    dir: &Direction,
+) -> (Residuals, Vec<Compl>, Compl) {
+    let n = qp.stages.len();
+    let dz = &dir.x.z;
+    let (mut d, mut dynamics, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (k, st) in qp.stages.iter().enumerate() {
+        let step = &dir.b[k];
+        let mut r = &res.d[k] + &st.h * &dz[k];
+        r.gemv_tr(1.0, &st.ineq, &(&step.zu - &step.zl), 1.0);
+        if k + 1 < n {
+            r.gemv_tr(1.0, &st.dynamics, &dir.x.pi[k], 1.0);
+            let next = &res.dynamics[k] + &st.dynamics * &dz[k];
+            dynamics.push(next - dz[k + 1].rows(0, qp.stages[k + 1].ns));
+        }
+        if k > 0 {
+            let mut s = r.rows_mut(0, st.ns);
+            s -= &dir.x.pi[k - 1];
+        }
+        d.push(r);
+        let (bp, bc) = it.b[k].linear_parts(&(&st.ineq * &dz[k]), step);
+        b.push(add_pair(&res.b[k], &bp));
+        c.push(add_pair(&rc[k], &bc));
+    }
+    for (r, row) in qp.global.iter().enumerate() {
+        for (k, a) in &row.terms {
+            d[*k].axpy(dir.mu[r], a, 1.0);
+        }
+    }
+    let ng = qp.global.len();
+    let dgm = &dir.gb.zu - &dir.gb.zl;
+    let y = DVector::from_fn(ng, |r, _| {
+        if is_eq(qp, r) {
+            0.0
+        } else {
+            res.y[r] + dgm[r] - dir.mu[r]
+        }
+    });
+    let g = DVector::from_fn(ng, |r, _| res.g[r] + qp.global[r].value(dz) - dir.y[r]);
+    let (gp, gc) = it.gb.linear_parts(&dir.y, &dir.gb);
+    let out = Residuals {
+        d,
+        y,
+        dynamics,
+        eq: res.eq.clone(),
+        g,
+        b,
+        gb: add_pair(&res.gb, &gp),
+        dual_terms: res.dual_terms,
+    };
+    (out, c, add_pair(rcg, &gc))
+}
+
+/// The Newton direction of [`direction`], refined by at most
+/// [`REFINEMENT_STEPS`] steps of iterative refinement on the unreduced
+/// system ([`newton_residuals`]) while what it leaves of its Newton
+/// system exceeds [`REFINEMENT_FRACTION`] of the termination tolerances
+/// `tol` (primal, dual): near the solution `Sigma` of the active rows
+/// reaches 1e20 and more, and the factorised system's round-off would
+/// otherwise hold the dual residual at up to 1e-8 of the multipliers'
+/// size, above the tolerance (measured on the kick design's and B1's
+/// last QPs: docs/optimiser.md).
+fn refined_direction(
+    qp: &StageQp,
+    it: &Iterate,
+    (res, tol): (&Residuals, (f64, f64)),
+    factor: &mut Factor,
+    nw: &Newton,
+    (rc, rcg): (&[Compl], &Compl),
+) -> Direction {
+    let mut dir = direction(qp, it, res, factor, nw, rc, rcg);
+    if res.primal() > REFINEMENT_FROM * tol.0 || res.dual() > REFINEMENT_FROM * tol.1 {
+        // far from the tolerances the direction's round-off is far below
+        // the residuals it reduces
+        return dir;
+    }
+    for _ in 0..REFINEMENT_STEPS {
+        let (r, c, cg) = newton_residuals(qp, it, (res, rc, rcg), &dir);
+        if r.primal() <= REFINEMENT_FRACTION * tol.0 && r.dual() <= REFINEMENT_FRACTION * tol.1 {
+            break;
+        }
+        let corr = direction(qp, it, &r, factor, nw, &c, &cg);
+        dir.add(&corr);
+    }
+    dir
+}
+
 impl Direction {
+    /// `self += o`.
+    fn add(&mut self, o: &Direction) {
+        self.x.axpy(1.0, &o.x);
+        self.mu += &o.mu;
+        self.y += &o.y;
+        for (s, t) in self.b.iter_mut().zip(&o.b) {
+            s.add(t);
+        }
+        self.gb.add(&o.gb);
+    }
+
     fn max_step(&self, it: &Iterate) -> f64 {
         it.b.iter()
             .zip(&self.b)
@@ -436,18 +561,21 @@ impl Iterate {
     }
 }
 
-/// One predictor-corrector step.
+/// One predictor-corrector step; the corrector's direction refined
+/// against the termination tolerances `tol` (primal, dual), the
+/// predictor's (which only sets the centring) not.
 fn iterate(
     qp: &StageQp,
     nz: &RowNonzeros,
     factor: &mut Factor,
     it: &mut Iterate,
-    res: &Residuals,
+    (res, tol): (&Residuals, (f64, f64)),
 ) -> Result<(), String> {
     let nw = newton(qp, nz, it, factor)?;
     let (comp, m) = it.complementarity();
     let rc: Vec<Compl> = it.b.iter().map(|b| b.affine_compl()).collect();
-    let aff = direction(qp, it, res, factor, &nw, &rc, &it.gb.affine_compl());
+    let rcg = it.gb.affine_compl();
+    let aff = direction(qp, it, res, factor, &nw, &rc, &rcg);
     if m == 0 {
         it.update(&aff, 1.0);
         return Ok(());
@@ -462,7 +590,7 @@ fn iterate(
             .map(|(b, s)| b.corrector_compl(s, sigma_mu))
             .collect();
     let rcg = it.gb.corrector_compl(&aff.gb, sigma_mu);
-    let dir = direction(qp, it, res, factor, &nw, &rc, &rcg);
+    let dir = refined_direction(qp, it, (res, tol), factor, &nw, (&rc, &rcg));
     let a = (TO_BOUNDARY * dir.max_step(it)).min(1.0);
     it.update(&dir, a);
     Ok(())
@@ -497,7 +625,8 @@ pub fn solve_reduced(qp: &StageQp, s: &IpmSettings) -> Result<IpmSolution, Strin
         if k == s.max_iterations {
             break;
         }
-        iterate(qp, &nz, &mut factor, &mut it, &res)?;
+        let tol = (s.tol_feas * ps, s.tol_feas * ds);
+        iterate(qp, &nz, &mut factor, &mut it, (&res, tol))?;
     }
     Err(format!(
         "structured QP: iteration limit {} reached",
