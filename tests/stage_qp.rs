@@ -169,20 +169,22 @@ fn checked_run(t: &Transcribed) -> (swimleg::sqp::SqpResult, QpComparison) {
 /// Every plain QP of SQP runs on B1 (both schemes, N = 25; and
 /// Hermite-Simpson N = 100), B2 (Hermite-Simpson N = 25 and 100) and the
 /// kick design (Hermite-Simpson N = 50) solved by the structured QP (which
-/// the run uses) and by Clarabel. Asserted: each run converges on the structured QP without a
-/// fallback to Clarabel, to the objective of the run on Clarabel (1e-8),
-/// and the QPs solved by both at the tight gap tolerance have the same
-/// objective (1e-8). Printed, not asserted: the steps' and multipliers'
-/// differences (measured 2.7e-8 to 7.6e-5 in the step, max norm relative
-/// to max(1, |Clarabel's step|), largest at N = 100; neither solution is
-/// exact to that level: `examples/stage_qp_bench` measures Clarabel's
-/// complementarity `|lambda| * gap` at 5e-9..1.6e-8 and the structured
-/// QP's stationarity at up to 2.6e-8 on these problems' QPs, and a
-/// weakly active row moves the step by about the square root of that),
-/// and the QPs the structured QP fails at
-/// the tight tolerance (Cholesky of the Riccati recursion's input
-/// Hessian, indefinite by round-off when `Sigma` of the active rows
-/// reaches 1e20 and more), which the SQP itself never asks for.
+/// the run uses, at the tight gap tolerance for the comparison) and by
+/// Clarabel at its reference accuracy (`qp::REFERENCE_TOL`, iterative
+/// refinement on). Asserted: each run converges on the structured QP
+/// without a fallback to Clarabel, to the objective of the run on
+/// Clarabel (1e-8), and the QPs solved by both have the same objective
+/// (1e-8). Printed, not asserted: the steps' and multipliers' differences
+/// and how many QPs' steps agree to 1e-8 (measured: 3 of 6, 1 of 6, 0 of
+/// 2, 0 of 6, 0 of 2, 4 of 10; the largest differences 3.4e-7 .. 2.9e-5,
+/// relative to max(1, |Clarabel's step|)). Neither solution is that
+/// exact on these QPs, whose active sets hold many nearly dependent rows
+/// (a joint's limit at the nodes and the Hermite-Simpson midpoints along
+/// a stretch where it binds): Clarabel's own step moves by 1e-7 .. 2e-6
+/// between its tolerances 1e-14 and 1e-15 (`examples/stage_qp_bench`
+/// with `REF=1e-14 REF2=1e-15`), and B1's and B2's first QPs move by
+/// 1.3e-8 and 3.1e-7 when the Jacobian and Hessian move by one unit in
+/// the last place; docs/optimiser.md has the measurements.
 #[test]
 fn every_sqp_qp_agrees_with_clarabel() {
     for (name, scheme, n) in [
@@ -216,5 +218,9 @@ fn every_sqp_qp_agrees_with_clarabel() {
         assert!(dj <= 1e-8 * reference.objective.abs().max(1.0), "{dj}");
         assert!(c.qps > 0);
         assert!(c.objective <= 1e-8, "{}", c.objective);
+        eprintln!(
+            "  steps agreeing to 1e-8: {} of {} QPs compared",
+            c.steps_agreeing, c.qps
+        );
     }
 }

@@ -479,6 +479,9 @@ struct Solver<'a> {
     /// settings ask for it).
     stage_qp: Option<StageSubproblem>,
     qp_use: QpUse,
+    /// Clarabel at [`qp::REFERENCE_TOL`], the reference of
+    /// [`SqpSettings::check_structured_qps`].
+    reference_qp: Option<QpSubproblem>,
     /// The plain QPs' current duality-gap tolerance.
     gap_tol: f64,
     elastic_qp: Option<QpSubproblem>,
@@ -614,9 +617,16 @@ impl<'a> Solver<'a> {
         };
         let stage_qp = stage_subproblem(nlp, &s, augmented.is_some(), &qp_pattern);
         let mut qp_use = QpUse::clarabel();
+        let mut reference_qp = None;
         if stage_qp.is_some() {
             qp_use.solver = QpSolver::Structured;
             qp_use.check = s.check_structured_qps.then(QpComparison::default);
+            if s.check_structured_qps {
+                let mut r = QpSubproblem::relaxed(nlp, &qp_pattern, &e.c)
+                    .expect("built as the plain QP just was");
+                r.set_reference_accuracy(qp::REFERENCE_TOL);
+                reference_qp = Some(r);
+            }
         }
         let nh = nlp.hessian_pattern().len();
         Ok(Self {
@@ -636,6 +646,7 @@ impl<'a> Solver<'a> {
             qp,
             stage_qp,
             qp_use,
+            reference_qp,
             gap_tol: qp::GAP_TOL_TIGHT,
             elastic_qp: None,
             eqp: EqpSolver::new(nlp, s.inertia),
@@ -1002,9 +1013,11 @@ impl<'a> Solver<'a> {
 
     /// Solve the plain QP at `c` by Clarabel too (outside the QP time) at
     /// the same gap tolerance `gap_tol`, for its time beside ours
-    /// (`seconds`); then both at [`qp::GAP_TOL_TIGHT`], whose solutions
+    /// (`seconds`); then ours at [`qp::GAP_TOL_TIGHT`] and Clarabel at
+    /// its reference accuracy ([`qp::REFERENCE_TOL`]), whose solutions
     /// are compared (at a looser tolerance each solver stops at its own
-    /// point inside it).
+    /// point inside it, and Clarabel's own step moves by up to 1e-4
+    /// between its SQP settings and the reference's).
     fn check_against_clarabel(&mut self, c: &[f64], gap_tol: f64, seconds: f64) {
         let nlp = self.nlp;
         let (e, hess, reg) = (&self.e, &self.qp_hess, self.reg);
@@ -1014,11 +1027,10 @@ impl<'a> Solver<'a> {
         );
         let mut theirs = 0.0;
         let timing = timed(&mut theirs, || qp.solve(nlp, &e.g, c, &e.jac, hess, reg));
-        qp.set_gap_tolerance(qp::GAP_TOL_TIGHT);
+        let rq = self.reference_qp.as_mut().expect("built with the check");
+        let reference = rq.solve(nlp, &e.g, c, &e.jac, hess, reg);
         sq.set_gap_tolerance(qp::GAP_TOL_TIGHT);
-        let reference = qp.solve(nlp, &e.g, c, &e.jac, hess, reg);
         let ours = sq.solve(nlp, &e.g, c, &e.jac, hess, reg);
-        qp.set_gap_tolerance(gap_tol);
         sq.set_gap_tolerance(gap_tol);
         let Some(check) = self.qp_use.check.as_mut() else {
             return;

@@ -93,6 +93,13 @@ pub const RELAX_MARGIN: f64 = 0.25;
 /// default of [`qp_settings`].
 pub const GAP_TOL_TIGHT: f64 = 1e-10;
 
+/// Clarabel's gap and feasibility tolerances as the reference another
+/// solver's QP solutions are compared with
+/// ([`QpSubproblem::set_reference_accuracy`]; its step moves by 1e-7 to
+/// 2e-6 between 1e-14 and 1e-15 on the collocation QPs, and by up to 1e-5
+/// between 1e-12 and 1e-14).
+pub const REFERENCE_TOL: f64 = 1e-14;
+
 /// The duality-gap tolerance the SQP asks for near feasibility, until a
 /// line search fails.
 pub const GAP_TOL_DEFAULT: f64 = 1e-8;

@@ -17,6 +17,8 @@ pub struct QpComparison {
     pub failures: usize,
     /// Step, max norm.
     pub step: f64,
+    /// QPs whose steps agree to [`STEP_AGREEMENT`].
+    pub steps_agreeing: usize,
     /// Objective `1/2 d'Hd + g'd`.
     pub objective: f64,
     /// Multipliers, max norm.
@@ -29,6 +31,10 @@ pub struct QpComparison {
     /// Wall time of Clarabel's solves of the same QPs (s).
     pub clarabel_seconds: f64,
 }
+
+/// The relative step difference two solutions agree to in
+/// [`QpComparison::steps_agreeing`] (issue 34's criterion).
+pub const STEP_AGREEMENT: f64 = 1e-8;
 
 fn inf(v: &[f64]) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
@@ -91,7 +97,9 @@ impl QpComparison {
         let jo = jt(nlp, v.jac, ours.1);
         let jr = jt(nlp, v.jac, reference.1);
         self.qps += 1;
-        self.step = self.step.max(rel_diff(ours.0, reference.0));
+        let step = rel_diff(ours.0, reference.0);
+        self.step = self.step.max(step);
+        self.steps_agreeing += usize::from(step <= STEP_AGREEMENT);
         self.objective = self.objective.max((fo - fr).abs() / fr.abs().max(1.0));
         self.multipliers = self.multipliers.max(rel_diff(ours.1, reference.1));
         self.jt_lambda = self.jt_lambda.max(rel_diff(&jo, &jr));
