@@ -17,6 +17,7 @@ A missing folder, script, package or binary stops it with one line on stderr
 and exit code 2.
 
   python3 scripts/bench_vs_ipopt.py --peers DIR     # B1, B2 (HS, N=100), kick design (HS, N=50)
+  python3 scripts/bench_vs_ipopt.py --peers DIR --qp-solver both   # each row with Clarabel, then the structured QP
   python3 scripts/bench_vs_ipopt.py --peers DIR --grid --Ns 25,50,100 --schemes hs,trap
   python3 scripts/bench_vs_ipopt.py --peers DIR --grid --freqs 1.2,1.6,2.0 --thrusts 2,4   # another grid
   python3 scripts/bench_vs_ipopt.py --summary grid.json   # a grid's summary again, from --json
@@ -33,7 +34,12 @@ turns (`--rounds`, ours then the peer's, each round), so that a drift of the
 machine's speed within the run reaches both; the row gives the medians of
 both times and of the rounds' time ratios, with the ratios' range. The grid
 is the kick design retuned as src/app/kick_grid.rs does (duration 1/f, the
-seeding sinusoid's omega 2 pi f, min_mean_thrust)."""
+seeding sinusoid's omega 2 pi f, min_mean_thrust). `--qp-solver` picks our
+QP solver (the problem's `solver.qp_solver`, written into a copy of the
+problem file beside it for the run): `clarabel` (the problems' own
+setting), `structured` (the Riccati interior point), or `both` (each row
+with Clarabel, then again with the structured QP, in the same run); each
+row says which solver ran, from our output."""
 import argparse
 import importlib.util
 import json
@@ -44,6 +50,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+from contextlib import contextmanager
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PEERS_ENV = 'SWIMLEG_IPOPT_PEERS'
@@ -98,12 +105,33 @@ def set_peers(folder, grid, label):
     PEERS = os.path.abspath(folder)
 
 
+@contextmanager
+def with_qp_solver(problem, qp_solver):
+    """`problem` with `solver.qp_solver` set to `qp_solver`: a copy beside it
+    (relative paths in it still resolve), removed afterwards; the file
+    itself for `clarabel` when it sets nothing."""
+    d = json.load(open(problem))
+    section = d.get('optimize', {}).get('solver', {})
+    if qp_solver == section.get('qp_solver', 'clarabel'):
+        yield problem
+        return
+    d['optimize'].setdefault('solver', {})['qp_solver'] = qp_solver
+    fd, path = tempfile.mkstemp(prefix='.vs_ipopt_', suffix='.json', dir=os.path.dirname(problem))
+    try:
+        with os.fdopen(fd, 'w') as f:
+            json.dump(d, f, indent=1)
+        yield path
+    finally:
+        os.remove(path)
+
+
 def ours(problem, n, scheme):
     with tempfile.TemporaryDirectory(prefix='vs_ipopt_') as d:
         subprocess.run([TOOL, '--problem', problem, '--out', d, '--intervals', str(n),
                         '--transcription', SCHEME[scheme]], capture_output=True, text=True, cwd=ROOT)
         s = json.load(open(os.path.join(d, 'solution.json')))
-    return dict(J=s['objective'], it=s['iterations'], status=s['status'], t=s['solve_seconds'])
+    return dict(J=s['objective'], it=s['iterations'], status=s['status'], t=s['solve_seconds'],
+                qp_solver=s.get('qp', {}).get('solver', 'clarabel'))
 
 
 def ours_repeated(problem, n, scheme, repeats=3):
@@ -114,7 +142,7 @@ def ours_repeated(problem, n, scheme, repeats=3):
                          capture_output=True, text=True, cwd=ROOT).stdout
     r = json.loads(out)
     return dict(J=r['objective'], it=r['iterations'], status=r['status'], t=r['solve_seconds'],
-                qp=statistics.median(r['qp_seconds_each']))
+                qp=statistics.median(r['qp_seconds_each']), qp_solver=r.get('qp_solver', 'clarabel'))
 
 
 def ipopt_bench(name, scheme, n):
@@ -158,7 +186,8 @@ def row(label, scheme, n, a, b, ratios=None):
     ratio = statistics.median(ratios) if ratios else time_ratio(a, b)
     spread = f" ({min(ratios):.2f}-{max(ratios):.2f})" if ratios else ''
     dj = (a['J'] - b['J']) / abs(b['J']) if b['J'] == b['J'] else math.nan
-    print(f"{label:26s} {scheme:4s} {n:4d} | ours {a['it']:4d} it {a['t']:7.3f} s {a['status']:14s} | "
+    label = f"{label} [{a['qp_solver']}]" if 'qp_solver' in a else label
+    print(f"{label:36s} {scheme:4s} {n:4d} | ours {a['it']:4d} it {a['t']:7.3f} s {a['status']:14s} | "
           f"IPOPT {b['it']:4d} it {b['t']:7.3f} s {b['status']:18s} | t ratio {ratio:5.2f}{spread} | "
           f"it ratio {a['it'] / max(b['it'], 1):4.2f} | dJ/J {dj:+.1e}", flush=True)
     return dict(problem=label, scheme=scheme, N=n, ours=a, ipopt=b, time_ratio=ratio,
@@ -173,7 +202,8 @@ def in_turns(label, scheme, n, run_ours, run_peer, rounds):
     r = row(label, scheme, n, a, b, [time_ratio(x, y) for x, y in pairs])
     if 'qp' in a:
         qp = statistics.median(p[0]['qp'] for p in pairs)
-        print(f"{'':26s}      of ours: Clarabel's QP solves {qp:.3f} s, "
+        who = "the structured QP's" if a.get('qp_solver') == 'structured' else "Clarabel's"
+        print(f"{'':26s}      of ours: {who} QP solves {qp:.3f} s, "
               f"{qp / b['t']:.2f} of IPOPT's time", flush=True)
         r['ours_qp_seconds'] = qp
     return r
@@ -228,6 +258,33 @@ def grid_summary(rows):
               f"{r['ours']['it']} against {r['ipopt']['it']}")
 
 
+def three_problems(qp_solver, rounds):
+    """B1 and B2 (HS, N = 100) and the kick design (HS, N = 50), each in
+    turns with the peer, ours on `qp_solver`."""
+    rows = []
+    for name, f in (('B1', 'bench_b1.json'), ('B2', 'bench_b2.json')):
+        with with_qp_solver(os.path.join(ROOT, 'problems', f), qp_solver) as p:
+            rows.append(in_turns(name, 'hs', 100, lambda: ours_repeated(p, 100, 'hs'),
+                                 lambda: ipopt_bench(name, 'hs', 100), rounds))
+    with with_qp_solver(KICK, qp_solver) as p:
+        rows.append(in_turns('kick_freestyle_design', 'hs', 50, lambda: ours(p, 50, 'hs'),
+                             lambda: ipopt_kick(KICK, 50, 'hs'), rounds))
+    return rows
+
+
+def grid_rows(a, qp_solver, folder):
+    """The kick grid's rows, ours on `qp_solver` (problem files in `folder`)."""
+    rows = []
+    for scheme in a.schemes.split(','):
+        for n in [int(v) for v in a.Ns.split(',')]:
+            for freq in [float(v) for v in a.freqs.split(',')]:
+                for thrust in [float(v) for v in a.thrusts.split(',')]:
+                    with with_qp_solver(retuned(freq, thrust, folder), qp_solver) as p:
+                        rows.append(row(f'kick {freq} Hz >= {thrust} N', scheme, n, ours(p, n, scheme),
+                                        ipopt_kick(KICK, n, scheme, freq, thrust)))
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(
         description="swimleg's SQP beside CasADi + IPOPT, in one run. Needs a release build of "
@@ -247,6 +304,9 @@ def main():
     ap.add_argument('--thrusts', default='1.5,3.0,5.0', help="the grid's minimum mean thrusts (N)")
     ap.add_argument('--rounds', type=int, default=3,
                     help='turns of ours then the peer for the three problems (medians)')
+    ap.add_argument('--qp-solver', choices=('clarabel', 'structured', 'both'), default='clarabel',
+                    help="our QP solver (solver.qp_solver): clarabel (default), structured, "
+                         "or both (each row twice, Clarabel then the structured QP)")
     ap.add_argument('--json', help='write the rows here')
     ap.add_argument('--tool', default=TOOL, help='our binary (default target/release/optimize)')
     ap.add_argument('--summary', metavar='JSON',
@@ -260,22 +320,14 @@ def main():
     set_peers(a.peers, a.grid, f"{PEERS_ENV}={a.peers}" if from_env else f"--peers {a.peers}")
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cpus)", flush=True)
     rows = []
+    solvers = ('clarabel', 'structured') if a.qp_solver == 'both' else (a.qp_solver,)
     if not a.grid:
-        for name, f in (('B1', 'bench_b1.json'), ('B2', 'bench_b2.json')):
-            p = os.path.join(ROOT, 'problems', f)
-            rows.append(in_turns(name, 'hs', 100, lambda: ours_repeated(p, 100, 'hs'),
-                                 lambda: ipopt_bench(name, 'hs', 100), a.rounds))
-        rows.append(in_turns('kick_freestyle_design', 'hs', 50, lambda: ours(KICK, 50, 'hs'),
-                             lambda: ipopt_kick(KICK, 50, 'hs'), a.rounds))
+        for qs in solvers:
+            rows += three_problems(qs, a.rounds)
     else:
         with tempfile.TemporaryDirectory(prefix='kick_grid_') as d:
-            for scheme in a.schemes.split(','):
-                for n in [int(v) for v in a.Ns.split(',')]:
-                    for freq in [float(v) for v in a.freqs.split(',')]:
-                        for thrust in [float(v) for v in a.thrusts.split(',')]:
-                            p = retuned(freq, thrust, d)
-                            rows.append(row(f'kick {freq} Hz >= {thrust} N', scheme, n, ours(p, n, scheme),
-                                            ipopt_kick(KICK, n, scheme, freq, thrust)))
+            for qs in solvers:
+                rows += grid_rows(a, qs, d)
     print(f"load average at end: {os.getloadavg()[0]:.2f}", flush=True)
     if a.grid:
         grid_summary(rows)

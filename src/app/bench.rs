@@ -512,15 +512,18 @@ pub struct RepeatedSolve {
     pub row: SolveRow,
     /// Wall time of each solve (s), in order.
     pub solve_seconds_each: Vec<f64>,
-    /// Of each solve's time, Clarabel's QP solves (s).
+    /// Of each solve's time, the QP solves (s): Clarabel's, or the
+    /// structured QP's and its fallbacks' ([`Self::qp_solver`]).
     pub qp_seconds_each: Vec<f64>,
     /// Of each solve's time, the working-set KKT solves (s).
     pub working_set_seconds_each: Vec<f64>,
+    /// The plain QPs' solver (the problem's `solver.qp_solver` where the
+    /// NLP has a stage structure, else Clarabel).
+    pub qp_solver: crate::sqp::QpSolver,
 }
 
 impl RepeatedSolve {
-    /// The median time of Clarabel's QP solves and of the working-set
-    /// solves (s).
+    /// The median time of the QP solves and of the working-set solves (s).
     pub fn median_phases(&self) -> (f64, f64) {
         (
             median(&self.qp_seconds_each),
@@ -575,6 +578,7 @@ pub fn repeated_solve(
         solve_seconds_each: each,
         qp_seconds_each: qp,
         working_set_seconds_each: ws,
+        qp_solver: r.qp.solver,
     })
 }
 
