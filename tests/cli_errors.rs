@@ -1179,6 +1179,33 @@ fn bad_leg3d_sections_are_refused() {
             Box::new(|v| v["leg3d"]["stifness"] = json!({})),
             vec!["leg3d", "stifness"],
         ),
+        (
+            "protocol.json",
+            Box::new(|v| v["leg3d"]["precautions"] = json!({"protocol": "tha_lateral", "week": 8})),
+            vec!["leg3d.precautions.protocol", "tha_posterior"],
+        ),
+        (
+            "week.json",
+            Box::new(|v| {
+                v["leg3d"]["precautions"] = json!({"protocol": "tha_posterior", "week": -3})
+            }),
+            vec!["leg3d.precautions.week", "0 to 104"],
+        ),
+        (
+            "margin.json",
+            Box::new(|v| v["leg3d"]["margin_deg"] = json!(45)),
+            vec!["leg3d.margin_deg", "0 to 10"],
+        ),
+        (
+            "kick.json",
+            Box::new(|v| v["leg3d"]["kick"] = json!("eggbeater")),
+            vec!["leg3d", "eggbeater"],
+        ),
+        (
+            "samples.json",
+            Box::new(|v| v["leg3d"]["uncertainty"] = json!({"samples": 3})),
+            vec!["leg3d.uncertainty", "20 to 1000"],
+        ),
     ];
     for (name, edit, needles) in cases {
         let p = variant(&sb, name, base.clone(), edit);

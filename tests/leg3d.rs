@@ -223,14 +223,14 @@ fn locked_kick_design(scheme: swimleg::ocp::Scheme) {
 fn turned_out_kick(intervals: usize) -> (Collocation3d, Vec<f64>, swimleg::sqp::SqpResult) {
     let (mut prob, file) = common::load("problems/kick3d_turned_out.json");
     prob.optimize.as_mut().unwrap().intervals = intervals;
-    let (p3, planar) = prob
+    let design = prob
         .leg3d
         .as_ref()
         .unwrap()
         .problem3d(&prob, &file)
         .unwrap();
-    let nlp = Collocation3d::new(p3);
-    let r = swimleg::sqp::solve(&nlp, nlp.guess(&planar), &planar.solver);
+    let nlp = Collocation3d::new(design.problem);
+    let r = swimleg::sqp::solve(&nlp, nlp.guess(&design.planar), &design.planar.solver);
     (nlp, r.x.clone(), r)
 }
 
@@ -260,4 +260,52 @@ fn a_3d_optimum_replays_in_the_se3_model() {
     );
     assert!(se3.max_angle_error.0 < 1e-3, "{:?}", se3.max_angle_error);
     assert!(se3.max_angle_error.0 < 1.5 * own.max_angle_error.0 + 1e-5);
+}
+
+/// problems/rehab_hip_breaststroke.json (posterior THA, week 8, the whip
+/// kick): NOT SAFE, exit 1, naming the precaution that forbids the kick's
+/// shape (no internal rotation, Eannucci et al. 2019) in the summary and in
+/// verdict3d.json; the same kick at week 13 (past the precautions) or
+/// after the anterior approach (which forbids external rotation, not
+/// internal) meets no such conflict.
+#[test]
+fn posterior_precautions_forbid_the_breaststroke_kick() {
+    let sb = common::Sandbox::new("leg3d", "breaststroke");
+    let out = sb.path("out");
+    let problem = common::manifest("problems/rehab_hip_breaststroke.json");
+    let run = sb.run(&[
+        "--problem",
+        problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&run.stdout).to_string();
+    assert_eq!(run.status.code(), Some(1), "{text}");
+    assert!(
+        text.contains("NOT SAFE") && text.contains("\"no internal rotation\""),
+        "{text}"
+    );
+    assert!(text.contains("Eannucci"), "{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("verdict3d.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["safe"], false);
+    assert!(v["reasons"][0]
+        .as_str()
+        .unwrap()
+        .contains("hip internal rotation"));
+
+    let (prob, file) = common::load("problems/rehab_hip_breaststroke.json");
+    let conflicts = |protocol: &str, week: f64| {
+        let mut p = prob.clone();
+        let spec = p.leg3d.as_mut().unwrap();
+        let pre = spec.precautions.as_mut().unwrap();
+        pre.protocol = protocol.into();
+        pre.week = week;
+        let spec = p.leg3d.clone().unwrap();
+        spec.problem3d(&p, &file).unwrap().conflicts
+    };
+    assert_eq!(conflicts("tha_posterior", 8.0).len(), 1);
+    assert!(conflicts("tha_posterior", 13.0).is_empty());
+    assert!(conflicts("tha_anterior", 8.0).is_empty());
 }

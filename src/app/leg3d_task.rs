@@ -6,6 +6,7 @@ use super::{plot_err, write_err, AppError};
 use crate::io::results::{write_csv, write_json};
 use crate::leg3d::nlp::{Collocation3d, V};
 use crate::leg3d::replay::{replay, replay_reduced, Replay};
+use crate::leg3d::verdict::{robust_design, MonteCarlo3d};
 use crate::leg3d::{Coordinate, DOF};
 use crate::plot::{stick_strip_axes, Frame};
 use crate::spec::problem::Problem;
@@ -65,21 +66,131 @@ pub struct Solution3d {
     pub tolerance: f64,
     /// Converged and replayed within the tolerance.
     pub verified: bool,
+    /// The verdict, when the problem gives hip precautions.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<Verdict3d>,
 }
 
-/// Run the 3D design and write its files under `out`.
-pub fn run(problem: &Problem, file: &Path, out: &Path) -> Result<Solution3d, AppError> {
+/// A 3D kick's verdict under hip precautions: verdict3d.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct Verdict3d {
+    /// Problem name.
+    pub name: String,
+    /// The kick (`flutter`, `breaststroke`).
+    pub kick: &'static str,
+    /// SAFE: designed, converged, replayed in the SE(3) model within the
+    /// tolerance, and every Monte Carlo leg inside every limit.
+    pub safe: bool,
+    /// Why not, in a clinician's words (empty when safe).
+    pub reasons: Vec<String>,
+    /// The precautions in force, with their sources.
+    pub precautions: Vec<String>,
+    /// The Monte Carlo (absent when the kick could not be designed).
+    pub monte_carlo: Option<MonteCarlo3d>,
+    /// Design rounds (the first and each back-off of the limits a varied
+    /// leg crossed; 0 when the kick could not be designed).
+    pub design_rounds: usize,
+}
+
+/// Run the 3D design and write its files under `out`: the solution (when
+/// the kick could be designed) and, with precautions, the verdict.
+pub fn run(
+    problem: &Problem,
+    file: &Path,
+    out: &Path,
+) -> Result<(Option<Solution3d>, Option<Verdict3d>), AppError> {
     problem.check_name(file)?;
     let spec = problem.leg3d.as_ref().expect("a leg3d section");
-    let (p3, planar) = spec.problem3d(problem, file)?;
-    let nlp = Collocation3d::new(p3);
-    let r = crate::sqp::solve(&nlp, nlp.guess(&planar), &planar.solver);
+    let design = spec.problem3d(problem, file)?;
+    if !design.conflicts.is_empty() {
+        let v = verdict(problem, spec.kick.name(), &design, None, None);
+        let p = out.join("verdict3d.json");
+        write_json(&p, &v).map_err(write_err(&p))?;
+        return Ok((None, Some(v)));
+    }
+    let tolerance = design.planar.verification.tolerance;
+    let (nlp, r, mc) = match design.uncertainty {
+        Some(u) => {
+            let x0 = Collocation3d::new(design.problem.clone()).guess(&design.planar);
+            let settings = &design.planar.solver;
+            let (chain, clinical) = (&design.chain, &design.clinical);
+            let d = robust_design(
+                design.problem.clone(),
+                x0,
+                settings,
+                chain,
+                clinical,
+                u,
+                tolerance,
+            );
+            (d.nlp, d.result, Some((d.monte_carlo, d.rounds)))
+        }
+        None => {
+            let nlp = Collocation3d::new(design.problem.clone());
+            let r = crate::sqp::solve(&nlp, nlp.guess(&design.planar), &design.planar.solver);
+            (nlp, r, None)
+        }
+    };
     let se3 = replay(&nlp, &r.x, REPLAY_JOINT_FREQUENCY);
     let own = replay_reduced(&nlp, &r.x, 20);
-    let tolerance = planar.verification.tolerance;
-    let sol = record(problem, &nlp, &r, (&se3, &own), tolerance);
+    let mut sol = record(problem, &nlp, &r, (&se3, &own), tolerance);
+    if let Some((mc, rounds)) = mc {
+        let mut v = verdict(problem, spec.kick.name(), &design, Some(&sol), Some(mc));
+        v.design_rounds = rounds;
+        let p = out.join("verdict3d.json");
+        write_json(&p, &v).map_err(write_err(&p))?;
+        sol.verdict = Some(v);
+    }
     write_files(problem, &nlp, &sol, out)?;
-    Ok(sol)
+    let v = sol.verdict.clone();
+    Ok((Some(sol), v))
+}
+
+/// SAFE only when the kick was designed, converged, replayed within the
+/// tolerance and every Monte Carlo leg kept every limit.
+fn verdict(
+    problem: &Problem,
+    kick: &'static str,
+    design: &crate::spec::leg3d::Design3d,
+    sol: Option<&Solution3d>,
+    mc: Option<MonteCarlo3d>,
+) -> Verdict3d {
+    let mut reasons = design.conflicts.clone();
+    if let Some(s) = sol {
+        if s.status != "converged" {
+            reasons.push(format!(
+                "no kick was found within the limits ({})",
+                s.message
+            ));
+        } else if !s.verified {
+            reasons.push(format!(
+                "the kick, replayed, leaves the designed motion by {:.1} deg at the {}",
+                s.se3_replay_error.0.to_degrees(),
+                s.se3_replay_error.1.replace('_', " ")
+            ));
+        }
+    }
+    if let Some(m) = &mc {
+        if m.unsafe_samples > 0 {
+            reasons.push(format!(
+                "in {} of {} legs varied by {:.0} % the {} crosses its limit by up to {:.1} deg",
+                m.unsafe_samples,
+                m.uncertainty.samples,
+                100.0 * m.uncertainty.relative,
+                m.worst_coordinate.replace('_', " "),
+                m.worst_crossing.to_degrees()
+            ));
+        }
+    }
+    Verdict3d {
+        name: problem.name.clone(),
+        kick,
+        safe: reasons.is_empty() && sol.is_some() && mc.is_some(),
+        reasons,
+        precautions: design.precautions.clone(),
+        monte_carlo: mc,
+        design_rounds: 0,
+    }
 }
 
 /// The record of a solve.
@@ -121,6 +232,7 @@ fn record(
         reduced_replay_error: (own.max_angle_error.0, name(own.max_angle_error.1)),
         tolerance,
         verified: converged && se3.max_angle_error.0 <= tolerance,
+        verdict: None,
     }
 }
 
@@ -190,11 +302,38 @@ fn views(
     Ok(())
 }
 
-/// The command-line entry: run, print a summary, exit 0 when converged and
-/// replayed within the tolerance, else 1.
+/// The command-line entry: run, print a summary, exit 0 when converged,
+/// replayed within the tolerance and (with precautions) SAFE, else 1.
 pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, AppError> {
-    let sol = run(problem, file, out)?;
-    println!("problem        {} (3D leg)", sol.name);
+    let (sol, verdict) = run(problem, file, out)?;
+    println!("problem        {} (3D leg)", problem.name);
+    if let Some(sol) = &sol {
+        print_solution(sol);
+    }
+    let mut ok = sol.as_ref().is_some_and(|s| s.verified);
+    if let Some(v) = &verdict {
+        for p in &v.precautions {
+            println!("precaution     {p}");
+        }
+        println!(
+            "verdict        {}",
+            if v.safe { "SAFE" } else { "NOT SAFE" }
+        );
+        for r in &v.reasons {
+            println!("  because      {r}");
+        }
+        ok &= v.safe;
+    }
+    println!("results        {}", out.display());
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// The solve's lines of the summary.
+fn print_solution(sol: &Solution3d) {
     let message = if sol.message.is_empty() {
         String::new()
     } else {
@@ -237,10 +376,4 @@ pub fn run_cli(problem: &Problem, file: &Path, out: &Path) -> Result<ExitCode, A
         sol.se3_replay_error.0, sol.se3_replay_error.1, sol.reduced_replay_error.0, sol.tolerance
     );
     println!("verified       {}", sol.verified);
-    println!("results        {}", out.display());
-    Ok(if sol.verified {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
 }

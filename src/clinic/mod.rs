@@ -9,6 +9,7 @@
 
 pub mod anatomy;
 pub mod dose;
+pub mod precautions;
 pub mod progression;
 pub mod protocol;
 pub mod strength;

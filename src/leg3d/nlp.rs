@@ -416,7 +416,7 @@ impl Rows {
 /// Coordinate `k`'s joint angle (`off` = [`Q`]), rate or acceleration at
 /// point `p` as `sum c x - shift`: one variable out of the plane, the
 /// difference of two segment angles in it (the hip's from the pelvis).
-fn joint_terms(p: usize, off: usize, k: usize, pelvis: f64) -> (Vec<(usize, f64)>, f64) {
+pub fn joint_terms(p: usize, off: usize, k: usize, pelvis: f64) -> (Vec<(usize, f64)>, f64) {
     match SAGITTAL.iter().position(|&s| s == k) {
         Some(0) => (
             vec![(var(p, off, k), 1.0)],

@@ -170,7 +170,35 @@ pub fn replay(nlp: &Collocation3d, x: &[f64], frequency: f64) -> Replay {
 /// the collocation's own accuracy, against which [`replay`] measures the
 /// SE(3) model's.
 pub fn replay_reduced(nlp: &Collocation3d, x: &[f64], steps_per_interval: usize) -> Replay {
-    let leg = &nlp.problem.leg;
+    let angles = simulate_reduced(&nlp.problem.leg, nlp, x, 1, steps_per_interval);
+    let mut worst = (0.0, 0);
+    for (p, q) in angles.iter().enumerate() {
+        let want = nlp.joint_angles(x, p);
+        for k in 0..DOF {
+            let e = (q[k] - want[k]).abs();
+            // a NaN (a singular mass matrix) counts as the worst
+            if e.is_nan() || e > worst.0 {
+                worst = (e, k);
+            }
+        }
+    }
+    Replay {
+        max_angle_error: worst,
+        steps: (steps_per_interval * (nlp.num_points() - 1)) as u64,
+    }
+}
+
+/// The joint angles of `leg` at every collocation point of `cycles`
+/// repetitions of the periodic kick `x` of `nlp` (its torques repeated,
+/// from its first point's state), by RK4 with `steps_per_interval` steps
+/// between points; NaN after a failure (a singular mass matrix).
+pub fn simulate_reduced(
+    leg: &Leg3d,
+    nlp: &Collocation3d,
+    x: &[f64],
+    cycles: usize,
+    steps_per_interval: usize,
+) -> Vec<[f64; DOF]> {
     let table = TableTorque::<DOF> {
         times: nlp.times.clone(),
         values: (0..nlp.num_points())
@@ -188,37 +216,28 @@ pub fn replay_reduced(nlp: &Collocation3d, x: &[f64], steps_per_interval: usize)
     let axpy = |x: &[f64; DOF], a: f64, y: &[f64; DOF]| -> [f64; DOF] {
         std::array::from_fn(|i| x[i] + a * y[i])
     };
-    let mut worst = (0.0, 0);
-    let mut steps = 0;
-    for p in 1..nlp.num_points() {
-        let (t0, t1) = (nlp.times[p - 1], nlp.times[p]);
-        let h = (t1 - t0) / steps_per_interval as f64;
-        for s in 0..steps_per_interval {
-            let t = t0 + s as f64 * h;
-            let k1 = (v, f(t, &q, &v));
-            let (q2, v2) = (axpy(&q, h / 2.0, &k1.0), axpy(&v, h / 2.0, &k1.1));
-            let k2 = (v2, f(t + h / 2.0, &q2, &v2));
-            let (q3, v3) = (axpy(&q, h / 2.0, &k2.0), axpy(&v, h / 2.0, &k2.1));
-            let k3 = (v3, f(t + h / 2.0, &q3, &v3));
-            let (q4, v4) = (axpy(&q, h, &k3.0), axpy(&v, h, &k3.1));
-            let k4 = (v4, f(t + h, &q4, &v4));
-            for i in 0..DOF {
-                q[i] += h / 6.0 * (k1.0[i] + 2.0 * k2.0[i] + 2.0 * k3.0[i] + k4.0[i]);
-                v[i] += h / 6.0 * (k1.1[i] + 2.0 * k2.1[i] + 2.0 * k3.1[i] + k4.1[i]);
+    let mut out = vec![q];
+    for _ in 0..cycles {
+        for p in 1..nlp.num_points() {
+            let (t0, t1) = (nlp.times[p - 1], nlp.times[p]);
+            let h = (t1 - t0) / steps_per_interval as f64;
+            for s in 0..steps_per_interval {
+                // the table's own time within the cycle
+                let t = t0 + s as f64 * h;
+                let k1 = (v, f(t, &q, &v));
+                let (q2, v2) = (axpy(&q, h / 2.0, &k1.0), axpy(&v, h / 2.0, &k1.1));
+                let k2 = (v2, f(t + h / 2.0, &q2, &v2));
+                let (q3, v3) = (axpy(&q, h / 2.0, &k2.0), axpy(&v, h / 2.0, &k2.1));
+                let k3 = (v3, f(t + h / 2.0, &q3, &v3));
+                let (q4, v4) = (axpy(&q, h, &k3.0), axpy(&v, h, &k3.1));
+                let k4 = (v4, f(t + h, &q4, &v4));
+                for i in 0..DOF {
+                    q[i] += h / 6.0 * (k1.0[i] + 2.0 * k2.0[i] + 2.0 * k3.0[i] + k4.0[i]);
+                    v[i] += h / 6.0 * (k1.1[i] + 2.0 * k2.1[i] + 2.0 * k3.1[i] + k4.1[i]);
+                }
             }
-            steps += 1;
-        }
-        let want = nlp.joint_angles(x, p);
-        for k in 0..DOF {
-            let e = (q[k] - want[k]).abs();
-            // a NaN (a singular mass matrix) counts as the worst
-            if e.is_nan() || e > worst.0 {
-                worst = (e, k);
-            }
+            out.push(q);
         }
     }
-    Replay {
-        max_angle_error: worst,
-        steps,
-    }
+    out
 }

@@ -8,6 +8,7 @@ pub const NSEG: usize = 4;
 pub mod amputee;
 pub mod chain;
 pub mod presets;
+pub mod uncertainty;
 pub mod water;
 
 pub use chain::{

@@ -4,15 +4,14 @@
 use super::trace::Envelope;
 use crate::clinic::protocol::clinical_deg;
 use crate::integrate::{Dopri5Settings, IntegrationError};
-use crate::model::water::Water;
 use crate::model::NSEG;
-use crate::model::{PlanarChain, Segment, TorqueConvention};
+use crate::model::{PlanarChain, TorqueConvention};
 use crate::ocp::Bounds;
 use crate::simulate::{output_times, simulate, Method, Trajectory};
 use crate::spec::rehab::UncertaintySpec;
 use crate::torque::{TableTorque, TorqueLaw};
 use nalgebra::SVector;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
@@ -169,52 +168,13 @@ pub fn perturbed(chain: &PlanarChain<NSEG>, rel: f64, rng: &mut ChaCha8Rng) -> P
     perturbed_n(chain, rel, rng)
 }
 
-/// [`perturbed`] for a leg of `N` segments, its water terms scaled in
-/// place: each segment's volume with its mass (densities stay), its
-/// radius with `sqrt(mass / length)` (for a cylinder of the same density:
-/// `r = sqrt(V / (pi l))`), so added mass per length with `r^2` and drag with
-/// `r`; passive joints, stops and locks are kept. For cylinders this is
-/// `Water::cylinders` of the perturbed segments (the same draws in the same
-/// order as before: mass and length per segment, then density, C_d, C_a).
+/// [`perturbed`] for a leg of `N` segments ([`crate::model::uncertainty::perturbed_chain`]).
 pub fn perturbed_n<const N: usize>(
     chain: &PlanarChain<N>,
     rel: f64,
     rng: &mut ChaCha8Rng,
 ) -> PlanarChain<N> {
-    let mut f = || 1.0 + rng.random_range(-rel..=rel);
-    let mut segs = chain.segments;
-    let mut scale = [(1.0, 1.0); N];
-    for (s, k) in segs.iter_mut().zip(scale.iter_mut()) {
-        let (fm, fl) = (f(), f());
-        *k = (fm, fl);
-        *s = Segment {
-            length: s.length * fl,
-            mass: s.mass * fm,
-            com: s.com * fl,
-            inertia: s.inertia * fm * fl * fl,
-        };
-    }
-    let mut out =
-        PlanarChain::new(segs, chain.gravity, chain.pelvis_angle).with_joints(chain.joints);
-    if let Some(st) = chain.stops {
-        out = out.with_stops(st);
-    }
-    out.locked = chain.locked;
-    if let Some(w) = &chain.water {
-        let mut settings = w.settings;
-        let (fr, fd, fa) = (f(), f(), f());
-        settings.density *= fr;
-        settings.drag_coefficient *= fd;
-        settings.added_mass_coefficient *= fa;
-        let volume = SVector::from_fn(|i, _| w.volume[i] * scale[i].0);
-        let radius = SVector::from_fn(|i, _| w.radius[i] * (scale[i].0 / scale[i].1).sqrt());
-        let mut pw = Water::from_geometry(volume, radius, settings);
-        // added mass from the chain's own (length-weighted mean) r^2
-        pw.added_mass =
-            SVector::from_fn(|i, _| w.added_mass[i] * fr * fa * scale[i].0 / scale[i].1);
-        out = out.with_water(pw);
-    }
-    out
+    crate::model::uncertainty::perturbed_chain(chain, rel, rng)
 }
 
 /// The Monte Carlo result.

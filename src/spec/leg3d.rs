@@ -4,7 +4,8 @@
 //! comes from the `optimize` section, checked as for the planar leg.
 
 use crate::io::InputError;
-use crate::leg3d::nlp::{PointRow, Problem3d, Q};
+use crate::leg3d::nlp::{PointRow, Problem3d, Range3d, Q};
+use crate::leg3d::verdict::Uncertainty3d;
 use crate::leg3d::{Coordinate, Leg3d, DOF, OUT_OF_PLANE};
 use crate::spec::problem::Problem;
 use serde::{Deserialize, Serialize};
@@ -35,6 +36,96 @@ pub struct Leg3dSpec {
     /// coordinates, by name; default its joint's sagittal spring.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub springs: BTreeMap<String, [f64; 2]>,
+    /// The kick: `flutter` (default: the `optimize` section's kick as it
+    /// is) or `breaststroke` (the whip kick's shape as rows, [`Kick3d`]).
+    #[serde(default)]
+    pub kick: Kick3d,
+    /// Hip precautions after arthroplasty in force (data/hip_precautions_3d.csv);
+    /// with them the run gives a verdict.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precautions: Option<PrecautionsSpec>,
+    /// Margin inside every limit of the design (deg), default 2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub margin_deg: Option<f64>,
+    /// The verdict's Monte Carlo (default 40 samples, 10 %, seed 1, 3 cycles).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<Uncertainty3dSpec>,
+}
+
+/// Which kick the 3D leg designs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Kick3d {
+    /// The `optimize` section's kick, nothing added.
+    #[default]
+    Flutter,
+    /// The whip kick: the knees bent past 100 deg and the feet turned out
+    /// beside them (20 deg of hip internal rotation) in the recovery at
+    /// mid-cycle, the knee nearly straight (within 10 deg) in the glide at
+    /// the start: the project's approximation, unsourced.
+    Breaststroke,
+}
+
+/// `precautions`: a protocol of data/hip_precautions_3d.csv and the week.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PrecautionsSpec {
+    /// `tha_posterior` or `tha_anterior`.
+    pub protocol: String,
+    /// Weeks after surgery.
+    pub week: f64,
+}
+
+/// `uncertainty` of a 3D verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Uncertainty3dSpec {
+    /// Relative half-width (0 to 0.5), default 0.1.
+    #[serde(default = "d_relative")]
+    pub relative: f64,
+    /// Samples (20 to 1000), default 40.
+    #[serde(default = "d_samples")]
+    pub samples: usize,
+    /// Seed, default 1.
+    #[serde(default = "d_seed")]
+    pub seed: u64,
+    /// Cycles per sample (1 to 10), default 3.
+    #[serde(default = "d_cycles")]
+    pub cycles: usize,
+}
+
+fn d_relative() -> f64 {
+    0.1
+}
+fn d_samples() -> usize {
+    40
+}
+fn d_seed() -> u64 {
+    1
+}
+fn d_cycles() -> usize {
+    3
+}
+
+/// A checked 3D design: its problem, what its verdict checks and why it
+/// may not be designed at all.
+#[derive(Debug, Clone)]
+pub struct Design3d {
+    /// The 3D problem (limits inside their margin).
+    pub problem: Problem3d,
+    /// The planar problem it came from (guess, solver settings, tolerance).
+    pub planar: crate::ocp::ControlProblem,
+    /// The planar leg it was built on (the Monte Carlo draws around it).
+    pub chain: crate::model::PlanarChain<4>,
+    /// The limits the verdict checks (rad, without the margin).
+    pub clinical: Range3d,
+    /// The precautions in force, each in words with its source.
+    pub precautions: Vec<String>,
+    /// Why the kick cannot be designed within its limits (a precaution or
+    /// limit that forbids its shape); empty if it can be tried.
+    pub conflicts: Vec<String>,
+    /// The Monte Carlo of the verdict (with precautions).
+    pub uncertainty: Option<Uncertainty3d>,
 }
 
 /// The out-of-plane coordinate named `name`, or the error naming `field`.
@@ -87,21 +178,107 @@ pub fn anatomical_limits() -> [(f64, f64); 3] {
     out
 }
 
+/// Who set each limit, for a clinician's sentence.
+struct Origins {
+    lower: [String; DOF],
+    upper: [String; DOF],
+}
+
+impl Origins {
+    /// Every limit the `optimize` section's.
+    fn new() -> Self {
+        let own = || {
+            std::array::from_fn(|_| {
+                "the problem's joint limits (optimize.limits) do not allow".to_string()
+            })
+        };
+        Self {
+            lower: own(),
+            upper: own(),
+        }
+    }
+}
+
+/// How the anatomical default limits are named.
+const ANATOMICAL_WORDS: &str = "the average adult range (AAOS 1965; Greene and Heckman 1994)";
+
+/// One requirement of a kick's shape: a coordinate at least (or at most)
+/// a value at the start or the middle of the cycle.
+pub struct ShapeNeed {
+    /// The coordinate.
+    pub coordinate: Coordinate,
+    /// At least (else at most) the value.
+    pub at_least: bool,
+    /// The value (deg, the model's angle).
+    pub value_deg: f64,
+    /// At mid-cycle (else at the start).
+    pub mid_cycle: bool,
+    /// The requirement in a clinician's words.
+    pub words: &'static str,
+}
+
+impl Kick3d {
+    /// The name used in files and sentences.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kick3d::Flutter => "flutter",
+            Kick3d::Breaststroke => "breaststroke",
+        }
+    }
+
+    /// The shape's requirements (none for the flutter kick).
+    pub fn shape(self) -> Vec<ShapeNeed> {
+        match self {
+            Kick3d::Flutter => Vec::new(),
+            Kick3d::Breaststroke => vec![
+                ShapeNeed {
+                    coordinate: Coordinate::Knee,
+                    at_least: false,
+                    value_deg: -100.0,
+                    mid_cycle: true,
+                    words: "the knees bent past 100 deg in the recovery",
+                },
+                ShapeNeed {
+                    coordinate: Coordinate::HipRotation,
+                    at_least: true,
+                    value_deg: 20.0,
+                    mid_cycle: true,
+                    words: "the feet turned out beside the knees (at least 20 deg of hip internal rotation) in the recovery",
+                },
+                ShapeNeed {
+                    coordinate: Coordinate::Knee,
+                    at_least: true,
+                    value_deg: -10.0,
+                    mid_cycle: false,
+                    words: "the knee nearly straight (within 10 deg) in the glide",
+                },
+            ],
+        }
+    }
+}
+
+/// A coordinate's joint angle at a point as `(terms, shift)` on the NLP's
+/// variables ([`crate::leg3d::nlp::joint_terms`]), as point-row terms.
+fn joint_terms_at(k: usize, pelvis: f64) -> (Vec<(usize, usize, f64)>, f64) {
+    let (terms, shift) = crate::leg3d::nlp::joint_terms(0, Q, k, pelvis);
+    let nv = crate::leg3d::nlp::NV;
+    (
+        terms.into_iter().map(|(v, c)| (Q, v % nv, c)).collect(),
+        shift,
+    )
+}
+
 impl Leg3dSpec {
     /// The 3D problem of `problem` (its `optimize` section on its leg,
-    /// checked) with this section's locks, limits, starting values and
-    /// springs.
-    pub fn problem3d(
-        &self,
-        problem: &Problem,
-        file: &Path,
-    ) -> Result<(Problem3d, crate::ocp::ControlProblem), InputError> {
+    /// checked) with this section's locks, limits, precautions, margin,
+    /// kick shape, starting values and springs.
+    pub fn problem3d(&self, problem: &Problem, file: &Path) -> Result<Design3d, InputError> {
         if problem.rehab.is_some() {
             return Err(InputError::new(
                 file,
                 "leg3d",
                 "a rehab problem is designed on the planar leg",
-                "remove the leg3d section (3D rehab kicks are not available yet)",
+                "remove the leg3d section (give hip precautions in leg3d.precautions instead of a rehab section)",
             ));
         }
         let chain = problem.chain(file)?;
@@ -116,9 +293,171 @@ impl Leg3dSpec {
                 "remove it, or remove the leg3d section to design the kick on the planar leg",
             )
         })?;
-        self.apply_limits(&mut p3, file)?;
+        let mut origin = Origins::new();
+        self.apply_limits(&mut p3, &mut origin, file)?;
+        let precautions = self.apply_precautions(&mut p3, &mut origin, file)?;
+        let clinical = p3.angle;
+        self.apply_margin(&mut p3, file)?;
+        let conflicts = self.apply_kick(&mut p3, &origin);
         self.apply_initial(&mut p3, file)?;
-        Ok((p3, planar))
+        let uncertainty = self.uncertainty(file)?;
+        Ok(Design3d {
+            problem: p3,
+            planar,
+            chain,
+            clinical,
+            uncertainty: self.precautions.as_ref().map(|_| uncertainty),
+            precautions,
+            conflicts,
+        })
+    }
+
+    /// The verdict's Monte Carlo, checked.
+    fn uncertainty(&self, file: &Path) -> Result<Uncertainty3d, InputError> {
+        let u = self.uncertainty.unwrap_or(Uncertainty3dSpec {
+            relative: d_relative(),
+            samples: d_samples(),
+            seed: d_seed(),
+            cycles: d_cycles(),
+        });
+        let ok = (0.0..=0.5).contains(&u.relative)
+            && (20..=1000).contains(&u.samples)
+            && (1..=10).contains(&u.cycles);
+        if !ok {
+            return Err(InputError::new(
+                file,
+                "leg3d.uncertainty",
+                format!(
+                    "is relative {}, samples {}, cycles {}",
+                    u.relative, u.samples, u.cycles
+                ),
+                "give relative 0 to 0.5, samples 20 to 1000, cycles 1 to 10",
+            ));
+        }
+        Ok(Uncertainty3d {
+            relative: u.relative,
+            samples: u.samples,
+            seed: u.seed,
+            cycles: u.cycles,
+        })
+    }
+
+    /// The precautions in force tighten the limits; their words.
+    fn apply_precautions(
+        &self,
+        p3: &mut Problem3d,
+        origin: &mut Origins,
+        file: &Path,
+    ) -> Result<Vec<String>, InputError> {
+        use crate::clinic::precautions;
+        let Some(spec) = &self.precautions else {
+            return Ok(Vec::new());
+        };
+        let known = precautions::protocols();
+        if !known.contains(&spec.protocol) {
+            return Err(InputError::new(
+                file,
+                "leg3d.precautions.protocol",
+                format!(
+                    "{:?} is not a protocol of the hip precautions table",
+                    spec.protocol
+                ),
+                format!("use one of {}", known.join(", ")),
+            ));
+        }
+        if !(spec.week.is_finite() && (0.0..=104.0).contains(&spec.week)) {
+            return Err(InputError::new(
+                file,
+                "leg3d.precautions.week",
+                format!("is {}", spec.week),
+                "give the weeks after surgery, 0 to 104",
+            ));
+        }
+        let mut words = Vec::new();
+        for r in precautions::active(&spec.protocol, spec.week) {
+            let k = Coordinate::ALL
+                .iter()
+                .position(|c| c.name() == r.coordinate);
+            let k = k.unwrap_or_else(|| panic!("data/hip_precautions_3d.csv: {}", r.coordinate));
+            let limit = r.limit_deg.to_radians();
+            let said = format!("{} ({})", r.text, r.source);
+            let forbids = format!(
+                "the precaution \"{}\" ({}, to week {}) forbids",
+                r.text, r.source, r.weeks_to
+            );
+            if r.upper && limit < p3.angle.upper[k] {
+                p3.angle.upper[k] = limit;
+                origin.upper[k] = forbids;
+            } else if !r.upper && limit > p3.angle.lower[k] {
+                p3.angle.lower[k] = limit;
+                origin.lower[k] = forbids;
+            }
+            words.push(said);
+        }
+        Ok(words)
+    }
+
+    /// Every limit with room for it moves in by the margin.
+    fn apply_margin(&self, p3: &mut Problem3d, file: &Path) -> Result<(), InputError> {
+        let m = self.margin_deg.unwrap_or(2.0);
+        if !(m.is_finite() && (0.0..=10.0).contains(&m)) {
+            return Err(InputError::new(
+                file,
+                "leg3d.margin_deg",
+                format!("is {m}"),
+                "give 0 to 10 degrees",
+            ));
+        }
+        let m = m.to_radians();
+        for k in 0..DOF {
+            let (lo, hi) = (p3.angle.lower[k], p3.angle.upper[k]);
+            if hi - lo > 2.0 * m {
+                p3.angle.lower[k] = lo + m;
+                p3.angle.upper[k] = hi - m;
+            }
+        }
+        Ok(())
+    }
+
+    /// The kick's shape rows, or the limits that forbid them.
+    fn apply_kick(&self, p3: &mut Problem3d, origin: &Origins) -> Vec<String> {
+        let mut conflicts = Vec::new();
+        let mid = crate::transcription::scheme(p3.scheme).node_point(p3.intervals / 2);
+        for need in self.kick.shape() {
+            let point = if need.mid_cycle { mid } else { 0 };
+            let k = need.coordinate as usize;
+            let (lo, hi) = (p3.angle.lower[k], p3.angle.upper[k]);
+            let v = need.value_deg.to_radians();
+            let blocked = match need.at_least {
+                true if v > hi => Some((&origin.upper[k], hi)),
+                false if v < lo => Some((&origin.lower[k], lo)),
+                _ => None,
+            };
+            if let Some((why, room)) = blocked {
+                let side = if need.at_least { "at most" } else { "at least" };
+                conflicts.push(format!(
+                    "the {} kick needs {}, which {} (the design allows {side} {:.0} deg there, inside its margin)",
+                    self.kick.name(),
+                    need.words,
+                    why,
+                    room.to_degrees()
+                ));
+                continue;
+            }
+            let (lower, upper) = match need.at_least {
+                true => (v, f64::INFINITY),
+                false => (f64::NEG_INFINITY, v),
+            };
+            let terms = joint_terms_at(k, p3.leg.pelvis_angle);
+            let shift = terms.1;
+            p3.boundary.push(PointRow {
+                point,
+                terms: terms.0,
+                lower: lower + shift,
+                upper: upper + shift,
+            });
+        }
+        conflicts
     }
 
     /// The 3D leg of `chain` with this section's springs.
@@ -181,10 +520,18 @@ impl Leg3dSpec {
     }
 
     /// The anatomical limits, overridden by the section's.
-    fn apply_limits(&self, p3: &mut Problem3d, file: &Path) -> Result<(), InputError> {
+    fn apply_limits(
+        &self,
+        p3: &mut Problem3d,
+        origin: &mut Origins,
+        file: &Path,
+    ) -> Result<(), InputError> {
         for (i, (lo, hi)) in anatomical_limits().into_iter().enumerate() {
-            p3.angle.lower[OUT_OF_PLANE[i]] = lo;
-            p3.angle.upper[OUT_OF_PLANE[i]] = hi;
+            let k = OUT_OF_PLANE[i];
+            p3.angle.lower[k] = lo;
+            p3.angle.upper[k] = hi;
+            origin.lower[k] = format!("{ANATOMICAL_WORDS} does not allow");
+            origin.upper[k] = format!("{ANATOMICAL_WORDS} does not allow");
         }
         for (name, &[lo, hi]) in &self.limits {
             let field = format!("leg3d.limits.{name}");
@@ -200,6 +547,8 @@ impl Leg3dSpec {
             }
             p3.angle.lower[k] = lo;
             p3.angle.upper[k] = hi;
+            origin.lower[k] = format!("the problem's limit ({field}) does not allow");
+            origin.upper[k] = format!("the problem's limit ({field}) does not allow");
         }
         Ok(())
     }
