@@ -44,7 +44,8 @@ pub struct Leg3dSpec {
     /// with them the run gives a verdict.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub precautions: Option<PrecautionsSpec>,
-    /// Margin inside every limit of the design (deg), default 2.
+    /// Margin inside every limit of the design (deg); default 2 with
+    /// precautions, else 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub margin_deg: Option<f64>,
     /// The verdict's Monte Carlo (default 40 samples, 10 %, seed 1, 3 cycles).
@@ -399,7 +400,10 @@ impl Leg3dSpec {
 
     /// Every limit with room for it moves in by the margin.
     fn apply_margin(&self, p3: &mut Problem3d, file: &Path) -> Result<(), InputError> {
-        let m = self.margin_deg.unwrap_or(2.0);
+        // a design judged against precautions keeps the rehab default margin
+        let m = self
+            .margin_deg
+            .unwrap_or(if self.precautions.is_some() { 2.0 } else { 0.0 });
         if !(m.is_finite() && (0.0..=10.0).contains(&m)) {
             return Err(InputError::new(
                 file,
