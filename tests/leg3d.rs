@@ -309,3 +309,37 @@ fn posterior_precautions_forbid_the_breaststroke_kick() {
     assert!(conflicts("tha_posterior", 13.0).is_empty());
     assert!(conflicts("tha_anterior", 8.0).is_empty());
 }
+
+/// The 3D Monte Carlo with no variation replays the patient's own leg in
+/// every sample: its worst crossing is the nominal replay's, computed
+/// directly, and a kick designed inside its limits keeps them (every
+/// sample safe).
+#[test]
+fn an_unvaried_monte_carlo_is_the_nominal_replay() {
+    use swimleg::leg3d::replay::simulate_reduced;
+    use swimleg::leg3d::verdict::{monte_carlo, Uncertainty3d};
+    let (nlp, x, r) = turned_out_kick(25);
+    assert_eq!(r.status, SqpStatus::Converged);
+    let (prob, file) = common::load("problems/kick3d_turned_out.json");
+    let chain = prob.chain(&file).unwrap();
+    let limits = nlp.problem.angle;
+    let u = Uncertainty3d {
+        relative: 0.0,
+        samples: 20,
+        seed: 7,
+        cycles: 2,
+    };
+    let mc = monte_carlo(&chain, &nlp, &x, &limits, u, 1e-3);
+    let nominal = simulate_reduced(&nlp.problem.leg, &nlp, &x, 2, 10);
+    let mut worst = f64::NEG_INFINITY;
+    for q in &nominal {
+        for k in 0..DOF {
+            worst = worst
+                .max(q[k] - limits.upper[k])
+                .max(limits.lower[k] - q[k]);
+        }
+    }
+    assert_eq!(mc.worst_crossing, worst);
+    assert!(worst < 1e-3, "the nominal replay crosses by {worst:e}");
+    assert_eq!(mc.unsafe_samples, 0);
+}

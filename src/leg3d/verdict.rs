@@ -145,8 +145,9 @@ pub struct RobustDesign {
 
 /// Design the kick of `problem`, replay it on the drawn legs and, while a
 /// leg crosses a limit, move that limit of the design in by the crossing
-/// (plus the tolerance) and solve again from the last kick, at most
-/// [`BACK_OFF_ROUNDS`] times; a round that does not converge ends it.
+/// (plus the tolerance) and solve again from the last kick (from `x0` if
+/// that does not converge), at most [`BACK_OFF_ROUNDS`] times; a round
+/// that does not converge ends it.
 #[allow(clippy::too_many_arguments)]
 pub fn robust_design(
     problem: super::nlp::Problem3d,
@@ -158,7 +159,7 @@ pub fn robust_design(
     tolerance: f64,
 ) -> RobustDesign {
     let mut nlp = Collocation3d::new(problem);
-    let mut result = crate::sqp::solve(&nlp, x0, settings);
+    let mut result = crate::sqp::solve(&nlp, x0.clone(), settings);
     let mut mc = monte_carlo(chain, &nlp, &result.x, clinical, u, tolerance);
     let mut rounds = 1;
     while mc.unsafe_samples > 0
@@ -176,8 +177,11 @@ pub fn robust_design(
             }
         }
         let next = Collocation3d::new(p);
-        let warm = result.x.clone();
-        result = crate::sqp::solve(&next, warm, settings);
+        result = crate::sqp::solve(&next, result.x.clone(), settings);
+        if result.status != crate::sqp::SqpStatus::Converged {
+            // the last kick may be a poor start inside the new limits
+            result = crate::sqp::solve(&next, x0.clone(), settings);
+        }
         nlp = next;
         mc = monte_carlo(chain, &nlp, &result.x, clinical, u, tolerance);
         rounds += 1;
