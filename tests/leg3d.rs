@@ -331,14 +331,10 @@ fn an_unvaried_monte_carlo_is_the_nominal_replay() {
     };
     let mc = monte_carlo(&chain, &nlp, &x, &limits, u, 1e-3);
     let nominal = simulate_reduced(&nlp.problem.leg, &nlp, &x, 2, 10);
-    let mut worst = f64::NEG_INFINITY;
-    for q in &nominal {
-        for k in 0..DOF {
-            worst = worst
-                .max(q[k] - limits.upper[k])
-                .max(limits.lower[k] - q[k]);
-        }
-    }
+    let worst = nominal
+        .iter()
+        .flat_map(|q| (0..DOF).map(move |k| (q[k] - limits.upper[k]).max(limits.lower[k] - q[k])))
+        .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(mc.worst_crossing, worst);
     assert!(worst < 1e-3, "the nominal replay crosses by {worst:e}");
     assert_eq!(mc.unsafe_samples, 0);
