@@ -69,23 +69,21 @@ fn sagittal_restriction_is_the_planar_chain() {
     }
 }
 
-/// RK4 on the forward dynamics.
+/// RK4 on the forward dynamics without muscle torques.
 fn rk4(leg: &Leg3d, q: &mut [f64; DOF], v: &mut [f64; DOF], dt: f64, steps: usize) {
-    let f = |q: &[f64; DOF], v: &[f64; DOF]| leg.accelerations(q, v, &[0.0; DOF]).unwrap();
-    let axpy = |x: &[f64; DOF], a: f64, y: &[f64; DOF]| std::array::from_fn(|i| x[i] + a * y[i]);
-    for _ in 0..steps {
-        let k1 = (*v, f(q, v));
-        let (q2, v2) = (axpy(q, dt / 2.0, &k1.0), axpy(v, dt / 2.0, &k1.1));
-        let k2 = (v2, f(&q2, &v2));
-        let (q3, v3) = (axpy(q, dt / 2.0, &k2.0), axpy(v, dt / 2.0, &k2.1));
-        let k3 = (v3, f(&q3, &v3));
-        let (q4, v4) = (axpy(q, dt, &k3.0), axpy(v, dt, &k3.1));
-        let k4 = (v4, f(&q4, &v4));
-        for i in 0..DOF {
-            q[i] += dt / 6.0 * (k1.0[i] + 2.0 * k2.0[i] + 2.0 * k3.0[i] + k4.0[i]);
-            v[i] += dt / 6.0 * (k1.1[i] + 2.0 * k2.1[i] + 2.0 * k3.1[i] + k4.1[i]);
-        }
+    use swimleg::leg3d::replay::LegOde;
+    let torque = |_: f64| [0.0; DOF];
+    let ode = LegOde {
+        leg,
+        torque: &torque,
+    };
+    let mut x =
+        nalgebra::SVector::<f64, 14>::from_fn(|i, _| if i < DOF { q[i] } else { v[i - DOF] });
+    for k in 0..steps {
+        x = swimleg::integrate::rk4_step(&ode, k as f64 * dt, &x, dt);
     }
+    *q = std::array::from_fn(|i| x[i]);
+    *v = std::array::from_fn(|i| x[DOF + i]);
 }
 
 /// Without drag and damping the 3D leg in water (buoyancy, added mass and

@@ -8,6 +8,7 @@ use super::model::{Coordinate, Leg3d, DOF, SEGMENTS};
 use super::nlp::{Collocation3d, TAU};
 use crate::full3d::build::{couplings_from_frequency, Segment3d};
 use crate::full3d::{simulate, stable_step, BodyState, Joint, JointKind, Model3d, Parent};
+use crate::integrate::{rk4_step, Ode};
 use crate::torque::TableTorque;
 use crate::transcription::scheme;
 use nalgebra::{Matrix3, Rotation3, SVector, UnitQuaternion, Vector3};
@@ -130,13 +131,7 @@ pub fn replay(nlp: &Collocation3d, x: &[f64], frequency: f64) -> Replay {
     let leg = &nlp.problem.leg;
     let model = se3_model(leg, frequency, 0.7);
     let signs = se3_signs();
-    let table = TableTorque::<DOF> {
-        times: nlp.times.clone(),
-        values: (0..nlp.num_points())
-            .map(|p| SVector::from_fn(|k, _| signs[k] * x[super::nlp::var(p, TAU, k)]))
-            .collect(),
-        interpolation: scheme(nlp.problem.scheme).interpolation(),
-    };
+    let table = torque_table(nlp, x, &signs);
     let s0 = nlp.joint_state(&nlp.state(x, 0));
     let (q0, v0): ([f64; DOF], [f64; DOF]) = (
         std::array::from_fn(|k| s0[k]),
@@ -145,17 +140,11 @@ pub fn replay(nlp: &Collocation3d, x: &[f64], frequency: f64) -> Replay {
     let torque = |t: f64, tau: &mut [f64]| tau.copy_from_slice(table.at(t).as_slice());
     let h = stable_step(&model);
     let tr = simulate(&model, torque, se3_state(leg, &q0, &v0), &nlp.times, h);
-    let mut worst = (0.0, 0);
-    for (p, states) in tr.states.iter().enumerate() {
+    let angles = tr.states.iter().enumerate().map(|(p, states)| {
         let coords = model.coordinates(tr.t[p], states);
-        let want = nlp.joint_angles(x, p);
-        for k in 0..DOF {
-            let e = (signs[k] * coords[k].0 - want[k]).abs();
-            if e > worst.0 {
-                worst = (e, k);
-            }
-        }
-    }
+        std::array::from_fn(|k| signs[k] * coords[k].0)
+    });
+    let mut worst = largest_error(nlp, x, angles);
     if tr.states.len() < nlp.num_points() {
         worst = (f64::INFINITY, 0);
     }
@@ -165,26 +154,70 @@ pub fn replay(nlp: &Collocation3d, x: &[f64], frequency: f64) -> Replay {
     }
 }
 
+/// The collocated torques of `x` times `signs`, interpolated as the scheme
+/// assumes.
+fn torque_table(nlp: &Collocation3d, x: &[f64], signs: &[f64; DOF]) -> TableTorque<DOF> {
+    TableTorque {
+        times: nlp.times.clone(),
+        values: (0..nlp.num_points())
+            .map(|p| SVector::from_fn(|k, _| signs[k] * x[super::nlp::var(p, TAU, k)]))
+            .collect(),
+        interpolation: scheme(nlp.problem.scheme).interpolation(),
+    }
+}
+
+/// The largest difference of `angles` (one row per collocation point, from
+/// the first) from the collocated joint angles of `x`, and its coordinate;
+/// a NaN (a failed replay) counts as the worst.
+fn largest_error(
+    nlp: &Collocation3d,
+    x: &[f64],
+    angles: impl Iterator<Item = [f64; DOF]>,
+) -> (f64, usize) {
+    let mut worst = (0.0, 0);
+    for (p, q) in angles.enumerate() {
+        let want = nlp.joint_angles(x, p);
+        for k in 0..DOF {
+            let e = (q[k] - want[k]).abs();
+            if e.is_nan() || e > worst.0 {
+                worst = (e, k);
+            }
+        }
+    }
+    worst
+}
+
 /// Replay the collocated kick `x` of `nlp` in the reduced model itself (RK4
 /// on its forward dynamics, `steps_per_interval` steps between points):
 /// the collocation's own accuracy, against which [`replay`] measures the
 /// SE(3) model's.
 pub fn replay_reduced(nlp: &Collocation3d, x: &[f64], steps_per_interval: usize) -> Replay {
     let angles = simulate_reduced(&nlp.problem.leg, nlp, x, 1, steps_per_interval);
-    let mut worst = (0.0, 0);
-    for (p, q) in angles.iter().enumerate() {
-        let want = nlp.joint_angles(x, p);
-        for k in 0..DOF {
-            let e = (q[k] - want[k]).abs();
-            // a NaN (a singular mass matrix) counts as the worst
-            if e.is_nan() || e > worst.0 {
-                worst = (e, k);
-            }
-        }
-    }
     Replay {
-        max_angle_error: worst,
+        max_angle_error: largest_error(nlp, x, angles.into_iter()),
         steps: (steps_per_interval * (nlp.num_points() - 1)) as u64,
+    }
+}
+
+/// The 3D leg's motion under muscle torques as a first-order ODE in
+/// `(q, q')`.
+pub struct LegOde<'a> {
+    /// The leg.
+    pub leg: &'a Leg3d,
+    /// The muscle torques at a time.
+    pub torque: &'a dyn Fn(f64) -> [f64; DOF],
+}
+
+impl Ode<{ 2 * DOF }> for LegOde<'_> {
+    fn rhs(&self, t: f64, x: &SVector<f64, { 2 * DOF }>) -> SVector<f64, { 2 * DOF }> {
+        let q = std::array::from_fn(|k| x[k]);
+        let v = std::array::from_fn(|k| x[DOF + k]);
+        let tau = (self.torque)(t);
+        let a = self
+            .leg
+            .accelerations(&q, &v, &tau)
+            .unwrap_or([f64::NAN; DOF]);
+        SVector::from_fn(|i, _| if i < DOF { v[i] } else { a[i - DOF] })
     }
 }
 
@@ -199,44 +232,25 @@ pub fn simulate_reduced(
     cycles: usize,
     steps_per_interval: usize,
 ) -> Vec<[f64; DOF]> {
-    let table = TableTorque::<DOF> {
-        times: nlp.times.clone(),
-        values: (0..nlp.num_points())
-            .map(|p| SVector::from_fn(|k, _| x[super::nlp::var(p, TAU, k)]))
-            .collect(),
-        interpolation: scheme(nlp.problem.scheme).interpolation(),
+    let table = torque_table(nlp, x, &[1.0; DOF]);
+    let torque = |t: f64| table.at(t).into();
+    let ode = LegOde {
+        leg,
+        torque: &torque,
     };
     let s0 = nlp.joint_state(&nlp.state(x, 0));
-    let mut q: [f64; DOF] = std::array::from_fn(|k| s0[k]);
-    let mut v: [f64; DOF] = std::array::from_fn(|k| s0[DOF + k]);
-    let f = |t: f64, q: &[f64; DOF], v: &[f64; DOF]| {
-        let tau: [f64; DOF] = table.at(t).into();
-        leg.accelerations(q, v, &tau).unwrap_or([f64::NAN; DOF])
-    };
-    let axpy = |x: &[f64; DOF], a: f64, y: &[f64; DOF]| -> [f64; DOF] {
-        std::array::from_fn(|i| x[i] + a * y[i])
-    };
-    let mut out = vec![q];
+    let mut state = SVector::<f64, { 2 * DOF }>::from_fn(|i, _| s0[i]);
+    let angles = |s: &SVector<f64, { 2 * DOF }>| std::array::from_fn(|k| s[k]);
+    let mut out = vec![angles(&state)];
     for _ in 0..cycles {
         for p in 1..nlp.num_points() {
+            // the table's own time within the cycle
             let (t0, t1) = (nlp.times[p - 1], nlp.times[p]);
             let h = (t1 - t0) / steps_per_interval as f64;
             for s in 0..steps_per_interval {
-                // the table's own time within the cycle
-                let t = t0 + s as f64 * h;
-                let k1 = (v, f(t, &q, &v));
-                let (q2, v2) = (axpy(&q, h / 2.0, &k1.0), axpy(&v, h / 2.0, &k1.1));
-                let k2 = (v2, f(t + h / 2.0, &q2, &v2));
-                let (q3, v3) = (axpy(&q, h / 2.0, &k2.0), axpy(&v, h / 2.0, &k2.1));
-                let k3 = (v3, f(t + h / 2.0, &q3, &v3));
-                let (q4, v4) = (axpy(&q, h, &k3.0), axpy(&v, h, &k3.1));
-                let k4 = (v4, f(t + h, &q4, &v4));
-                for i in 0..DOF {
-                    q[i] += h / 6.0 * (k1.0[i] + 2.0 * k2.0[i] + 2.0 * k3.0[i] + k4.0[i]);
-                    v[i] += h / 6.0 * (k1.1[i] + 2.0 * k2.1[i] + 2.0 * k3.1[i] + k4.1[i]);
-                }
+                state = rk4_step(&ode, t0 + s as f64 * h, &state, h);
             }
-            out.push(q);
+            out.push(angles(&state));
         }
     }
     out
