@@ -109,6 +109,16 @@ impl Coordinate {
         }
     }
 
+    /// Its index in [`Coordinate::ALL`] (every vector of the model).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The coordinate of a file's or table's name.
+    pub fn from_name(name: &str) -> Option<Coordinate> {
+        Coordinate::ALL.into_iter().find(|c| c.name() == name)
+    }
+
     /// The name used in files and tables.
     pub fn name(self) -> &'static str {
         match self {

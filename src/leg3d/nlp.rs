@@ -414,19 +414,22 @@ impl Rows {
 }
 
 /// Coordinate `k`'s joint angle (`off` = [`Q`]), rate or acceleration at
-/// point `p` as `sum c x - shift`: one variable out of the plane, the
-/// difference of two segment angles in it (the hip's from the pelvis).
-pub fn joint_terms(p: usize, off: usize, k: usize, pelvis: f64) -> (Vec<(usize, f64)>, f64) {
+/// point `p` as `sum c x - shift` on the NLP's variables ([`joint_coefficients`]).
+fn joint_terms(p: usize, off: usize, k: usize, pelvis: f64) -> (Vec<(usize, f64)>, f64) {
+    let (coefficients, shift) = joint_coefficients(off, k, pelvis);
+    let terms = coefficients.into_iter().map(|(c, a)| (var(p, off, c), a));
+    (terms.collect(), shift)
+}
+
+/// Coordinate `k`'s joint angle (`off` = [`Q`]), rate or acceleration as
+/// `sum a theta_c - shift` over one point's block `off`, `(c, a)` pairs:
+/// one variable out of the plane, the difference of two segment angles in
+/// it (the hip's from the pelvis).
+pub fn joint_coefficients(off: usize, k: usize, pelvis: f64) -> (Vec<(usize, f64)>, f64) {
     match SAGITTAL.iter().position(|&s| s == k) {
-        Some(0) => (
-            vec![(var(p, off, k), 1.0)],
-            if off == Q { pelvis } else { 0.0 },
-        ),
-        Some(j) => (
-            vec![(var(p, off, k), 1.0), (var(p, off, SAGITTAL[j - 1]), -1.0)],
-            0.0,
-        ),
-        None => (vec![(var(p, off, k), 1.0)], 0.0),
+        Some(0) => (vec![(k, 1.0)], if off == Q { pelvis } else { 0.0 }),
+        Some(j) => (vec![(k, 1.0), (SAGITTAL[j - 1], -1.0)], 0.0),
+        None => (vec![(k, 1.0)], 0.0),
     }
 }
 

@@ -8,6 +8,7 @@ use crate::leg3d::nlp::{PointRow, Problem3d, Range3d, Q};
 use crate::leg3d::verdict::Uncertainty3d;
 use crate::leg3d::{Coordinate, Leg3d, DOF, OUT_OF_PLANE};
 use crate::spec::problem::Problem;
+use crate::spec::rehab::UncertaintySpec;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -50,7 +51,7 @@ pub struct Leg3dSpec {
     pub margin_deg: Option<f64>,
     /// The verdict's Monte Carlo (default 40 samples, 10 %, seed 1, 3 cycles).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub uncertainty: Option<Uncertainty3dSpec>,
+    pub uncertainty: Option<UncertaintySpec>,
 }
 
 /// Which kick the 3D leg designs.
@@ -77,37 +78,6 @@ pub struct PrecautionsSpec {
     pub week: f64,
 }
 
-/// `uncertainty` of a 3D verdict.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Uncertainty3dSpec {
-    /// Relative half-width (0 to 0.5), default 0.1.
-    #[serde(default = "d_relative")]
-    pub relative: f64,
-    /// Samples (20 to 1000), default 40.
-    #[serde(default = "d_samples")]
-    pub samples: usize,
-    /// Seed, default 1.
-    #[serde(default = "d_seed")]
-    pub seed: u64,
-    /// Cycles per sample (1 to 10), default 3.
-    #[serde(default = "d_cycles")]
-    pub cycles: usize,
-}
-
-fn d_relative() -> f64 {
-    0.1
-}
-fn d_samples() -> usize {
-    40
-}
-fn d_seed() -> u64 {
-    1
-}
-fn d_cycles() -> usize {
-    3
-}
-
 /// A checked 3D design: its problem, what its verdict checks and why it
 /// may not be designed at all.
 #[derive(Debug, Clone)]
@@ -131,10 +101,9 @@ pub struct Design3d {
 
 /// The out-of-plane coordinate named `name`, or the error naming `field`.
 fn coordinate(file: &Path, field: &str, name: &str) -> Result<usize, InputError> {
-    OUT_OF_PLANE
-        .iter()
-        .copied()
-        .find(|&k| Coordinate::ALL[k].name() == name)
+    Coordinate::from_name(name)
+        .map(Coordinate::index)
+        .filter(|k| OUT_OF_PLANE.contains(k))
         .ok_or_else(|| {
             InputError::new(
                 file,
@@ -168,9 +137,8 @@ pub fn anatomical_limits() -> [(f64, f64); 3] {
         .skip(1)
     {
         let f: Vec<&str> = line.split(',').collect();
-        let k = OUT_OF_PLANE
-            .iter()
-            .position(|&k| Coordinate::ALL[k].name() == f[0]);
+        let k = Coordinate::from_name(f[0])
+            .and_then(|c| OUT_OF_PLANE.iter().position(|&k| k == c.index()));
         let (Some(i), Ok(lo), Ok(hi)) = (k, f[1].parse::<f64>(), f[2].parse::<f64>()) else {
             panic!("data/anatomical_rom_3d.csv: bad row {line}");
         };
@@ -258,15 +226,12 @@ impl Kick3d {
     }
 }
 
-/// A coordinate's joint angle at a point as `(terms, shift)` on the NLP's
-/// variables ([`crate::leg3d::nlp::joint_terms`]), as point-row terms.
+/// A coordinate's joint angle as point-row terms and their shift
+/// ([`crate::leg3d::nlp::joint_coefficients`]).
 fn joint_terms_at(k: usize, pelvis: f64) -> (Vec<(usize, usize, f64)>, f64) {
-    let (terms, shift) = crate::leg3d::nlp::joint_terms(0, Q, k, pelvis);
-    let nv = crate::leg3d::nlp::NV;
-    (
-        terms.into_iter().map(|(v, c)| (Q, v % nv, c)).collect(),
-        shift,
-    )
+    let (coefficients, shift) = crate::leg3d::nlp::joint_coefficients(Q, k, pelvis);
+    let terms = coefficients.into_iter().map(|(c, a)| (Q, c, a));
+    (terms.collect(), shift)
 }
 
 impl Leg3dSpec {
@@ -315,12 +280,7 @@ impl Leg3dSpec {
 
     /// The verdict's Monte Carlo, checked.
     fn uncertainty(&self, file: &Path) -> Result<Uncertainty3d, InputError> {
-        let u = self.uncertainty.unwrap_or(Uncertainty3dSpec {
-            relative: d_relative(),
-            samples: d_samples(),
-            seed: d_seed(),
-            cycles: d_cycles(),
-        });
+        let u = self.uncertainty.clone().unwrap_or_default();
         let ok = (0.0..=0.5).contains(&u.relative)
             && (20..=1000).contains(&u.samples)
             && (1..=10).contains(&u.cycles);
@@ -376,10 +336,9 @@ impl Leg3dSpec {
         }
         let mut words = Vec::new();
         for r in precautions::active(&spec.protocol, spec.week) {
-            let k = Coordinate::ALL
-                .iter()
-                .position(|c| c.name() == r.coordinate);
-            let k = k.unwrap_or_else(|| panic!("data/hip_precautions_3d.csv: {}", r.coordinate));
+            let k = Coordinate::from_name(&r.coordinate)
+                .unwrap_or_else(|| panic!("data/hip_precautions_3d.csv: {}", r.coordinate))
+                .index();
             let limit = r.limit_deg.to_radians();
             let said = format!("{} ({})", r.text, r.source);
             let forbids = format!(
