@@ -188,6 +188,15 @@ fn joint_energy(j: &Joint, k: &JointKin, rc: &Matrix3<f64>) -> f64 {
     0.5 * cp.translation_stiffness * k.d.norm_squared() + off_axis + springs
 }
 
+/// Every body's rotation and its CoM and angular velocities in the world frame.
+#[allow(clippy::type_complexity)]
+fn world_motion(states: &[BodyState]) -> (Vec<Matrix3<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+    let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
+    let vel = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
+    let omega = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+    (rot, vel, omega)
+}
+
 /// World-frame kinematics of both sides of a joint.
 struct JointKin {
     /// Parent attachment offset from the parent's CoM (world; zero for the pelvis).
@@ -218,9 +227,7 @@ impl Model3d {
 
     /// Every joint coordinate and its rate at time `t`, in torque order.
     pub fn coordinates(&self, t: f64, states: &[BodyState]) -> Vec<(f64, f64)> {
-        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
-        let vel: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
-        let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+        let (rot, vel, omega) = world_motion(states);
         let pelvis = self.pelvis_pose(t);
         let mut out = Vec::with_capacity(self.num_coordinates());
         for j in &self.joints {
@@ -362,9 +369,7 @@ impl Model3d {
     /// Per joint at time `t`: hinge angle `q`, its rate `q'`, and the
     /// translation `d` expressed in the parent's axes.
     pub fn joint_coordinates(&self, t: f64, states: &[BodyState]) -> Vec<(f64, f64, Vector3<f64>)> {
-        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
-        let vel: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
-        let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+        let (rot, vel, omega) = world_motion(states);
         let pelvis = self.pelvis_pose(t);
         self.joints
             .iter()
@@ -383,9 +388,7 @@ impl Model3d {
     /// when tethered).  With the active power and the dissipation it closes
     /// the energy balance.
     pub fn pelvis_power(&self, t: f64, states: &[BodyState], tau: &[f64]) -> f64 {
-        let rot: Vec<Matrix3<f64>> = states.iter().map(|s| s.rotation()).collect();
-        let vel: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.v).collect();
-        let omega: Vec<Vector3<f64>> = states.iter().zip(&rot).map(|(s, r)| r * s.w).collect();
+        let (rot, vel, omega) = world_motion(states);
         let pelvis = self.pelvis_pose(t);
         let mut p = 0.0;
         let mut first = 0;
