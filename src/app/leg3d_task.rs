@@ -109,25 +109,17 @@ pub fn run(
         return Ok((None, Some(v)));
     }
     let tolerance = design.planar.verification.tolerance;
+    let nlp = Collocation3d::new(design.problem.clone());
+    let x0 = nlp.guess(&design.planar);
+    let settings = &design.planar.solver;
     let (nlp, r, mc) = match design.uncertainty {
         Some(u) => {
-            let x0 = Collocation3d::new(design.problem.clone()).guess(&design.planar);
-            let settings = &design.planar.solver;
             let (chain, clinical) = (&design.chain, &design.clinical);
-            let d = robust_design(
-                design.problem.clone(),
-                x0,
-                settings,
-                chain,
-                clinical,
-                u,
-                tolerance,
-            );
+            let d = robust_design(nlp, x0, settings, chain, clinical, u, tolerance);
             (d.nlp, d.result, Some((d.monte_carlo, d.rounds)))
         }
         None => {
-            let nlp = Collocation3d::new(design.problem.clone());
-            let r = crate::sqp::solve(&nlp, nlp.guess(&design.planar), &design.planar.solver);
+            let r = crate::sqp::solve(&nlp, x0, settings);
             (nlp, r, None)
         }
     };

@@ -234,13 +234,7 @@ impl Collocation3d {
     /// The knee's moments off its hinge axis at point `p` (N m; see
     /// [`super::model::InverseDynamics::knee_off_axis`]).
     pub fn knee_off_axis(&self, x: &[f64], p: usize) -> [f64; 2] {
-        let s = self.joint_state(&self.state(x, p));
-        let part = |o: usize| std::array::from_fn(|i| s[o + i]);
-        let id = self
-            .problem
-            .leg
-            .inverse_dynamics(&part(Q), &part(V), &part(A));
-        id.knee_off_axis
+        self.inverse_dynamics(&self.state(x, p)).knee_off_axis
     }
 
     /// The joint angles at point `p` (rad).
@@ -251,13 +245,20 @@ impl Collocation3d {
 
     /// The inverse-dynamics torques and the thrust at one point's state entries.
     fn evaluate<T: num_dual::DualNum<f64> + Copy>(&self, s: &[T; NX]) -> ([T; DOF], T) {
+        let id = self.inverse_dynamics(s);
+        (id.torque, id.drag[0])
+    }
+
+    /// The leg's inverse dynamics at one point's state entries.
+    fn inverse_dynamics<T: num_dual::DualNum<f64> + Copy>(
+        &self,
+        s: &[T; NX],
+    ) -> super::model::InverseDynamics<T> {
         let s = self.joint_state(s);
         let part = |o: usize| std::array::from_fn(|i| s[o + i]);
-        let id = self
-            .problem
+        self.problem
             .leg
-            .inverse_dynamics(&part(Q), &part(V), &part(A));
-        (id.torque, id.drag[0])
+            .inverse_dynamics(&part(Q), &part(V), &part(A))
     }
 
     /// Jacobian of the torques and the thrust in the state entries, one pass.

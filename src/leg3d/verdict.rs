@@ -143,14 +143,13 @@ pub struct RobustDesign {
     pub rounds: usize,
 }
 
-/// Design the kick of `problem`, replay it on the drawn legs and, while a
+/// Solve `nlp` from `x0`, replay the kick on the drawn legs and, while a
 /// leg crosses a limit, move that limit of the design in by the crossing
 /// (plus the tolerance) and solve again from the last kick (from `x0` if
 /// that does not converge), at most [`BACK_OFF_ROUNDS`] times; a round
 /// that does not converge ends it.
-#[allow(clippy::too_many_arguments)]
 pub fn robust_design(
-    problem: super::nlp::Problem3d,
+    mut nlp: Collocation3d,
     x0: Vec<f64>,
     settings: &crate::sqp::SqpSettings,
     chain: &PlanarChain<4>,
@@ -158,7 +157,6 @@ pub fn robust_design(
     u: Uncertainty3d,
     tolerance: f64,
 ) -> RobustDesign {
-    let mut nlp = Collocation3d::new(problem);
     let mut result = crate::sqp::solve(&nlp, x0.clone(), settings);
     let mut mc = monte_carlo(chain, &nlp, &result.x, clinical, u, tolerance);
     let mut rounds = 1;
