@@ -31,6 +31,26 @@ pub fn limits() -> ClinicalLimits {
     ClinicalLimits::from_joints(r)
 }
 
+/// The out-of-plane table of the 3D leg, embedded at build time.
+pub const ANATOMICAL_ROM_3D: &str = include_str!("../../data/anatomical_rom_3d.csv");
+
+/// The out-of-plane ranges of the 3D leg (`data/anatomical_rom_3d.csv`):
+/// `(coordinate name, lower deg, upper deg)` per row, in the leg's signs.
+pub fn out_of_plane_ranges() -> Vec<(String, f64, f64)> {
+    ANATOMICAL_ROM_3D
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("coordinate,"))
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let num = |k: usize| -> f64 {
+                f[k].parse()
+                    .unwrap_or_else(|_| panic!("data/anatomical_rom_3d.csv: bad row {line}"))
+            };
+            (f[0].to_string(), num(1), num(2))
+        })
+        .collect()
+}
+
 /// Ankle plantarflexion of the relaxed foot at rest (deg): the neutral
 /// body posture a relaxed body takes without gravity loading (NASA
 /// Man-Systems Integration Standards, NASA-STD-3000, neutral body posture:

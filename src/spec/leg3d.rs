@@ -13,10 +13,6 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The out-of-plane anatomical ranges (data/anatomical_rom_3d.csv), the
-/// default limits.
-pub const ANATOMICAL_ROM_3D: &str = include_str!("../../data/anatomical_rom_3d.csv");
-
 /// The `leg3d` section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -128,20 +124,16 @@ fn angle(file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
     }
 }
 
-/// The default out-of-plane limits (rad) from the anatomical table.
+/// The default out-of-plane limits (rad), in [`OUT_OF_PLANE`]'s order,
+/// from the anatomical table ([`crate::clinic::anatomy::out_of_plane_ranges`]).
 pub fn anatomical_limits() -> [(f64, f64); 3] {
     let mut out = [(f64::NEG_INFINITY, f64::INFINITY); 3];
-    for line in ANATOMICAL_ROM_3D
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-    {
-        let f: Vec<&str> = line.split(',').collect();
-        let k = Coordinate::from_name(f[0])
-            .and_then(|c| OUT_OF_PLANE.iter().position(|&k| k == c.index()));
-        let (Some(i), Ok(lo), Ok(hi)) = (k, f[1].parse::<f64>(), f[2].parse::<f64>()) else {
-            panic!("data/anatomical_rom_3d.csv: bad row {line}");
-        };
+    for (name, lo, hi) in crate::clinic::anatomy::out_of_plane_ranges() {
+        let i = Coordinate::from_name(&name)
+            .and_then(|c| OUT_OF_PLANE.iter().position(|&k| k == c.index()))
+            .unwrap_or_else(|| {
+                panic!("data/anatomical_rom_3d.csv: {name} is no out-of-plane axis")
+            });
         out[i] = (lo.to_radians(), hi.to_radians());
     }
     out
